@@ -1,0 +1,3 @@
+# Installation: the ivm command, the loader header, a CMake package and a pkg-config file.
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)

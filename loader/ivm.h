@@ -1,0 +1,900 @@
+/*
+ * ivm.h - the .ivm file format: its byte layout, declared once, and a single-header reader.
+ *
+ * This header is the one place where the bytes of an .ivm file are declared. The converter's writer,
+ * this loader, the CPU tracer and the GLSL compute kernels all include it; format/SPEC.md is the
+ * normative prose for the same layout and refers back here. Format version 1.0.
+ *
+ * USING IT
+ *   In exactly one C or C++ translation unit:
+ *       #define IVM_LOADER_IMPLEMENTATION
+ *       #include "ivm.h"
+ *   Everywhere else include it plainly. It needs only the C standard library headers, compiles as
+ *   strict C99 and as C++17, keeps no global state and never allocates.
+ *
+ *   From GLSL, define IVM_GLSL before including it: only the layout constants (plain #defines) are
+ *   seen, so the kernels index the mapped sections with the same numbers as the C code.
+ *
+ * OWNERSHIP
+ *   ivm_parse() borrows the caller's bytes (a buffer or a read-only memory map). Every pointer in the
+ *   resulting ivm_file points into those bytes and is valid for as long as they are; nothing is copied.
+ *   The buffer must be 8-byte aligned (malloc, new and mmap all are); 64-byte alignment gives aligned
+ *   SIMD and GPU access to every section, because payloads sit at multiples of 64 in the file.
+ *
+ * TWO LEVELS OF CHECKING
+ *   ivm_parse()    always checks the whole structure: identifier, version, header and table checksums,
+ *                  table bounds, alignment, overlaps, required sections, size = count x stride, and the
+ *                  agreement of counts between sections. O(number of sections); touches no payload.
+ *   ivm_validate() opt-in O(n) checks of the data: payload checksums, zero padding, indices in range,
+ *                  finite values, cluster ranges and bounds, triangle flags against their records.
+ *   A file that passes both can be traced without further checks: no index leaves its array.
+ *
+ * Every fallible call returns an ivm_result. ivm_result_name() gives its stable code
+ * ("IVM_ERROR_TRUNCATED"), ivm_result_string() a sentence, ivm_result_rule() the number of the rule
+ * in format/SPEC.md that it enforces.
+ */
+#ifndef IVM_H
+#define IVM_H
+
+/* ============================================================================================= */
+/* Layout constants. Plain #defines with unsigned literals only: this block is also valid GLSL.  */
+/* ============================================================================================= */
+
+#define IVM_FORMAT_VERSION_MAJOR 1u
+#define IVM_FORMAT_VERSION_MINOR 0u
+
+#define IVM_HEADER_SIZE 64u        /* bytes; the section table follows at this offset */
+#define IVM_SECTION_ENTRY_SIZE 48u /* bytes per section table entry */
+#define IVM_PAYLOAD_ALIGNMENT 64u  /* every non-empty payload starts at a multiple of this */
+#define IVM_MAX_SECTIONS 256u
+
+/* Section type codes: four ASCII characters read as a little-endian uint32. */
+#define IVM_SECTION_TRIS 0x53495254u /* "TRIS" triangle vertex indices, 3 x uint32             */
+#define IVM_SECTION_IVMR 0x524D5649u /* "IVMR" inverse vertex matrices, slot i = triangle i      */
+#define IVM_SECTION_VPOS 0x534F5056u /* "VPOS" vertex positions, 3 x float32, cluster-local      */
+#define IVM_SECTION_CLUS 0x53554C43u /* "CLUS" cluster table: triangle ranges and their origins  */
+#define IVM_SECTION_ORIG 0x4749524Fu /* "ORIG" the mesh frame: float64 world translation         */
+#define IVM_SECTION_TFLG 0x474C4654u /* "TFLG" per-triangle flags, uint8                        */
+#define IVM_SECTION_TSRC 0x43525354u /* "TSRC" each triangle's index in the source mesh, uint32  */
+#define IVM_SECTION_VSRC 0x43525356u /* "VSRC" each vertex's index in the source mesh, uint32    */
+#define IVM_SECTION_VNRM 0x4D524E56u /* "VNRM" vertex normals, 3 x float32 (optional)           */
+#define IVM_SECTION_VUV0 0x30565556u /* "VUV0" texture coordinates, 2 x float32 (optional)      */
+#define IVM_SECTION_TERR 0x52524554u /* "TERR" per-triangle error bound estimate, float32        */
+#define IVM_SECTION_BVHN 0x4E485642u /* "BVHN" acceleration structure nodes (reserved for 1.x)   */
+#define IVM_SECTION_META 0x4154454Du /* "META" UTF-8 JSON metadata (optional)                    */
+
+/* Section entry flags. */
+#define IVM_SECTION_FLAG_REQUIRED 1u /* a reader that does not know the type must refuse the file */
+
+/* IVMR record variants (the section's format field) and their strides in bytes. */
+#define IVM_RECORD_IVM9 1u          /* rows r0 r1 r2 of M^-1: 9 float32                       */
+#define IVM_RECORD_IVM12 2u         /* rows (r_k, q'_k) of [M^-1 | q']: 3 x 4 float32          */
+#define IVM_RECORD_IVM9_STRIDE 36u
+#define IVM_RECORD_IVM12_STRIDE 48u
+#define IVM_RECORD_IVM9_FLOATS 9u
+#define IVM_RECORD_IVM12_FLOATS 12u
+
+/* Fixed strides of the other sections. */
+#define IVM_TRIS_STRIDE 12u
+#define IVM_VPOS_STRIDE 12u
+#define IVM_CLUS_STRIDE 64u
+#define IVM_ORIG_STRIDE 32u
+#define IVM_TFLG_STRIDE 1u
+#define IVM_TSRC_STRIDE 4u
+#define IVM_VSRC_STRIDE 4u
+#define IVM_VNRM_STRIDE 12u
+#define IVM_VUV0_STRIDE 8u
+#define IVM_TERR_STRIDE 4u
+#define IVM_META_STRIDE 1u
+
+/* Cluster record: byte offsets of its fields (see ivm_cluster). */
+#define IVM_CLUS_ORIGIN_OFFSET 0u          /* 3 x float64 */
+#define IVM_CLUS_FIRST_TRIANGLE_OFFSET 24u /* uint32 */
+#define IVM_CLUS_TRIANGLE_COUNT_OFFSET 28u /* uint32 */
+#define IVM_CLUS_FIRST_VERTEX_OFFSET 32u   /* uint32 */
+#define IVM_CLUS_VERTEX_COUNT_OFFSET 36u   /* uint32 */
+#define IVM_CLUS_BOUNDS_MIN_OFFSET 40u     /* 3 x float32 */
+#define IVM_CLUS_BOUNDS_MAX_OFFSET 52u     /* 3 x float32 */
+
+/* Origin modes (ivm_frame.origin_mode). */
+#define IVM_ORIGIN_LOCAL 0u  /* each cluster has an origin of its own (the default) */
+#define IVM_ORIGIN_GLOBAL 1u /* one origin for the whole mesh: every cluster origin is zero */
+
+/* Per-triangle flags (TFLG). DEGENERATE is set exactly when one of the reason bits is. */
+#define IVM_TRI_DEGENERATE 0x01u       /* never hit; its IVM record is all zero bits          */
+#define IVM_TRI_ZERO_AREA 0x02u        /* distinct indices, collinear or coincident positions */
+#define IVM_TRI_REPEATED_INDEX 0x04u   /* two of its three indices are equal                  */
+#define IVM_TRI_NON_FINITE 0x08u       /* a source coordinate was NaN or infinite             */
+#define IVM_TRI_UNREPRESENTABLE 0x10u  /* its inverse overflows or underflows float32          */
+#define IVM_TRI_ILL_CONDITIONED 0x20u  /* informative: error bound estimate above 1e-5         */
+#define IVM_TRI_REASON_MASK 0x1Eu
+#define IVM_TRI_KNOWN_MASK 0x3Fu
+
+#ifndef IVM_GLSL /* ======================= everything below is C and C++ only ================ */
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* The 8 identifier bytes. Each catches a transport fault, as PNG's do: the high bit a 7-bit channel,
+ * CR LF a newline conversion, ^Z a DOS "type", the final LF an LF -> CR LF conversion. */
+#define IVM_IDENTIFIER_BYTES {0x89u, 0x49u, 0x56u, 0x4Du, 0x0Du, 0x0Au, 0x1Au, 0x0Au} /* \x89 I V M \r \n ^Z \n */
+
+/* Header, 64 bytes at offset 0. All fields little-endian. */
+typedef struct ivm_header {
+    uint8_t identifier[8];     /*  0: IVM_IDENTIFIER_BYTES                                    */
+    uint16_t version_major;    /*  8: 1; a reader refuses any other major version             */
+    uint16_t version_minor;    /* 10: 0; newer minors only add optional or flagged sections   */
+    uint32_t header_size;      /* 12: 64                                                      */
+    uint64_t file_size;        /* 16: the whole file, in bytes                                */
+    uint64_t section_table_offset; /* 24: 64                                                  */
+    uint32_t section_count;    /* 32: entries in the table, at most IVM_MAX_SECTIONS          */
+    uint32_t section_entry_size; /* 36: 48                                                    */
+    uint32_t flags;            /* 40: 0 in version 1.0                                        */
+    uint32_t table_checksum;   /* 44: CRC-32C of the section table's bytes                    */
+    uint32_t reserved[3];      /* 48: 0                                                       */
+    uint32_t header_checksum;  /* 60: CRC-32C of bytes 0..59                                  */
+} ivm_header;                  /* total: 64 bytes */
+
+/* Section table entry, 48 bytes. */
+typedef struct ivm_section_entry {
+    uint32_t type;     /*  0: IVM_SECTION_*                                                   */
+    uint32_t flags;    /*  4: IVM_SECTION_FLAG_*                                              */
+    uint64_t offset;   /*  8: payload offset, a multiple of 64; 0 when size is 0              */
+    uint64_t size;     /* 16: payload bytes, = count * stride                                 */
+    uint64_t count;    /* 24: elements                                                        */
+    uint32_t stride;   /* 32: bytes per element                                               */
+    uint32_t format;   /* 36: element variant (IVMR: IVM_RECORD_*); 0 where there is only one */
+    uint32_t checksum; /* 40: CRC-32C of the payload                                          */
+    uint32_t reserved; /* 44: 0                                                               */
+} ivm_section_entry;   /* total: 48 bytes */
+
+/* CLUS element, 64 bytes: a contiguous range of triangles and of vertices with their own origin.
+ * World position of a vertex v of this cluster = frame.translation + origin + VPOS[v], in float64. */
+typedef struct ivm_cluster {
+    double origin[3];        /*  0: relative to the frame's translation                        */
+    uint32_t first_triangle; /* 24 */
+    uint32_t triangle_count; /* 28 */
+    uint32_t first_vertex;   /* 32 */
+    uint32_t vertex_count;   /* 36 */
+    float bounds_min[3];     /* 40: box of the cluster's vertices, in its local frame          */
+    float bounds_max[3];     /* 52 */
+} ivm_cluster;               /* total: 64 bytes */
+
+/* ORIG element, 32 bytes. */
+typedef struct ivm_frame {
+    double translation[3]; /*  0: world = translation + cluster origin + local               */
+    uint32_t origin_mode;  /* 24: IVM_ORIGIN_*                                               */
+    uint32_t reserved;     /* 28: 0                                                          */
+} ivm_frame;               /* total: 32 bytes */
+
+/* IVMR elements. M = [v0 v1 v2] has the triangle's local vertex positions as columns; the record
+ * holds the rows r_k of M^-1, so the barycentric weights of a point p are b_k = r_k . p, and the
+ * plane of the triangle is q' . p = 1 with q' = r0 + r1 + r2. Degenerate triangles: all zero. */
+typedef struct ivm_record9 {
+    float r[3][3]; /* r[k] = row k of M^-1 */
+} ivm_record9;     /* total: 36 bytes */
+
+typedef struct ivm_record12 {
+    float r[3][4]; /* r[k] = (row k of M^-1, q'_k): q' rounded once from the exact inverse */
+} ivm_record12;    /* total: 48 bytes */
+
+/* Results. One list; the enum, the names, the sentences and the rule numbers all come from it.
+ * X(name, rule in format/SPEC.md (0: not a file error), sentence) */
+#define IVM_RESULT_LIST(X)                                                                            \
+    X(IVM_OK, 0, "no error")                                                                          \
+    X(IVM_ERROR_INVALID_ARGUMENT, 0, "a required argument is null")                                 \
+    X(IVM_ERROR_MISALIGNED_BUFFER, 0, "the buffer is not 8-byte aligned")                            \
+    X(IVM_ERROR_UNSUPPORTED_PLATFORM, 0, "this reader runs on little-endian hosts only")             \
+    X(IVM_ERROR_BAD_IDENTIFIER, 1, "the file does not start with the .ivm identifier")              \
+    X(IVM_ERROR_TRUNCATED, 2, "the file is shorter than its header says (truncated)")               \
+    X(IVM_ERROR_UNSUPPORTED_VERSION, 3, "the format's major version is not 1")                      \
+    X(IVM_ERROR_HEADER_CHECKSUM, 4, "the header checksum does not match")                           \
+    X(IVM_ERROR_BAD_HEADER, 5, "a header field has a value version 1 does not allow")               \
+    X(IVM_ERROR_TRAILING_BYTES, 6, "the file is longer than its header says")                       \
+    X(IVM_ERROR_TABLE_CHECKSUM, 7, "the section table checksum does not match")                     \
+    X(IVM_ERROR_BAD_SECTION_ENTRY, 8, "a section entry has reserved bits or fields set")            \
+    X(IVM_ERROR_SECTION_SIZE, 9, "a section's size is not its count times its stride")              \
+    X(IVM_ERROR_SECTION_BOUNDS, 10, "a section lies outside the file or over the section table")    \
+    X(IVM_ERROR_SECTION_ALIGNMENT, 11, "a section's offset is not a multiple of 64")                \
+    X(IVM_ERROR_SECTION_OVERLAP, 12, "sections overlap or are not in offset order")                 \
+    X(IVM_ERROR_DUPLICATE_SECTION, 13, "a section type appears more than once")                     \
+    X(IVM_ERROR_UNKNOWN_REQUIRED_SECTION, 14, "an unknown section is flagged as required")          \
+    X(IVM_ERROR_SECTION_LAYOUT, 15, "a known section has the wrong stride or format")               \
+    X(IVM_ERROR_MISSING_SECTION, 16, "a required section is missing")                               \
+    X(IVM_ERROR_COUNT_MISMATCH, 17, "element counts of related sections disagree")                  \
+    X(IVM_ERROR_SECTION_CHECKSUM, 18, "a section's payload checksum does not match")                \
+    X(IVM_ERROR_PADDING_NOT_ZERO, 19, "bytes between sections are not zero")                        \
+    X(IVM_ERROR_BAD_FRAME, 20, "the mesh frame is not finite or has an unknown origin mode")        \
+    X(IVM_ERROR_CLUSTER_RANGE, 21, "clusters do not cover the triangles and vertices in order")     \
+    X(IVM_ERROR_INDEX_OUT_OF_RANGE, 22, "a triangle uses a vertex outside its cluster's range")     \
+    X(IVM_ERROR_NON_FINITE, 23, "a position, record or bound is NaN or infinite")                   \
+    X(IVM_ERROR_CLUSTER_BOUNDS, 24, "a vertex lies outside its cluster's bounds")                   \
+    X(IVM_ERROR_BAD_TRIANGLE_FLAGS, 25, "triangle flags are unknown or disagree with each other")   \
+    X(IVM_ERROR_DEGENERATE_RECORD, 26, "a degenerate triangle's record is not all zero")
+
+typedef enum ivm_result {
+#define IVM_X_ENUM(name, rule, text) name,
+    IVM_RESULT_LIST(IVM_X_ENUM)
+#undef IVM_X_ENUM
+    IVM_RESULT_COUNT
+} ivm_result;
+
+/* Where a problem was found. Fields that do not apply are IVM_NO_LOCATION / 0. */
+#define IVM_NO_LOCATION UINT64_MAX
+typedef struct ivm_diagnostic {
+    ivm_result result;
+    uint32_t section_type; /* the section concerned, or 0 */
+    uint64_t byte_offset;  /* offset in the file of the offending bytes, or IVM_NO_LOCATION */
+    uint64_t element;      /* element index within the section, or IVM_NO_LOCATION */
+} ivm_diagnostic;
+
+/* A section as found in the table, with a pointer to its payload (NULL when empty). */
+typedef struct ivm_section {
+    uint32_t type, flags;
+    uint64_t offset, size, count;
+    uint32_t stride, format, checksum;
+    const void* data;
+} ivm_section;
+
+/* A parsed file: views into the caller's bytes. Optional sections that are absent are NULL. */
+typedef struct ivm_file {
+    const uint8_t* bytes;
+    uint64_t size;
+    uint16_t version_major, version_minor;
+    uint32_t section_count;
+
+    uint32_t triangle_count;
+    uint32_t vertex_count;
+    uint32_t cluster_count;
+    uint32_t record_format;  /* IVM_RECORD_IVM9 or IVM_RECORD_IVM12 */
+    uint32_t record_floats;  /* 9 or 12: floats per IVMR record */
+
+    const uint32_t* indices;          /* TRIS: 3 per triangle                   */
+    const float* records;             /* IVMR: record_floats per triangle       */
+    const float* positions;           /* VPOS: 3 per vertex, cluster-local      */
+    const ivm_cluster* clusters;      /* CLUS                                   */
+    const ivm_frame* frame;           /* ORIG                                   */
+    const uint8_t* triangle_flags;    /* TFLG                                   */
+    const uint32_t* source_triangles; /* TSRC                                   */
+    const uint32_t* source_vertices;  /* VSRC, optional                         */
+    const float* normals;             /* VNRM, optional                         */
+    const float* texcoords;           /* VUV0, optional                         */
+    const float* error_bounds;        /* TERR, optional                         */
+    const uint8_t* bvh_nodes;         /* BVHN, optional, reserved               */
+    uint64_t bvh_nodes_size;
+    const char* metadata;             /* META, optional, not NUL-terminated     */
+    uint64_t metadata_size;
+} ivm_file;
+
+/* Checks for ivm_validate(); IVM_CHECK_ALL is every one. */
+enum {
+    IVM_CHECK_CHECKSUMS = 1u << 0, /* payload CRC-32C of every section, known or not */
+    IVM_CHECK_PADDING = 1u << 1,   /* bytes between and after sections are zero */
+    IVM_CHECK_FRAME = 1u << 2,     /* ORIG finite, known mode */
+    IVM_CHECK_CLUSTERS = 1u << 3,  /* ranges, indices in range, bounds */
+    IVM_CHECK_VALUES = 1u << 4,    /* finite positions, records, normals, bounds */
+    IVM_CHECK_FLAGS = 1u << 5,     /* flags known and consistent; degenerate records zero */
+    IVM_CHECK_ALL = 0x3Fu
+};
+
+/* Parses the structure of size bytes at data into *file. Reads the header and the section table only;
+ * allocates nothing. On failure *file is zeroed and, when diag is not NULL, *diag says where. */
+ivm_result ivm_parse(const void* data, size_t size, ivm_file* file, ivm_diagnostic* diag);
+
+/* Runs the data checks selected by `checks` (IVM_CHECK_*) over a parsed file, in the order of the
+ * rules in format/SPEC.md, and stops at the first failure. O(file size); allocates nothing. */
+ivm_result ivm_validate(const ivm_file* file, uint32_t checks, ivm_diagnostic* diag);
+
+/* The index-th entry of the section table (0 <= index < file->section_count). */
+ivm_result ivm_section_at(const ivm_file* file, uint32_t index, ivm_section* section);
+
+/* Finds the section of the given type; returns 1 and fills *section when present, else 0. */
+int ivm_find_section(const ivm_file* file, uint32_t type, ivm_section* section);
+
+/* Names, sentences and spec rule numbers of results; "IVM_UNKNOWN_RESULT" / 0 out of range. */
+const char* ivm_result_name(ivm_result result);
+const char* ivm_result_string(ivm_result result);
+uint32_t ivm_result_rule(ivm_result result);
+
+/* The four type characters of a section code into out[5] ("TRIS"); non-printable bytes become '?'. */
+void ivm_section_type_name(uint32_t type, char out[5]);
+
+/* CRC-32C (Castagnoli, reflected polynomial 0x82F63B78, initial value and final xor 0xFFFFFFFF) of
+ * size bytes, continuing from a previous result `crc` (pass 0 to start). */
+uint32_t ivm_crc32c(uint32_t crc, const void* data, size_t size);
+
+#ifdef __cplusplus
+} /* extern "C" */
+#endif
+
+/* Compile-time checks of the layout: the structs above must have exactly the sizes and offsets
+ * that the #defines (and so the GLSL code and format/SPEC.md) state. */
+#if defined(__cplusplus)
+#define IVM_STATIC_ASSERT(cond, msg) static_assert(cond, #msg)
+#else
+#define IVM_STATIC_ASSERT(cond, msg) typedef char ivm_static_assert_##msg[(cond) ? 1 : -1]
+#endif
+IVM_STATIC_ASSERT(sizeof(ivm_header) == IVM_HEADER_SIZE, header_size);
+IVM_STATIC_ASSERT(offsetof(ivm_header, file_size) == 16, header_file_size);
+IVM_STATIC_ASSERT(offsetof(ivm_header, table_checksum) == 44, header_table_checksum);
+IVM_STATIC_ASSERT(offsetof(ivm_header, header_checksum) == 60, header_checksum);
+IVM_STATIC_ASSERT(sizeof(ivm_section_entry) == IVM_SECTION_ENTRY_SIZE, entry_size);
+IVM_STATIC_ASSERT(offsetof(ivm_section_entry, checksum) == 40, entry_checksum);
+IVM_STATIC_ASSERT(sizeof(ivm_cluster) == IVM_CLUS_STRIDE, cluster_size);
+IVM_STATIC_ASSERT(offsetof(ivm_cluster, first_triangle) == IVM_CLUS_FIRST_TRIANGLE_OFFSET, cluster_first_triangle);
+IVM_STATIC_ASSERT(offsetof(ivm_cluster, vertex_count) == IVM_CLUS_VERTEX_COUNT_OFFSET, cluster_vertex_count);
+IVM_STATIC_ASSERT(offsetof(ivm_cluster, bounds_min) == IVM_CLUS_BOUNDS_MIN_OFFSET, cluster_bounds_min);
+IVM_STATIC_ASSERT(offsetof(ivm_cluster, bounds_max) == IVM_CLUS_BOUNDS_MAX_OFFSET, cluster_bounds_max);
+IVM_STATIC_ASSERT(sizeof(ivm_frame) == IVM_ORIG_STRIDE, frame_size);
+IVM_STATIC_ASSERT(sizeof(ivm_record9) == IVM_RECORD_IVM9_STRIDE, record9_size);
+IVM_STATIC_ASSERT(sizeof(ivm_record12) == IVM_RECORD_IVM12_STRIDE, record12_size);
+IVM_STATIC_ASSERT(sizeof(float) == 4 && sizeof(double) == 8, ieee_sizes);
+
+#endif /* IVM_GLSL */
+#endif /* IVM_H */
+
+/* ============================================================================================= */
+/* API readers can stop here. Implementation follows.                                             */
+/* ============================================================================================= */
+
+#if defined(IVM_LOADER_IMPLEMENTATION) && !defined(IVM_GLSL) && !defined(IVM_LOADER_IMPLEMENTED)
+#define IVM_LOADER_IMPLEMENTED
+
+#include <string.h>
+
+#if (defined(__GNUC__) || defined(__clang__)) && defined(__x86_64__)
+#define IVM__HAVE_SSE42_CRC 1
+#endif
+
+/* ---- results ------------------------------------------------------------------------------- */
+
+const char* ivm_result_name(ivm_result result) {
+    switch (result) {
+#define IVM_X_NAME(name, rule, text) \
+    case name: return #name;
+        IVM_RESULT_LIST(IVM_X_NAME)
+#undef IVM_X_NAME
+    default: return "IVM_UNKNOWN_RESULT";
+    }
+}
+
+const char* ivm_result_string(ivm_result result) {
+    switch (result) {
+#define IVM_X_TEXT(name, rule, text) \
+    case name: return text;
+        IVM_RESULT_LIST(IVM_X_TEXT)
+#undef IVM_X_TEXT
+    default: return "unknown result";
+    }
+}
+
+uint32_t ivm_result_rule(ivm_result result) {
+    switch (result) {
+#define IVM_X_RULE(name, rule, text) \
+    case name: return rule;
+        IVM_RESULT_LIST(IVM_X_RULE)
+#undef IVM_X_RULE
+    default: return 0;
+    }
+}
+
+void ivm_section_type_name(uint32_t type, char out[5]) {
+    int i;
+    for (i = 0; i < 4; ++i) {
+        unsigned c = (type >> (8 * i)) & 0xFFu;
+        out[i] = (c >= 0x20u && c < 0x7Fu) ? (char)c : '?';
+    }
+    out[4] = '\0';
+}
+
+/* ---- CRC-32C ------------------------------------------------------------------------------- */
+
+static const uint32_t ivm__crc32c_table[256] = {
+    0x00000000u, 0xF26B8303u, 0xE13B70F7u, 0x1350F3F4u, 0xC79A971Fu, 0x35F1141Cu, 0x26A1E7E8u, 0xD4CA64EBu,
+    0x8AD958CFu, 0x78B2DBCCu, 0x6BE22838u, 0x9989AB3Bu, 0x4D43CFD0u, 0xBF284CD3u, 0xAC78BF27u, 0x5E133C24u,
+    0x105EC76Fu, 0xE235446Cu, 0xF165B798u, 0x030E349Bu, 0xD7C45070u, 0x25AFD373u, 0x36FF2087u, 0xC494A384u,
+    0x9A879FA0u, 0x68EC1CA3u, 0x7BBCEF57u, 0x89D76C54u, 0x5D1D08BFu, 0xAF768BBCu, 0xBC267848u, 0x4E4DFB4Bu,
+    0x20BD8EDEu, 0xD2D60DDDu, 0xC186FE29u, 0x33ED7D2Au, 0xE72719C1u, 0x154C9AC2u, 0x061C6936u, 0xF477EA35u,
+    0xAA64D611u, 0x580F5512u, 0x4B5FA6E6u, 0xB93425E5u, 0x6DFE410Eu, 0x9F95C20Du, 0x8CC531F9u, 0x7EAEB2FAu,
+    0x30E349B1u, 0xC288CAB2u, 0xD1D83946u, 0x23B3BA45u, 0xF779DEAEu, 0x05125DADu, 0x1642AE59u, 0xE4292D5Au,
+    0xBA3A117Eu, 0x4851927Du, 0x5B016189u, 0xA96AE28Au, 0x7DA08661u, 0x8FCB0562u, 0x9C9BF696u, 0x6EF07595u,
+    0x417B1DBCu, 0xB3109EBFu, 0xA0406D4Bu, 0x522BEE48u, 0x86E18AA3u, 0x748A09A0u, 0x67DAFA54u, 0x95B17957u,
+    0xCBA24573u, 0x39C9C670u, 0x2A993584u, 0xD8F2B687u, 0x0C38D26Cu, 0xFE53516Fu, 0xED03A29Bu, 0x1F682198u,
+    0x5125DAD3u, 0xA34E59D0u, 0xB01EAA24u, 0x42752927u, 0x96BF4DCCu, 0x64D4CECFu, 0x77843D3Bu, 0x85EFBE38u,
+    0xDBFC821Cu, 0x2997011Fu, 0x3AC7F2EBu, 0xC8AC71E8u, 0x1C661503u, 0xEE0D9600u, 0xFD5D65F4u, 0x0F36E6F7u,
+    0x61C69362u, 0x93AD1061u, 0x80FDE395u, 0x72966096u, 0xA65C047Du, 0x5437877Eu, 0x4767748Au, 0xB50CF789u,
+    0xEB1FCBADu, 0x197448AEu, 0x0A24BB5Au, 0xF84F3859u, 0x2C855CB2u, 0xDEEEDFB1u, 0xCDBE2C45u, 0x3FD5AF46u,
+    0x7198540Du, 0x83F3D70Eu, 0x90A324FAu, 0x62C8A7F9u, 0xB602C312u, 0x44694011u, 0x5739B3E5u, 0xA55230E6u,
+    0xFB410CC2u, 0x092A8FC1u, 0x1A7A7C35u, 0xE811FF36u, 0x3CDB9BDDu, 0xCEB018DEu, 0xDDE0EB2Au, 0x2F8B6829u,
+    0x82F63B78u, 0x709DB87Bu, 0x63CD4B8Fu, 0x91A6C88Cu, 0x456CAC67u, 0xB7072F64u, 0xA457DC90u, 0x563C5F93u,
+    0x082F63B7u, 0xFA44E0B4u, 0xE9141340u, 0x1B7F9043u, 0xCFB5F4A8u, 0x3DDE77ABu, 0x2E8E845Fu, 0xDCE5075Cu,
+    0x92A8FC17u, 0x60C37F14u, 0x73938CE0u, 0x81F80FE3u, 0x55326B08u, 0xA759E80Bu, 0xB4091BFFu, 0x466298FCu,
+    0x1871A4D8u, 0xEA1A27DBu, 0xF94AD42Fu, 0x0B21572Cu, 0xDFEB33C7u, 0x2D80B0C4u, 0x3ED04330u, 0xCCBBC033u,
+    0xA24BB5A6u, 0x502036A5u, 0x4370C551u, 0xB11B4652u, 0x65D122B9u, 0x97BAA1BAu, 0x84EA524Eu, 0x7681D14Du,
+    0x2892ED69u, 0xDAF96E6Au, 0xC9A99D9Eu, 0x3BC21E9Du, 0xEF087A76u, 0x1D63F975u, 0x0E330A81u, 0xFC588982u,
+    0xB21572C9u, 0x407EF1CAu, 0x532E023Eu, 0xA145813Du, 0x758FE5D6u, 0x87E466D5u, 0x94B49521u, 0x66DF1622u,
+    0x38CC2A06u, 0xCAA7A905u, 0xD9F75AF1u, 0x2B9CD9F2u, 0xFF56BD19u, 0x0D3D3E1Au, 0x1E6DCDEEu, 0xEC064EEDu,
+    0xC38D26C4u, 0x31E6A5C7u, 0x22B65633u, 0xD0DDD530u, 0x0417B1DBu, 0xF67C32D8u, 0xE52CC12Cu, 0x1747422Fu,
+    0x49547E0Bu, 0xBB3FFD08u, 0xA86F0EFCu, 0x5A048DFFu, 0x8ECEE914u, 0x7CA56A17u, 0x6FF599E3u, 0x9D9E1AE0u,
+    0xD3D3E1ABu, 0x21B862A8u, 0x32E8915Cu, 0xC083125Fu, 0x144976B4u, 0xE622F5B7u, 0xF5720643u, 0x07198540u,
+    0x590AB964u, 0xAB613A67u, 0xB831C993u, 0x4A5A4A90u, 0x9E902E7Bu, 0x6CFBAD78u, 0x7FAB5E8Cu, 0x8DC0DD8Fu,
+    0xE330A81Au, 0x115B2B19u, 0x020BD8EDu, 0xF0605BEEu, 0x24AA3F05u, 0xD6C1BC06u, 0xC5914FF2u, 0x37FACCF1u,
+    0x69E9F0D5u, 0x9B8273D6u, 0x88D28022u, 0x7AB90321u, 0xAE7367CAu, 0x5C18E4C9u, 0x4F48173Du, 0xBD23943Eu,
+    0xF36E6F75u, 0x0105EC76u, 0x12551F82u, 0xE03E9C81u, 0x34F4F86Au, 0xC69F7B69u, 0xD5CF889Du, 0x27A40B9Eu,
+    0x79B737BAu, 0x8BDCB4B9u, 0x988C474Du, 0x6AE7C44Eu, 0xBE2DA0A5u, 0x4C4623A6u, 0x5F16D052u, 0xAD7D5351u,
+};
+
+static uint32_t ivm__crc32c_portable(uint32_t state, const uint8_t* p, size_t n) {
+    while (n--) state = ivm__crc32c_table[(state ^ *p++) & 0xFFu] ^ (state >> 8);
+    return state;
+}
+
+#ifdef IVM__HAVE_SSE42_CRC
+/* The SSE4.2 crc32 instruction computes exactly this polynomial, 8 bytes per instruction. Three
+ * independent streams would hide its 3-cycle latency; one stream already gives several GB/s. */
+__attribute__((target("sse4.2"))) static uint32_t ivm__crc32c_sse42(uint32_t state, const uint8_t* p, size_t n) {
+    uint64_t s = state;
+    while (n && ((uintptr_t)p & 7u)) {
+        s = __builtin_ia32_crc32qi((uint32_t)s, *p++);
+        --n;
+    }
+    while (n >= 32) {
+        uint64_t w0, w1, w2, w3;
+        memcpy(&w0, p, 8);
+        memcpy(&w1, p + 8, 8);
+        memcpy(&w2, p + 16, 8);
+        memcpy(&w3, p + 24, 8);
+        s = __builtin_ia32_crc32di(s, w0);
+        s = __builtin_ia32_crc32di(s, w1);
+        s = __builtin_ia32_crc32di(s, w2);
+        s = __builtin_ia32_crc32di(s, w3);
+        p += 32;
+        n -= 32;
+    }
+    while (n >= 8) {
+        uint64_t w;
+        memcpy(&w, p, 8);
+        s = __builtin_ia32_crc32di(s, w);
+        p += 8;
+        n -= 8;
+    }
+    while (n--) s = __builtin_ia32_crc32qi((uint32_t)s, *p++);
+    return (uint32_t)s;
+}
+#endif
+
+uint32_t ivm_crc32c(uint32_t crc, const void* data, size_t size) {
+    uint32_t state = crc ^ 0xFFFFFFFFu;
+    const uint8_t* p = (const uint8_t*)data;
+    if (!p || !size) return crc;
+#ifdef IVM__HAVE_SSE42_CRC
+    if (__builtin_cpu_supports("sse4.2")) return ivm__crc32c_sse42(state, p, size) ^ 0xFFFFFFFFu;
+#endif
+    return ivm__crc32c_portable(state, p, size) ^ 0xFFFFFFFFu;
+}
+
+/* ---- little-endian field access ------------------------------------------------------------ */
+
+static uint16_t ivm__u16(const uint8_t* p) {
+    uint16_t v;
+    memcpy(&v, p, 2);
+    return v;
+}
+static uint32_t ivm__u32(const uint8_t* p) {
+    uint32_t v;
+    memcpy(&v, p, 4);
+    return v;
+}
+static uint64_t ivm__u64(const uint8_t* p) {
+    uint64_t v;
+    memcpy(&v, p, 8);
+    return v;
+}
+
+static int ivm__host_is_little_endian(void) {
+    const uint16_t one = 1;
+    uint8_t first;
+    memcpy(&first, &one, 1);
+    return first == 1;
+}
+
+static ivm_result ivm__fail(ivm_diagnostic* diag, ivm_result r, uint32_t type, uint64_t offset, uint64_t element) {
+    if (diag) {
+        diag->result = r;
+        diag->section_type = type;
+        diag->byte_offset = offset;
+        diag->element = element;
+    }
+    return r;
+}
+
+/* ---- structural parse ---------------------------------------------------------------------- */
+
+/* What version 1.0 says about each known section: stride, whether it must be present, and which
+ * other section's count it must match (0: none). */
+typedef struct ivm__known_section {
+    uint32_t type;
+    uint32_t stride; /* 0: depends on format (IVMR) or free (BVHN, META) */
+    int required;
+    uint32_t count_like; /* its count must equal this section's count */
+} ivm__known_section;
+
+static const ivm__known_section ivm__known[] = {
+    {IVM_SECTION_TRIS, IVM_TRIS_STRIDE, 1, 0},
+    {IVM_SECTION_IVMR, 0, 1, IVM_SECTION_TRIS},
+    {IVM_SECTION_VPOS, IVM_VPOS_STRIDE, 1, 0},
+    {IVM_SECTION_CLUS, IVM_CLUS_STRIDE, 1, 0},
+    {IVM_SECTION_ORIG, IVM_ORIG_STRIDE, 1, 0},
+    {IVM_SECTION_TFLG, IVM_TFLG_STRIDE, 1, IVM_SECTION_TRIS},
+    {IVM_SECTION_TSRC, IVM_TSRC_STRIDE, 1, IVM_SECTION_TRIS},
+    {IVM_SECTION_VSRC, IVM_VSRC_STRIDE, 0, IVM_SECTION_VPOS},
+    {IVM_SECTION_VNRM, IVM_VNRM_STRIDE, 0, IVM_SECTION_VPOS},
+    {IVM_SECTION_VUV0, IVM_VUV0_STRIDE, 0, IVM_SECTION_VPOS},
+    {IVM_SECTION_TERR, IVM_TERR_STRIDE, 0, IVM_SECTION_TRIS},
+    {IVM_SECTION_BVHN, 0, 0, 0},
+    {IVM_SECTION_META, IVM_META_STRIDE, 0, 0},
+};
+#define IVM__KNOWN_COUNT (sizeof(ivm__known) / sizeof(ivm__known[0]))
+
+static int ivm__known_index(uint32_t type) {
+    unsigned i;
+    for (i = 0; i < IVM__KNOWN_COUNT; ++i)
+        if (ivm__known[i].type == type) return (int)i;
+    return -1;
+}
+
+static void ivm__read_entry(const uint8_t* e, ivm_section_entry* out) {
+    out->type = ivm__u32(e + 0);
+    out->flags = ivm__u32(e + 4);
+    out->offset = ivm__u64(e + 8);
+    out->size = ivm__u64(e + 16);
+    out->count = ivm__u64(e + 24);
+    out->stride = ivm__u32(e + 32);
+    out->format = ivm__u32(e + 36);
+    out->checksum = ivm__u32(e + 40);
+    out->reserved = ivm__u32(e + 44);
+}
+
+ivm_result ivm_parse(const void* data, size_t size, ivm_file* file, ivm_diagnostic* diag) {
+    static const uint8_t identifier[8] = IVM_IDENTIFIER_BYTES;
+    const uint8_t* b = (const uint8_t*)data;
+    ivm_section_entry found[IVM__KNOWN_COUNT];
+    int present[IVM__KNOWN_COUNT];
+    uint64_t file_size, table_end, prev_end;
+    uint32_t section_count, i;
+    unsigned k;
+
+    if (diag) {
+        diag->result = IVM_OK;
+        diag->section_type = 0;
+        diag->byte_offset = IVM_NO_LOCATION;
+        diag->element = IVM_NO_LOCATION;
+    }
+    if (!file) return ivm__fail(diag, IVM_ERROR_INVALID_ARGUMENT, 0, IVM_NO_LOCATION, IVM_NO_LOCATION);
+    memset(file, 0, sizeof(*file));
+    if (!b && size) return ivm__fail(diag, IVM_ERROR_INVALID_ARGUMENT, 0, IVM_NO_LOCATION, IVM_NO_LOCATION);
+    if (!ivm__host_is_little_endian())
+        return ivm__fail(diag, IVM_ERROR_UNSUPPORTED_PLATFORM, 0, IVM_NO_LOCATION, IVM_NO_LOCATION);
+    if ((uintptr_t)b & 7u) return ivm__fail(diag, IVM_ERROR_MISALIGNED_BUFFER, 0, IVM_NO_LOCATION, IVM_NO_LOCATION);
+
+    /* Rule 1: identifier; a prefix of it that stops early is a truncation (rule 2). */
+    for (k = 0; k < 8; ++k) {
+        if (k >= size) return ivm__fail(diag, IVM_ERROR_TRUNCATED, 0, size, IVM_NO_LOCATION);
+        if (b[k] != identifier[k]) return ivm__fail(diag, IVM_ERROR_BAD_IDENTIFIER, 0, k, IVM_NO_LOCATION);
+    }
+    if (size < IVM_HEADER_SIZE) return ivm__fail(diag, IVM_ERROR_TRUNCATED, 0, size, IVM_NO_LOCATION);
+
+    /* Rule 3: the version fields stay at bytes 8..11 in every version, so they are read first. */
+    if (ivm__u16(b + 8) != IVM_FORMAT_VERSION_MAJOR)
+        return ivm__fail(diag, IVM_ERROR_UNSUPPORTED_VERSION, 0, 8, IVM_NO_LOCATION);
+
+    /* Rule 4, then rule 5: every header field is trusted only after its checksum. */
+    if (ivm_crc32c(0, b, 60) != ivm__u32(b + 60))
+        return ivm__fail(diag, IVM_ERROR_HEADER_CHECKSUM, 0, 60, IVM_NO_LOCATION);
+    if (ivm__u32(b + 12) != IVM_HEADER_SIZE) return ivm__fail(diag, IVM_ERROR_BAD_HEADER, 0, 12, IVM_NO_LOCATION);
+    if (ivm__u64(b + 24) != IVM_HEADER_SIZE) return ivm__fail(diag, IVM_ERROR_BAD_HEADER, 0, 24, IVM_NO_LOCATION);
+    if (ivm__u32(b + 36) != IVM_SECTION_ENTRY_SIZE)
+        return ivm__fail(diag, IVM_ERROR_BAD_HEADER, 0, 36, IVM_NO_LOCATION);
+    if (ivm__u32(b + 40) != 0) return ivm__fail(diag, IVM_ERROR_BAD_HEADER, 0, 40, IVM_NO_LOCATION);
+    for (k = 48; k < 60; k += 4)
+        if (ivm__u32(b + k) != 0) return ivm__fail(diag, IVM_ERROR_BAD_HEADER, 0, k, IVM_NO_LOCATION);
+    section_count = ivm__u32(b + 32);
+    if (section_count > IVM_MAX_SECTIONS) return ivm__fail(diag, IVM_ERROR_BAD_HEADER, 0, 32, IVM_NO_LOCATION);
+
+    /* Rules 2 and 6: the declared size is the buffer's size, no more and no less. */
+    file_size = ivm__u64(b + 16);
+    if (file_size > size) return ivm__fail(diag, IVM_ERROR_TRUNCATED, 0, 16, IVM_NO_LOCATION);
+    if (file_size < size) return ivm__fail(diag, IVM_ERROR_TRAILING_BYTES, 0, 16, IVM_NO_LOCATION);
+    table_end = IVM_HEADER_SIZE + (uint64_t)section_count * IVM_SECTION_ENTRY_SIZE;
+    if (table_end > file_size) return ivm__fail(diag, IVM_ERROR_TRUNCATED, 0, 32, IVM_NO_LOCATION);
+
+    /* Rule 7. */
+    if (ivm_crc32c(0, b + IVM_HEADER_SIZE, (size_t)(table_end - IVM_HEADER_SIZE)) != ivm__u32(b + 44))
+        return ivm__fail(diag, IVM_ERROR_TABLE_CHECKSUM, 0, 44, IVM_NO_LOCATION);
+
+    /* Rules 8 to 15, entry by entry, in table order. */
+    memset(present, 0, sizeof(present));
+    prev_end = table_end;
+    for (i = 0; i < section_count; ++i) {
+        const uint64_t at = IVM_HEADER_SIZE + (uint64_t)i * IVM_SECTION_ENTRY_SIZE;
+        ivm_section_entry e;
+        int known;
+        ivm__read_entry(b + at, &e);
+        if ((e.flags & ~IVM_SECTION_FLAG_REQUIRED) || e.reserved)
+            return ivm__fail(diag, IVM_ERROR_BAD_SECTION_ENTRY, e.type, at + 4, i);
+        if (e.stride == 0 ? e.count != 0 && e.size != 0
+                          : (e.count > UINT64_MAX / e.stride || e.count * e.stride != e.size))
+            return ivm__fail(diag, IVM_ERROR_SECTION_SIZE, e.type, at + 16, i);
+        if (e.stride == 0 && e.size != 0) return ivm__fail(diag, IVM_ERROR_SECTION_SIZE, e.type, at + 16, i);
+        if (e.size == 0) {
+            if (e.offset != 0) return ivm__fail(diag, IVM_ERROR_SECTION_BOUNDS, e.type, at + 8, i);
+        } else {
+            if (e.offset < table_end || e.offset > file_size || e.size > file_size - e.offset)
+                return ivm__fail(diag, IVM_ERROR_SECTION_BOUNDS, e.type, at + 8, i);
+            if (e.offset % IVM_PAYLOAD_ALIGNMENT)
+                return ivm__fail(diag, IVM_ERROR_SECTION_ALIGNMENT, e.type, at + 8, i);
+            if (e.offset < prev_end) return ivm__fail(diag, IVM_ERROR_SECTION_OVERLAP, e.type, at + 8, i);
+            prev_end = e.offset + e.size;
+        }
+        /* Rule 13: no type twice. The table is at most 256 entries, so a quadratic scan is cheap. */
+        {
+            uint32_t j;
+            for (j = 0; j < i; ++j)
+                if (ivm__u32(b + IVM_HEADER_SIZE + (uint64_t)j * IVM_SECTION_ENTRY_SIZE) == e.type)
+                    return ivm__fail(diag, IVM_ERROR_DUPLICATE_SECTION, e.type, at, i);
+        }
+        known = ivm__known_index(e.type);
+        if (known < 0) {
+            if (e.flags & IVM_SECTION_FLAG_REQUIRED)
+                return ivm__fail(diag, IVM_ERROR_UNKNOWN_REQUIRED_SECTION, e.type, at, i);
+            continue; /* unknown optional sections are skipped */
+        }
+        /* Rule 15: the layout of a known section. */
+        if (e.type == IVM_SECTION_IVMR) {
+            if (!((e.format == IVM_RECORD_IVM9 && e.stride == IVM_RECORD_IVM9_STRIDE) ||
+                  (e.format == IVM_RECORD_IVM12 && e.stride == IVM_RECORD_IVM12_STRIDE)))
+                return ivm__fail(diag, IVM_ERROR_SECTION_LAYOUT, e.type, at + 32, i);
+        } else if (e.type == IVM_SECTION_BVHN) {
+            /* reserved: any stride and format, skipped by 1.0 readers except for its bounds */
+        } else if (e.stride != ivm__known[known].stride || e.format != 0) {
+            return ivm__fail(diag, IVM_ERROR_SECTION_LAYOUT, e.type, at + 32, i);
+        }
+        present[known] = 1;
+        found[known] = e;
+    }
+
+    /* Rule 16: required sections. */
+    for (k = 0; k < IVM__KNOWN_COUNT; ++k)
+        if (ivm__known[k].required && !present[k])
+            return ivm__fail(diag, IVM_ERROR_MISSING_SECTION, ivm__known[k].type, IVM_NO_LOCATION, IVM_NO_LOCATION);
+
+    /* Rule 17: counts agree; triangles, vertices and clusters fit in uint32; one frame. */
+    for (k = 0; k < IVM__KNOWN_COUNT; ++k) {
+        int other;
+        if (!present[k] || !ivm__known[k].count_like) continue;
+        other = ivm__known_index(ivm__known[k].count_like);
+        if (found[k].count != found[other].count)
+            return ivm__fail(diag, IVM_ERROR_COUNT_MISMATCH, ivm__known[k].type, IVM_NO_LOCATION, IVM_NO_LOCATION);
+    }
+    {
+        const ivm_section_entry* tris = &found[ivm__known_index(IVM_SECTION_TRIS)];
+        const ivm_section_entry* vpos = &found[ivm__known_index(IVM_SECTION_VPOS)];
+        const ivm_section_entry* clus = &found[ivm__known_index(IVM_SECTION_CLUS)];
+        const ivm_section_entry* orig = &found[ivm__known_index(IVM_SECTION_ORIG)];
+        const ivm_section_entry* ivmr = &found[ivm__known_index(IVM_SECTION_IVMR)];
+        if (tris->count > UINT32_MAX)
+            return ivm__fail(diag, IVM_ERROR_COUNT_MISMATCH, IVM_SECTION_TRIS, IVM_NO_LOCATION, IVM_NO_LOCATION);
+        if (vpos->count > UINT32_MAX)
+            return ivm__fail(diag, IVM_ERROR_COUNT_MISMATCH, IVM_SECTION_VPOS, IVM_NO_LOCATION, IVM_NO_LOCATION);
+        if (clus->count > (tris->count ? tris->count : 1u) || (tris->count > 0 && clus->count == 0))
+            return ivm__fail(diag, IVM_ERROR_COUNT_MISMATCH, IVM_SECTION_CLUS, IVM_NO_LOCATION, IVM_NO_LOCATION);
+        if (orig->count != 1)
+            return ivm__fail(diag, IVM_ERROR_COUNT_MISMATCH, IVM_SECTION_ORIG, IVM_NO_LOCATION, IVM_NO_LOCATION);
+
+        file->bytes = b;
+        file->size = file_size;
+        file->version_major = ivm__u16(b + 8);
+        file->version_minor = ivm__u16(b + 10);
+        file->section_count = section_count;
+        file->triangle_count = (uint32_t)tris->count;
+        file->vertex_count = (uint32_t)vpos->count;
+        file->cluster_count = (uint32_t)clus->count;
+        file->record_format = ivmr->format;
+        file->record_floats = ivmr->stride / 4u;
+    }
+#define IVM__VIEW(type_code, member, ctype)                                                          \
+    do {                                                                                             \
+        int idx_ = ivm__known_index(type_code);                                                      \
+        if (present[idx_] && found[idx_].size) file->member = (ctype)(const void*)(b + found[idx_].offset); \
+    } while (0)
+    IVM__VIEW(IVM_SECTION_TRIS, indices, const uint32_t*);
+    IVM__VIEW(IVM_SECTION_IVMR, records, const float*);
+    IVM__VIEW(IVM_SECTION_VPOS, positions, const float*);
+    IVM__VIEW(IVM_SECTION_CLUS, clusters, const ivm_cluster*);
+    IVM__VIEW(IVM_SECTION_ORIG, frame, const ivm_frame*);
+    IVM__VIEW(IVM_SECTION_TFLG, triangle_flags, const uint8_t*);
+    IVM__VIEW(IVM_SECTION_TSRC, source_triangles, const uint32_t*);
+    IVM__VIEW(IVM_SECTION_VSRC, source_vertices, const uint32_t*);
+    IVM__VIEW(IVM_SECTION_VNRM, normals, const float*);
+    IVM__VIEW(IVM_SECTION_VUV0, texcoords, const float*);
+    IVM__VIEW(IVM_SECTION_TERR, error_bounds, const float*);
+    IVM__VIEW(IVM_SECTION_BVHN, bvh_nodes, const uint8_t*);
+    IVM__VIEW(IVM_SECTION_META, metadata, const char*);
+#undef IVM__VIEW
+    {
+        int bvh = ivm__known_index(IVM_SECTION_BVHN), meta = ivm__known_index(IVM_SECTION_META);
+        if (present[bvh]) file->bvh_nodes_size = found[bvh].size;
+        if (present[meta]) file->metadata_size = found[meta].size;
+    }
+    return IVM_OK;
+}
+
+ivm_result ivm_section_at(const ivm_file* file, uint32_t index, ivm_section* section) {
+    ivm_section_entry e;
+    if (!file || !section || !file->bytes || index >= file->section_count) return IVM_ERROR_INVALID_ARGUMENT;
+    ivm__read_entry(file->bytes + IVM_HEADER_SIZE + (uint64_t)index * IVM_SECTION_ENTRY_SIZE, &e);
+    section->type = e.type;
+    section->flags = e.flags;
+    section->offset = e.offset;
+    section->size = e.size;
+    section->count = e.count;
+    section->stride = e.stride;
+    section->format = e.format;
+    section->checksum = e.checksum;
+    section->data = e.size ? (const void*)(file->bytes + e.offset) : NULL;
+    return IVM_OK;
+}
+
+int ivm_find_section(const ivm_file* file, uint32_t type, ivm_section* section) {
+    uint32_t i;
+    if (!file || !file->bytes) return 0;
+    for (i = 0; i < file->section_count; ++i) {
+        ivm_section s;
+        if (ivm_section_at(file, i, &s) != IVM_OK) return 0;
+        if (s.type == type) {
+            if (section) *section = s;
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* ---- data validation ----------------------------------------------------------------------- */
+
+/* Finite test on the bit pattern: immune to -ffast-math and needs no <math.h>. */
+static int ivm__finite_bits(uint32_t bits) { return (bits & 0x7F800000u) != 0x7F800000u; }
+
+static int ivm__all_finite(const float* v, uint64_t n, uint64_t* bad) {
+    uint64_t i;
+    for (i = 0; i < n; ++i) {
+        uint32_t bits;
+        memcpy(&bits, &v[i], 4);
+        if (!ivm__finite_bits(bits)) {
+            *bad = i;
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static int ivm__finite_double(double d) {
+    uint64_t bits;
+    memcpy(&bits, &d, 8);
+    return (bits & 0x7FF0000000000000ull) != 0x7FF0000000000000ull;
+}
+
+ivm_result ivm_validate(const ivm_file* file, uint32_t checks, ivm_diagnostic* diag) {
+    uint32_t i;
+    uint64_t bad;
+    ivm_section s;
+    if (diag) {
+        diag->result = IVM_OK;
+        diag->section_type = 0;
+        diag->byte_offset = IVM_NO_LOCATION;
+        diag->element = IVM_NO_LOCATION;
+    }
+    if (!file || !file->bytes) return ivm__fail(diag, IVM_ERROR_INVALID_ARGUMENT, 0, IVM_NO_LOCATION, IVM_NO_LOCATION);
+
+    /* Rules 18 and 19: payload checksums, then zero padding between, before and after payloads. */
+    if (checks & (IVM_CHECK_CHECKSUMS | IVM_CHECK_PADDING)) {
+        uint64_t cursor = IVM_HEADER_SIZE + (uint64_t)file->section_count * IVM_SECTION_ENTRY_SIZE;
+        for (i = 0; i < file->section_count; ++i) {
+            ivm_section_at(file, i, &s);
+            if ((checks & IVM_CHECK_CHECKSUMS) && ivm_crc32c(0, s.data, (size_t)s.size) != s.checksum)
+                return ivm__fail(diag, IVM_ERROR_SECTION_CHECKSUM, s.type, s.offset, i);
+            if ((checks & IVM_CHECK_PADDING) && s.size) {
+                for (; cursor < s.offset; ++cursor)
+                    if (file->bytes[cursor]) return ivm__fail(diag, IVM_ERROR_PADDING_NOT_ZERO, 0, cursor, IVM_NO_LOCATION);
+                cursor = s.offset + s.size;
+            }
+        }
+        if (checks & IVM_CHECK_PADDING)
+            for (; cursor < file->size; ++cursor)
+                if (file->bytes[cursor]) return ivm__fail(diag, IVM_ERROR_PADDING_NOT_ZERO, 0, cursor, IVM_NO_LOCATION);
+    }
+
+    /* Rule 20: the frame. */
+    if (checks & IVM_CHECK_FRAME) {
+        const ivm_frame* f = file->frame;
+        if (!ivm__finite_double(f->translation[0]) || !ivm__finite_double(f->translation[1]) ||
+            !ivm__finite_double(f->translation[2]) || f->origin_mode > IVM_ORIGIN_GLOBAL || f->reserved)
+            return ivm__fail(diag, IVM_ERROR_BAD_FRAME, IVM_SECTION_ORIG, IVM_NO_LOCATION, 0);
+    }
+
+    /* Rules 21, 22 and 24: clusters tile the triangles and vertices in order, each triangle uses only
+     * its cluster's vertices, and each cluster's box holds its vertices. After this no index can
+     * leave its array. */
+    if (checks & IVM_CHECK_CLUSTERS) {
+        uint32_t next_triangle = 0, next_vertex = 0, c;
+        const int global = file->frame->origin_mode == IVM_ORIGIN_GLOBAL;
+        for (c = 0; c < file->cluster_count; ++c) {
+            const ivm_cluster* cl = &file->clusters[c];
+            uint32_t t, v, k;
+            if (cl->first_triangle != next_triangle || cl->first_vertex != next_vertex ||
+                cl->triangle_count > file->triangle_count - next_triangle ||
+                cl->vertex_count > file->vertex_count - next_vertex)
+                return ivm__fail(diag, IVM_ERROR_CLUSTER_RANGE, IVM_SECTION_CLUS, IVM_NO_LOCATION, c);
+            for (k = 0; k < 3; ++k) {
+                if (!ivm__finite_double(cl->origin[k]) || (global && cl->origin[k] != 0.0))
+                    return ivm__fail(diag, IVM_ERROR_BAD_FRAME, IVM_SECTION_CLUS, IVM_NO_LOCATION, c);
+                if (!(cl->bounds_min[k] <= cl->bounds_max[k]) && cl->vertex_count)
+                    return ivm__fail(diag, IVM_ERROR_CLUSTER_BOUNDS, IVM_SECTION_CLUS, IVM_NO_LOCATION, c);
+            }
+            for (t = cl->first_triangle; t < cl->first_triangle + cl->triangle_count; ++t)
+                for (k = 0; k < 3; ++k) {
+                    const uint32_t idx = file->indices[3u * t + k];
+                    if (idx < cl->first_vertex || idx - cl->first_vertex >= cl->vertex_count)
+                        return ivm__fail(diag, IVM_ERROR_INDEX_OUT_OF_RANGE, IVM_SECTION_TRIS, IVM_NO_LOCATION, t);
+                }
+            for (v = cl->first_vertex; v < cl->first_vertex + cl->vertex_count; ++v)
+                for (k = 0; k < 3; ++k) {
+                    const float p = file->positions[3u * v + k];
+                    if (!(p >= cl->bounds_min[k] && p <= cl->bounds_max[k]))
+                        return ivm__fail(diag, ivm__all_finite(&p, 1, &bad) ? IVM_ERROR_CLUSTER_BOUNDS : IVM_ERROR_NON_FINITE,
+                                         IVM_SECTION_VPOS, IVM_NO_LOCATION, v);
+                }
+            next_triangle += cl->triangle_count;
+            next_vertex += cl->vertex_count;
+        }
+        if (next_triangle != file->triangle_count || next_vertex != file->vertex_count)
+            return ivm__fail(diag, IVM_ERROR_CLUSTER_RANGE, IVM_SECTION_CLUS, IVM_NO_LOCATION, file->cluster_count);
+    }
+
+    /* Rule 23: finite values. Records of degenerate triangles are zero (rule 26), so all are finite. */
+    if (checks & IVM_CHECK_VALUES) {
+        if (!ivm__all_finite(file->positions, 3ull * file->vertex_count, &bad))
+            return ivm__fail(diag, IVM_ERROR_NON_FINITE, IVM_SECTION_VPOS, IVM_NO_LOCATION, bad / 3u);
+        if (!ivm__all_finite(file->records, (uint64_t)file->record_floats * file->triangle_count, &bad))
+            return ivm__fail(diag, IVM_ERROR_NON_FINITE, IVM_SECTION_IVMR, IVM_NO_LOCATION, bad / file->record_floats);
+        if (file->normals && !ivm__all_finite(file->normals, 3ull * file->vertex_count, &bad))
+            return ivm__fail(diag, IVM_ERROR_NON_FINITE, IVM_SECTION_VNRM, IVM_NO_LOCATION, bad / 3u);
+        if (file->texcoords && !ivm__all_finite(file->texcoords, 2ull * file->vertex_count, &bad))
+            return ivm__fail(diag, IVM_ERROR_NON_FINITE, IVM_SECTION_VUV0, IVM_NO_LOCATION, bad / 2u);
+        if (file->error_bounds && !ivm__all_finite(file->error_bounds, file->triangle_count, &bad))
+            return ivm__fail(diag, IVM_ERROR_NON_FINITE, IVM_SECTION_TERR, IVM_NO_LOCATION, bad);
+    }
+
+    /* Rules 25 and 26: flags are known, DEGENERATE is set exactly when a reason is, and a degenerate
+     * triangle's record is zero so that no tracer can hit it even without reading the flags. */
+    if (checks & IVM_CHECK_FLAGS) {
+        for (i = 0; i < file->triangle_count; ++i) {
+            const uint8_t f = file->triangle_flags[i];
+            const int degenerate = (f & IVM_TRI_DEGENERATE) != 0, reason = (f & IVM_TRI_REASON_MASK) != 0;
+            if ((f & ~IVM_TRI_KNOWN_MASK) || degenerate != reason)
+                return ivm__fail(diag, IVM_ERROR_BAD_TRIANGLE_FLAGS, IVM_SECTION_TFLG, IVM_NO_LOCATION, i);
+            if (degenerate) {
+                const uint8_t* rec = (const uint8_t*)(file->records + (uint64_t)i * file->record_floats);
+                uint32_t k;
+                for (k = 0; k < file->record_floats * 4u; ++k)
+                    if (rec[k]) return ivm__fail(diag, IVM_ERROR_DEGENERATE_RECORD, IVM_SECTION_IVMR, IVM_NO_LOCATION, i);
+            }
+        }
+    }
+    return IVM_OK;
+}
+
+#endif /* IVM_LOADER_IMPLEMENTATION */

@@ -1,0 +1,21 @@
+# One GoogleTest binary; test files mirror the sources they test (writer_test.cpp tests writer.cpp).
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+file(GLOB IVM_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp ${CMAKE_CURRENT_SOURCE_DIR}/support/*.cpp)
+add_executable(ivm_tests ${IVM_TEST_SOURCES})
+target_include_directories(ivm_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(ivm_tests PRIVATE ivm_core ivm_tracer GTest::gtest GTest::gtest_main)
+target_compile_definitions(ivm_tests PRIVATE
+  IVM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  IVM_SHARED_MESHES_DIR="${PROJECT_SOURCE_DIR}/../shared/meshes"
+  IVM_BINARY="$<TARGET_FILE:ivm>")
+add_dependencies(ivm_tests ivm)
+gtest_discover_tests(ivm_tests DISCOVERY_TIMEOUT 60)
+
+# Further test groups (each directory owns its CMakeLists.txt).
+foreach(dir compile fuzz consumer)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()

@@ -1,0 +1,33 @@
+# ivm_core: importers, the converter's stages and the writer (everything but the command line).
+# ivm_tracer: the reference CPU tracer over a parsed file.
+# ivm: the command, one cmd_*.cpp per subcommand.
+find_package(OpenMesh REQUIRED)
+find_package(CGAL REQUIRED)
+find_package(TBB REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(PNG REQUIRED)
+find_package(Threads REQUIRED)
+
+file(GLOB IVM_CORE_SOURCES CONFIGURE_DEPENDS
+  ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/import/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/stages/*.cpp)
+list(FILTER IVM_CORE_SOURCES EXCLUDE REGEX "/(main|cmd_[a-z_]+)\\.cpp$")
+add_library(ivm_core STATIC ${IVM_CORE_SOURCES})
+target_include_directories(ivm_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(ivm_core PUBLIC ivm::loader nlohmann_json::nlohmann_json TBB::tbb Threads::Threads
+  PRIVATE OpenMeshCore CGAL::CGAL)
+target_compile_definitions(ivm_core PUBLIC IVM_TOOL_VERSION="${PROJECT_VERSION}")
+target_compile_options(ivm_core PRIVATE -Wall -Wextra)
+
+file(GLOB IVM_TRACER_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tracer/*.cpp)
+add_library(ivm_tracer STATIC ${IVM_TRACER_SOURCES})
+target_include_directories(ivm_tracer PUBLIC ${PROJECT_SOURCE_DIR}/tracer)
+target_link_libraries(ivm_tracer PUBLIC ivm::loader ivm_core PRIVATE PNG::PNG)
+target_compile_options(ivm_tracer PRIVATE -Wall -Wextra)
+
+file(GLOB IVM_CMD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cpp)
+add_executable(ivm ${IVM_CMD_SOURCES})
+target_link_libraries(ivm PRIVATE ivm_core ivm_tracer CLI11::CLI11)
+target_compile_options(ivm PRIVATE -Wall -Wextra)

@@ -1,0 +1,164 @@
+#include "writer.h"
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "ivm.h"
+
+namespace ivm {
+namespace {
+
+struct PendingSection {
+    uint32_t type;
+    uint32_t flags;
+    uint32_t stride;
+    uint32_t format;
+    uint64_t count;
+    const void* data;
+};
+
+template <typename T>
+PendingSection section(uint32_t type, bool required, uint32_t stride, uint32_t format, const std::vector<T>& v,
+                       size_t elements_per_item = 1) {
+    return PendingSection{type, required ? IVM_SECTION_FLAG_REQUIRED : 0u, stride, format,
+                          static_cast<uint64_t>(v.size() / elements_per_item), v.empty() ? nullptr : v.data()};
+}
+
+uint64_t alignUp(uint64_t v) { return (v + IVM_PAYLOAD_ALIGNMENT - 1) / IVM_PAYLOAD_ALIGNMENT * IVM_PAYLOAD_ALIGNMENT; }
+
+// Fields are written with memcpy at explicit offsets, never by dumping a struct: the layout is the
+// one in loader/ivm.h, and the static asserts there tie these offsets to it.
+void put32(std::vector<uint8_t>& b, size_t at, uint32_t v) { std::memcpy(&b[at], &v, 4); }
+void put64(std::vector<uint8_t>& b, size_t at, uint64_t v) { std::memcpy(&b[at], &v, 8); }
+void put16(std::vector<uint8_t>& b, size_t at, uint16_t v) { std::memcpy(&b[at], &v, 2); }
+
+}  // namespace
+
+std::vector<uint8_t> serializeIvm(const PreparedMesh& m, std::string* error) {
+    const std::vector<ivm_frame> frame{m.frame};
+    // Fixed order: small tables first, then the arrays a tracer reads, then the rest.
+    std::vector<PendingSection> sections = {
+        section(IVM_SECTION_ORIG, true, IVM_ORIG_STRIDE, 0, frame),
+        section(IVM_SECTION_CLUS, true, IVM_CLUS_STRIDE, 0, m.clusters),
+        section(IVM_SECTION_IVMR, true, m.recordFloats() * 4u, m.record_format, m.records, m.recordFloats()),
+        section(IVM_SECTION_TRIS, true, IVM_TRIS_STRIDE, 0, m.indices, 3),
+        section(IVM_SECTION_VPOS, true, IVM_VPOS_STRIDE, 0, m.positions, 3),
+        section(IVM_SECTION_TFLG, true, IVM_TFLG_STRIDE, 0, m.triangle_flags),
+        section(IVM_SECTION_TSRC, true, IVM_TSRC_STRIDE, 0, m.source_triangles),
+    };
+    if (!m.source_vertices.empty()) sections.push_back(section(IVM_SECTION_VSRC, false, IVM_VSRC_STRIDE, 0, m.source_vertices));
+    if (!m.normals.empty()) sections.push_back(section(IVM_SECTION_VNRM, false, IVM_VNRM_STRIDE, 0, m.normals, 3));
+    if (!m.texcoords.empty()) sections.push_back(section(IVM_SECTION_VUV0, false, IVM_VUV0_STRIDE, 0, m.texcoords, 2));
+    if (!m.error_bounds.empty()) sections.push_back(section(IVM_SECTION_TERR, false, IVM_TERR_STRIDE, 0, m.error_bounds));
+    if (!m.metadata_json.empty()) {
+        sections.push_back(PendingSection{IVM_SECTION_META, 0u, IVM_META_STRIDE, 0u, m.metadata_json.size(),
+                                          m.metadata_json.data()});
+    }
+
+    const uint64_t table_end = IVM_HEADER_SIZE + sections.size() * uint64_t{IVM_SECTION_ENTRY_SIZE};
+    std::vector<uint64_t> offsets(sections.size());
+    uint64_t cursor = table_end;
+    for (size_t i = 0; i < sections.size(); ++i) {
+        const uint64_t size = sections[i].count * sections[i].stride;
+        offsets[i] = size ? alignUp(cursor) : 0;
+        if (size) cursor = offsets[i] + size;
+    }
+    const uint64_t file_size = cursor;
+
+    std::vector<uint8_t> b(file_size, 0);  // zero padding everywhere
+    for (size_t i = 0; i < sections.size(); ++i) {
+        const PendingSection& s = sections[i];
+        const uint64_t size = s.count * s.stride;
+        const size_t at = IVM_HEADER_SIZE + i * IVM_SECTION_ENTRY_SIZE;
+        if (size) std::memcpy(&b[offsets[i]], s.data, size);
+        put32(b, at + 0, s.type);
+        put32(b, at + 4, s.flags);
+        put64(b, at + 8, offsets[i]);
+        put64(b, at + 16, size);
+        put64(b, at + 24, s.count);
+        put32(b, at + 32, s.stride);
+        put32(b, at + 36, s.format);
+        put32(b, at + 40, size ? ivm_crc32c(0, &b[offsets[i]], size) : 0u);
+        put32(b, at + 44, 0);
+    }
+    static const uint8_t identifier[8] = IVM_IDENTIFIER_BYTES;
+    std::memcpy(&b[0], identifier, 8);
+    put16(b, 8, IVM_FORMAT_VERSION_MAJOR);
+    put16(b, 10, IVM_FORMAT_VERSION_MINOR);
+    put32(b, 12, IVM_HEADER_SIZE);
+    put64(b, 16, file_size);
+    put64(b, 24, IVM_HEADER_SIZE);
+    put32(b, 32, static_cast<uint32_t>(sections.size()));
+    put32(b, 36, IVM_SECTION_ENTRY_SIZE);
+    put32(b, 40, 0);
+    put32(b, 44, ivm_crc32c(0, &b[IVM_HEADER_SIZE], table_end - IVM_HEADER_SIZE));
+    put32(b, 60, ivm_crc32c(0, &b[0], 60));
+
+    // The writer trusts nothing it made: parse and validate the bytes with the reader users will run.
+    ivm_file file;
+    ivm_diagnostic diag;
+    ivm_result r = ivm_parse(b.data(), b.size(), &file, &diag);
+    if (r == IVM_OK) r = ivm_validate(&file, IVM_CHECK_ALL, &diag);
+    if (r != IVM_OK) {
+        if (error) {
+            char type[5];
+            ivm_section_type_name(diag.section_type, type);
+            *error = std::string("writer produced an invalid file: ") + ivm_result_string(r) + " (" +
+                     ivm_result_name(r) + ", rule " + std::to_string(ivm_result_rule(r)) + ", section " + type +
+                     (diag.element != IVM_NO_LOCATION ? ", element " + std::to_string(diag.element) : std::string()) +
+                     ")";
+        }
+        return {};
+    }
+    return b;
+}
+
+WriteStatus writeFileAtomic(const std::string& path, const std::vector<uint8_t>& bytes, bool overwrite,
+                            std::string* error) {
+    auto fail = [&](WriteStatus s, const std::string& why) {
+        if (error) *error = why;
+        return s;
+    };
+    struct stat st;
+    if (!overwrite && ::stat(path.c_str(), &st) == 0)
+        return fail(WriteStatus::kExists, "output exists (use --force to overwrite)");
+
+    // The temporary lives in the same directory so that rename() is atomic; its name is unique per
+    // process and target, so parallel jobs never share one.
+    std::string tmp = path + ".tmp-" + std::to_string(::getpid());
+    const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd < 0) return fail(WriteStatus::kCannotWrite, std::string("cannot create output (") + std::strerror(errno) + ")");
+    size_t done = 0;
+    while (done < bytes.size()) {
+        const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+        if (n < 0) {
+            if (errno == EINTR) continue;
+            const std::string why = std::strerror(errno);
+            ::close(fd);
+            ::unlink(tmp.c_str());
+            return fail(WriteStatus::kCannotWrite, "cannot write output (" + why + ")");
+        }
+        done += static_cast<size_t>(n);
+    }
+    if (::fsync(fd) != 0 || ::close(fd) != 0) {
+        const std::string why = std::strerror(errno);
+        ::unlink(tmp.c_str());
+        return fail(WriteStatus::kCannotWrite, "cannot flush output (" + why + ")");
+    }
+    if (!overwrite && ::stat(path.c_str(), &st) == 0) {  // appeared meanwhile
+        ::unlink(tmp.c_str());
+        return fail(WriteStatus::kExists, "output exists (use --force to overwrite)");
+    }
+    if (::rename(tmp.c_str(), path.c_str()) != 0) {
+        const std::string why = std::strerror(errno);
+        ::unlink(tmp.c_str());
+        return fail(WriteStatus::kCannotWrite, "cannot rename output into place (" + why + ")");
+    }
+    return WriteStatus::kOk;
+}
+
+}  // namespace ivm
