@@ -26,6 +26,7 @@ endif()
 # operation is written out explicitly (std::fma) where it is wanted.
 add_compile_options($<$<COMPILE_LANGUAGE:C,CXX>:-ffp-contract=off>)
 
+include(GNUInstallDirs)
 add_subdirectory(loader)
 if(IVM_BUILD_TOOL)
   add_subdirectory(tool)

@@ -1,0 +1,16 @@
+# Script mode: install, configure and build the consumer, run it.
+file(REMOVE_RECURSE ${SCRATCH_DIR})
+set(prefix ${SCRATCH_DIR}/prefix)
+function(run)
+  execute_process(COMMAND ${ARGV} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+  if(NOT rc EQUAL 0)
+    message(FATAL_ERROR "failed (${rc}): ${ARGV}\n${out}\n${err}")
+  endif()
+endfunction()
+run(${CMAKE_COMMAND} --install ${IVM_BINARY_DIR} --prefix ${prefix})
+foreach(mode cmake pkgconfig)
+  run(${CMAKE_COMMAND} -S ${CONSUMER_SOURCE_DIR} -B ${SCRATCH_DIR}/build-${mode} -DMODE=${mode}
+      -DCMAKE_PREFIX_PATH=${prefix})
+  run(${CMAKE_COMMAND} --build ${SCRATCH_DIR}/build-${mode})
+  run(${SCRATCH_DIR}/build-${mode}/consumer ${EXAMPLE_FILE})
+endforeach()

@@ -1,0 +1,175 @@
+// ivm inspect: what is in a file — version, sections, counts, bounds, the origin frame.
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cinttypes>
+#include <cmath>
+#include <cstdio>
+#include <vector>
+
+#include "commands.h"
+#include "diagnostics.h"
+#include "exit_codes.h"
+#include "open_ivm.h"
+
+namespace ivm {
+namespace {
+
+struct Summary {
+    double world_min[3] = {INFINITY, INFINITY, INFINITY}, world_max[3] = {-INFINITY, -INFINITY, -INFINITY};
+    uint64_t degenerate = 0, zero_area = 0, repeated_index = 0, non_finite = 0, unrepresentable = 0,
+             ill_conditioned = 0;
+    uint32_t cluster_min = 0, cluster_median = 0, cluster_max = 0;
+    double origin_distance_max = 0;  // farthest cluster origin from the frame's translation
+};
+
+Summary summarize(const ivm_file& f) {
+    Summary s;
+    std::vector<uint32_t> sizes;
+    sizes.reserve(f.cluster_count);
+    for (uint32_t c = 0; c < f.cluster_count; ++c) {
+        const ivm_cluster& cl = f.clusters[c];
+        sizes.push_back(cl.triangle_count);
+        double d2 = 0;
+        for (int k = 0; k < 3; ++k) {
+            d2 += cl.origin[k] * cl.origin[k];
+            if (!cl.vertex_count) continue;
+            const double t = f.frame->translation[k] + cl.origin[k];
+            s.world_min[k] = std::min(s.world_min[k], t + cl.bounds_min[k]);
+            s.world_max[k] = std::max(s.world_max[k], t + cl.bounds_max[k]);
+        }
+        s.origin_distance_max = std::max(s.origin_distance_max, std::sqrt(d2));
+    }
+    if (!sizes.empty()) {
+        std::sort(sizes.begin(), sizes.end());
+        s.cluster_min = sizes.front();
+        s.cluster_median = sizes[sizes.size() / 2];
+        s.cluster_max = sizes.back();
+    }
+    for (uint32_t t = 0; t < f.triangle_count; ++t) {
+        const uint8_t fl = f.triangle_flags[t];
+        s.degenerate += (fl & IVM_TRI_DEGENERATE) != 0;
+        s.zero_area += (fl & IVM_TRI_ZERO_AREA) != 0;
+        s.repeated_index += (fl & IVM_TRI_REPEATED_INDEX) != 0;
+        s.non_finite += (fl & IVM_TRI_NON_FINITE) != 0;
+        s.unrepresentable += (fl & IVM_TRI_UNREPRESENTABLE) != 0;
+        s.ill_conditioned += (fl & IVM_TRI_ILL_CONDITIONED) != 0;
+    }
+    return s;
+}
+
+const char* recordName(uint32_t format) { return format == IVM_RECORD_IVM9 ? "IVM9" : "IVM12"; }
+const char* originModeName(uint32_t mode) { return mode == IVM_ORIGIN_GLOBAL ? "global" : "local"; }
+
+nlohmann::json toJson(const std::string& path, const ivm_file& f, const Summary& s) {
+    using nlohmann::json;
+    json sections = json::array();
+    for (uint32_t i = 0; i < f.section_count; ++i) {
+        ivm_section sec;
+        ivm_section_at(&f, i, &sec);
+        char type[5];
+        ivm_section_type_name(sec.type, type);
+        sections.push_back({{"type", type},
+                            {"required", (sec.flags & IVM_SECTION_FLAG_REQUIRED) != 0},
+                            {"offset", sec.offset},
+                            {"size", sec.size},
+                            {"count", sec.count},
+                            {"stride", sec.stride},
+                            {"format", sec.format},
+                            {"checksum", sec.checksum}});
+    }
+    json doc = {
+        {"generator", std::string("ivm ") + IVM_TOOL_VERSION},
+        {"schema_version", 1},
+        {"file", path},
+        {"size", f.size},
+        {"format_version", std::to_string(f.version_major) + "." + std::to_string(f.version_minor)},
+        {"record_format", recordName(f.record_format)},
+        {"triangles", f.triangle_count},
+        {"vertices", f.vertex_count},
+        {"clusters", f.cluster_count},
+        {"frame",
+         {{"translation", {f.frame->translation[0], f.frame->translation[1], f.frame->translation[2]}},
+          {"origin_mode", originModeName(f.frame->origin_mode)},
+          {"cluster_triangles", {{"min", s.cluster_min}, {"median", s.cluster_median}, {"max", s.cluster_max}}},
+          {"max_origin_offset", s.origin_distance_max}}},
+        {"triangle_flags",
+         {{"degenerate", s.degenerate},
+          {"zero_area", s.zero_area},
+          {"repeated_index", s.repeated_index},
+          {"non_finite", s.non_finite},
+          {"unrepresentable", s.unrepresentable},
+          {"ill_conditioned", s.ill_conditioned}}},
+        {"sections", sections},
+    };
+    if (f.vertex_count) {
+        doc["bounds"] = {{"min", {s.world_min[0], s.world_min[1], s.world_min[2]}},
+                         {"max", {s.world_max[0], s.world_max[1], s.world_max[2]}}};
+    }
+    if (f.metadata) {
+        json meta = json::parse(f.metadata, f.metadata + f.metadata_size, nullptr, false);
+        doc["metadata"] = meta.is_discarded() ? json(std::string(f.metadata, f.metadata_size)) : meta;
+    }
+    return doc;
+}
+
+void printHuman(const std::string& path, const ivm_file& f, const Summary& s) {
+    std::printf("%s: .ivm format %u.%u, %" PRIu64 " bytes\n", path.c_str(), f.version_major, f.version_minor, f.size);
+    std::printf("  triangles   %u (%s records, %" PRIu64 " degenerate)\n", f.triangle_count, recordName(f.record_format),
+                s.degenerate);
+    std::printf("  vertices    %u (cluster-local)\n", f.vertex_count);
+    std::printf("  clusters    %u (triangles per cluster: min %u, median %u, max %u)\n", f.cluster_count,
+                s.cluster_min, s.cluster_median, s.cluster_max);
+    std::printf("  frame       %s origins, translation (%.17g, %.17g, %.17g), farthest cluster origin %.6g\n",
+                originModeName(f.frame->origin_mode), f.frame->translation[0], f.frame->translation[1],
+                f.frame->translation[2], s.origin_distance_max);
+    if (f.vertex_count)
+        std::printf("  bounds      (%.9g, %.9g, %.9g) .. (%.9g, %.9g, %.9g)\n", s.world_min[0], s.world_min[1],
+                    s.world_min[2], s.world_max[0], s.world_max[1], s.world_max[2]);
+    if (s.degenerate)
+        std::printf("  degenerate  %" PRIu64 " zero-area, %" PRIu64 " repeated-index, %" PRIu64 " non-finite, %" PRIu64
+                    " unrepresentable\n",
+                    s.zero_area, s.repeated_index, s.non_finite, s.unrepresentable);
+    std::printf("  sections\n    %-5s %-3s %12s %12s %10s %6s %6s %10s\n", "type", "req", "offset", "size", "count",
+                "stride", "format", "crc32c");
+    for (uint32_t i = 0; i < f.section_count; ++i) {
+        ivm_section sec;
+        ivm_section_at(&f, i, &sec);
+        char type[5];
+        ivm_section_type_name(sec.type, type);
+        std::printf("    %-5s %-3s %12" PRIu64 " %12" PRIu64 " %10" PRIu64 " %6u %6u   %08x\n", type,
+                    (sec.flags & IVM_SECTION_FLAG_REQUIRED) ? "yes" : "no", sec.offset, sec.size, sec.count,
+                    sec.stride, sec.format, sec.checksum);
+    }
+}
+
+}  // namespace
+
+CLI::App* addInspectCommand(CLI::App& app, int* exit_code) {
+    CLI::App* cmd = app.add_subcommand("inspect", "Show a file's version, sections, counts, bounds and origin frame.");
+    cmd->footer("Example: ivm inspect bunny.ivm --json\nThe file is parsed (structure only); run 'ivm check' to validate its data.");
+    auto path = std::make_shared<std::string>();
+    auto json_out = std::make_shared<bool>(false);
+    cmd->add_option("file", *path, "The .ivm file")->required();
+    cmd->add_flag("--json", *json_out, "Print one JSON document on stdout instead of a table (default: off)");
+    cmd->callback([=]() {
+        OpenedIvm opened;
+        Finding finding;
+        std::string io_error;
+        if (!openIvm(*path, 0, &opened, &finding, &io_error)) {
+            reportError(*path, io_error.empty() ? formatFinding(finding) : io_error);
+            *exit_code = kExitFailed;
+            return;
+        }
+        const Summary s = summarize(opened.file);
+        if (*json_out)
+            std::printf("%s\n", toJson(*path, opened.file, s).dump(2).c_str());
+        else
+            printHuman(*path, opened.file, s);
+        *exit_code = kExitOk;
+    });
+    return cmd;
+}
+
+}  // namespace ivm
