@@ -40,3 +40,4 @@ if(IVM_BUILD_BENCH AND IVM_BUILD_TOOL)
 endif()
 
 include(cmake/Packaging.cmake)
+include(cmake/IvmConvert.cmake)

@@ -7,7 +7,8 @@ include(CMakePackageConfigHelpers)
 install(FILES ${PROJECT_SOURCE_DIR}/loader/ivm.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(TARGETS ivm_loader EXPORT ivmTargets)
 if(TARGET ivm)
-  install(TARGETS ivm RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  # Exported too, as ivm::ivm, so that ivm_convert_meshes() works from an installed package.
+  install(TARGETS ivm EXPORT ivmTargets RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
 
 set(IVM_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/ivm)
@@ -17,7 +18,7 @@ configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/ivmConfig.cmake.in
 write_basic_package_version_file(${PROJECT_BINARY_DIR}/ivmConfigVersion.cmake COMPATIBILITY SameMajorVersion
   ARCH_INDEPENDENT)
 install(FILES ${PROJECT_BINARY_DIR}/ivmConfig.cmake ${PROJECT_BINARY_DIR}/ivmConfigVersion.cmake
-  DESTINATION ${IVM_CMAKE_DIR})
+  ${PROJECT_SOURCE_DIR}/cmake/IvmConvert.cmake DESTINATION ${IVM_CMAKE_DIR})
 
 configure_file(${PROJECT_SOURCE_DIR}/cmake/ivm.pc.in ${PROJECT_BINARY_DIR}/ivm.pc @ONLY)
 install(FILES ${PROJECT_BINARY_DIR}/ivm.pc DESTINATION ${CMAKE_INSTALL_DATADIR}/pkgconfig)

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "deep_check.h"
 #include "diagnostics.h"
 #include "exit_codes.h"
 #include "open_ivm.h"
@@ -24,7 +25,7 @@ struct FileReport {
     }
 };
 
-FileReport checkFile(const std::string& path) {
+FileReport checkFile(const std::string& path, bool deep) {
     FileReport report{path, {}};
     OpenedIvm opened;
     Finding finding;
@@ -34,7 +35,9 @@ FileReport checkFile(const std::string& path) {
             finding = Finding{"IVM_IO_ERROR", "error", io_error, "/", 0};
         }
         report.findings.push_back(finding);
+        return report;
     }
+    if (deep) report.findings = deepCheck(opened.file);
     return report;
 }
 
@@ -77,12 +80,16 @@ CLI::App* addCheckCommand(CLI::App& app, int* exit_code) {
         "Each problem is printed as 'ivm: error: PATH: what (CODE, rule N, at LOCATION)'; rules are in format/SPEC.md.");
     auto paths = std::make_shared<std::vector<std::string>>();
     auto json_out = std::make_shared<bool>(false);
+    auto quick = std::make_shared<bool>(false);
     cmd->add_option("files", *paths, "The .ivm files")->required();
+    cmd->add_flag("--quick", *quick,
+                  "Only the loader's rules (structure, checksums, ranges); skip the exact plane test, the\n"
+                  "inverse-accuracy test and the flag test (default: all checks)");
     cmd->add_flag("--json", *json_out, "Print one JSON report on stdout (default: off)");
     cmd->callback([=]() {
         std::vector<FileReport> reports;
         for (const std::string& p : *paths) {
-            reports.push_back(checkFile(p));
+            reports.push_back(checkFile(p, !*quick));
             for (const Finding& f : reports.back().findings)
                 report(f.severity == "error" ? Severity::kError : Severity::kWarning, p, formatFinding(f));
         }

@@ -8,6 +8,8 @@ if(MODE STREQUAL "pkgconfig")
 else()
   find_package(ivm 0.1 CONFIG REQUIRED)
   set(ivm_target ivm::loader)
+  # The asset-pipeline function: the sample is converted at build time by the installed ivm.
+  ivm_convert_meshes(consumer_meshes MESHES ${SAMPLE_MESH} OUTPUT_DIR ${CMAKE_BINARY_DIR}/meshes)
 endif()
 add_executable(consumer consumer.c)
 set_target_properties(consumer PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)

@@ -1,0 +1,144 @@
+// The ivm command as a user meets it: exit codes, messages, JSON documents, batches, no partial files.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include "support/run_command.h"
+
+namespace fs = std::filesystem;
+using ivm::test::ivmBinary;
+using ivm::test::runCommand;
+using ivm::test::scratchDirectory;
+
+namespace {
+
+std::vector<uint8_t> readBytes(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::vector<uint8_t>(std::istreambuf_iterator<char>(in), {});
+}
+void writeBytes(const std::string& path, const std::vector<uint8_t>& b) {
+    std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(b.data()), b.size());
+}
+
+const std::string kSample = std::string(IVM_SOURCE_DIR) + "/samples/knot.obj";
+
+// The sample converted once for the whole file.
+class Cli : public ::testing::Test {
+protected:
+    static void SetUpTestSuite() {
+        dir_ = scratchDirectory("cli");
+        knot_ = dir_ + "/knot.ivm";
+        const auto r = runCommand({ivmBinary(), "convert", kSample, "-o", knot_});
+        ASSERT_EQ(r.exit_code, 0) << r.err;
+    }
+    static void TearDownTestSuite() { fs::remove_all(dir_); }
+    static std::string dir_, knot_;
+};
+std::string Cli::dir_, Cli::knot_;
+
+TEST_F(Cli, VersionNamesToolAndFormat) {
+    const auto r = runCommand({ivmBinary(), "--version"});
+    EXPECT_EQ(r.exit_code, 0);
+    EXPECT_NE(r.out.find("ivm 0.1.0"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("format 1.0"), std::string::npos) << r.out;
+}
+
+TEST_F(Cli, UsageErrorsExitTwo) {
+    EXPECT_EQ(runCommand({ivmBinary()}).exit_code, 2);
+    EXPECT_EQ(runCommand({ivmBinary(), "check"}).exit_code, 2);
+    const auto r = runCommand({ivmBinary(), "check", knot_, "--no-such-option"});
+    EXPECT_EQ(r.exit_code, 2);
+    EXPECT_NE(r.err.find("ivm: error:"), std::string::npos) << r.err;
+    EXPECT_EQ(runCommand({ivmBinary(), "help", "no-such-command"}).exit_code, 2);
+}
+
+TEST_F(Cli, HelpStatesDefaultsAndExitCodes) {
+    const auto r = runCommand({ivmBinary(), "help", "convert"});
+    EXPECT_EQ(r.exit_code, 0);
+    EXPECT_NE(r.out.find("default: local"), std::string::npos) << r.out;
+    const auto top = runCommand({ivmBinary(), "--help"});
+    EXPECT_NE(top.out.find("Exit codes"), std::string::npos) << top.out;
+}
+
+TEST_F(Cli, CheckAcceptsConvertedSample) {
+    const auto r = runCommand({ivmBinary(), "check", knot_});
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NE(r.out.find("valid"), std::string::npos);
+    EXPECT_TRUE(r.err.empty()) << r.err;
+}
+
+TEST_F(Cli, InspectJsonHasTheDocumentedKeys) {
+    const auto r = runCommand({ivmBinary(), "inspect", knot_, "--json"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const auto doc = nlohmann::json::parse(r.out);
+    for (const char* key : {"format_version", "triangles", "vertices", "clusters", "sections", "generator"})
+        EXPECT_TRUE(doc.contains(key)) << key;
+    EXPECT_EQ(doc["format_version"], "1.0");
+    EXPECT_EQ(doc["triangles"], 9600);  // 4,800 quads
+    EXPECT_GT(doc["clusters"].get<int>(), 1);
+    EXPECT_EQ(doc["frame"]["origin_mode"], "local");
+}
+
+TEST_F(Cli, CheckNamesFileRuleAndCode) {
+    std::vector<uint8_t> bytes = readBytes(knot_);
+    const std::string bad = dir_ + "/truncated.ivm";
+    bytes.resize(bytes.size() - 1);
+    writeBytes(bad, bytes);
+    const auto r = runCommand({ivmBinary(), "check", knot_, bad});
+    EXPECT_EQ(r.exit_code, 1);
+    EXPECT_NE(r.err.find("ivm: error: " + bad + ": "), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("IVM_ERROR_TRUNCATED, rule 2"), std::string::npos) << r.err;
+
+    const auto j = runCommand({ivmBinary(), "check", knot_, bad, "--json"});
+    EXPECT_EQ(j.exit_code, 1);
+    const auto doc = nlohmann::json::parse(j.out);
+    ASSERT_EQ(doc["files"].size(), 2u);
+    EXPECT_TRUE(doc["files"][0]["valid"]);
+    EXPECT_FALSE(doc["files"][1]["valid"]);
+    EXPECT_EQ(doc["files"][1]["issues"]["messages"][0]["code"], "IVM_ERROR_TRUNCATED");
+    EXPECT_EQ(doc["files"][1]["issues"]["messages"][0]["severity"], "error");
+    EXPECT_EQ(doc["summary"]["invalid"], 1);
+}
+
+TEST_F(Cli, CheckReportsUnreadableInputs) {
+    const auto missing = runCommand({ivmBinary(), "check", dir_ + "/nope.ivm"});
+    EXPECT_EQ(missing.exit_code, 1);
+    EXPECT_NE(missing.err.find("cannot open"), std::string::npos) << missing.err;
+    const auto directory = runCommand({ivmBinary(), "check", dir_});
+    EXPECT_EQ(directory.exit_code, 1);
+    const std::string empty = dir_ + "/empty.ivm";
+    writeBytes(empty, {});
+    EXPECT_EQ(runCommand({ivmBinary(), "check", empty}).exit_code, 1);
+}
+
+// Whatever bytes it is given, check never crashes: truncations and random mutations of a real file.
+TEST_F(Cli, CheckSurvivesTruncationsAndMutations) {
+    const std::vector<uint8_t> bytes = readBytes(knot_);
+    std::mt19937 rng(2026);
+    const std::string path = dir_ + "/mutant.ivm";
+    int rejected = 0;
+    for (int i = 0; i < 150; ++i) {
+        std::vector<uint8_t> m = bytes;
+        if (i % 3 == 0) {
+            m.resize(std::uniform_int_distribution<size_t>(0, bytes.size() - 1)(rng));
+        } else {
+            const int edits = 1 + i % 4;
+            for (int e = 0; e < edits; ++e) {
+                // Half of the edits hit the header and table, where structure lives.
+                const size_t limit = (e % 2) ? 64 + 48 * 16 : m.size();
+                m[std::uniform_int_distribution<size_t>(0, std::min(limit, m.size()) - 1)(rng)] ^=
+                    static_cast<uint8_t>(1u << (rng() % 8));
+            }
+        }
+        writeBytes(path, m);
+        const auto r = runCommand({ivmBinary(), "check", path});
+        ASSERT_TRUE(r.exit_code == 0 || r.exit_code == 1) << "exit " << r.exit_code << " on mutant " << i;
+        rejected += r.exit_code == 1;
+    }
+    EXPECT_EQ(rejected, 150);  // every truncation and every bit flip is caught by a checksum or a rule
+}
+
+}  // namespace
