@@ -8,6 +8,8 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(PNG REQUIRED)
 find_package(Threads REQUIRED)
+find_package(draco REQUIRED)
+find_package(TinyGLTF REQUIRED)
 
 file(GLOB IVM_CORE_SOURCES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp
@@ -17,7 +19,7 @@ list(FILTER IVM_CORE_SOURCES EXCLUDE REGEX "/(main|cmd_[a-z_]+)\\.cpp$")
 add_library(ivm_core STATIC ${IVM_CORE_SOURCES})
 target_include_directories(ivm_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ivm_core PUBLIC ivm::loader nlohmann_json::nlohmann_json TBB::tbb Threads::Threads
-  PRIVATE OpenMeshCore CGAL::CGAL)
+  PRIVATE OpenMeshCore CGAL::CGAL draco::draco TinyGLTF::TinyGLTF)
 target_compile_definitions(ivm_core PUBLIC IVM_TOOL_VERSION="${PROJECT_VERSION}")
 target_compile_options(ivm_core PRIVATE -Wall -Wextra)
 
