@@ -846,13 +846,13 @@ ivm_result ivm_validate(const ivm_file* file, uint32_t checks, ivm_diagnostic* d
             }
             for (t = cl->first_triangle; t < cl->first_triangle + cl->triangle_count; ++t)
                 for (k = 0; k < 3; ++k) {
-                    const uint32_t idx = file->indices[3u * t + k];
+                    const uint32_t idx = file->indices[3ull * t + k];
                     if (idx < cl->first_vertex || idx - cl->first_vertex >= cl->vertex_count)
                         return ivm__fail(diag, IVM_ERROR_INDEX_OUT_OF_RANGE, IVM_SECTION_TRIS, IVM_NO_LOCATION, t);
                 }
             for (v = cl->first_vertex; v < cl->first_vertex + cl->vertex_count; ++v)
                 for (k = 0; k < 3; ++k) {
-                    const float p = file->positions[3u * v + k];
+                    const float p = file->positions[3ull * v + k];
                     if (!(p >= cl->bounds_min[k] && p <= cl->bounds_max[k]))
                         return ivm__fail(diag, ivm__all_finite(&p, 1, &bad) ? IVM_ERROR_CLUSTER_BOUNDS : IVM_ERROR_NON_FINITE,
                                          IVM_SECTION_VPOS, IVM_NO_LOCATION, v);
