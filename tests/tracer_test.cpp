@@ -1,0 +1,397 @@
+// The reference tracer against a brute-force float64 intersector on hand-built files.
+#include "tracer.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include <gtest/gtest.h>
+#include <tbb/parallel_for.h>
+
+#include "support/tracer_meshes.h"
+
+namespace ivm {
+namespace {
+
+using test::BuildOptions;
+using test::LoadedFile;
+using test::RefHit;
+
+// Random rays from a sphere around the mesh (radius `spread` x the mesh's) towards random points of
+// an enlarged box around it, so that about half of them miss.
+std::vector<Ray> randomRays(const double center[3], double radius, size_t count, uint32_t seed, double spread = 3.0) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> uni(-1.0, 1.0);
+    std::vector<Ray> rays(count);
+    for (Ray& r : rays) {
+        double o[3], l2;
+        do {
+            for (double& x : o) x = uni(rng);
+            l2 = o[0] * o[0] + o[1] * o[1] + o[2] * o[2];
+        } while (l2 > 1 || l2 < 1e-3);
+        const double l = std::sqrt(l2);
+        for (int k = 0; k < 3; ++k) {
+            r.origin[k] = center[k] + spread * radius * o[k] / l;
+            const double target = center[k] + 1.3 * radius * uni(rng);
+            r.dir[k] = target - r.origin[k];
+        }
+        const double dl = std::sqrt(r.dir[0] * r.dir[0] + r.dir[1] * r.dir[1] + r.dir[2] * r.dir[2]);
+        for (double& x : r.dir) x /= dl;
+    }
+    return rays;
+}
+
+struct Agreement {
+    size_t rays = 0, agree_hit = 0, both_hit = 0, same_triangle = 0, edge_differences = 0;
+    size_t off_edge_differences = 0;
+    double max_t_rel = 0, max_uv = 0, min_normal_dot = 1;
+    double max_t_rel_cos = 0;  // relative t error times |cos| of the incidence angle
+    size_t t_rel_above_1e6 = 0;
+    double hitFraction() const { return rays ? double(agree_hit) / rays : 0; }
+};
+
+// Compares tracer and reference on the same rays. A different triangle counts as an edge case when
+// the ray passes within `edge` (in barycentric units) of the reference triangle's border.
+Agreement compare(const Tracer& tracer, const ivm_file& f, const std::vector<Ray>& rays, double edge = 1e-4) {
+    Agreement a;
+    for (const Ray& r : rays) {
+        ++a.rays;
+        const Hit h = tracer.intersect(r);
+        const RefHit ref = test::referenceIntersect(f, r.origin, r.dir, r.tnear, r.tfar);
+        if (h.valid() == ref.hit) ++a.agree_hit;
+        if (!h.valid() || !ref.hit) continue;
+        ++a.both_hit;
+        const double rel = std::fabs(h.t - ref.t) / ref.t;
+        a.max_t_rel = std::max(a.max_t_rel, rel);
+        a.t_rel_above_1e6 += rel > 1e-6;
+        double cosine = 0;
+        for (int k = 0; k < 3; ++k) cosine += ref.normal[k] * r.dir[k];
+        a.max_t_rel_cos = std::max(a.max_t_rel_cos, rel * std::fabs(cosine));
+        if (h.triangle == ref.triangle) {
+            ++a.same_triangle;
+            a.max_uv = std::max({a.max_uv, std::fabs(h.u - ref.u), std::fabs(h.v - ref.v)});
+            double nd = 0;
+            for (int k = 0; k < 3; ++k) nd += h.normal[k] * ref.normal[k];
+            a.min_normal_dot = std::min(a.min_normal_dot, nd);
+        } else {
+            const double m = std::min({ref.u, ref.v, 1 - ref.u - ref.v});
+            if (m < edge) ++a.edge_differences;
+            else ++a.off_edge_differences;
+        }
+    }
+    return a;
+}
+
+void print(const char* name, const Agreement& a) {
+    std::printf("[ %s ] rays %zu, hit/miss agree %.5f%%, both hit %zu, same triangle %zu, edge diffs %zu, "
+                "off-edge diffs %zu, max t rel err %.3g, max uv err %.3g, min normal dot %.9f, "
+                "t rel err > 1e-6: %zu, max t rel err x |cos| %.3g\n",
+                name, a.rays, 100.0 * a.hitFraction(), a.both_hit, a.same_triangle, a.edge_differences,
+                a.off_edge_differences, a.max_t_rel, a.max_uv, a.min_normal_dot,
+                a.t_rel_above_1e6, a.max_t_rel_cos);
+}
+
+void expectAgreement(const Agreement& a) {
+    EXPECT_GE(a.hitFraction(), 0.9999);
+    EXPECT_LE(a.max_t_rel, 1e-5);
+    EXPECT_LE(a.max_t_rel_cos, 1e-6);  // the error grows only as the ray grazes the plane
+    EXPECT_EQ(a.off_edge_differences, 0u);
+    // Barycentrics come from p = o + t d in float32: at grazing angles t's rounding moves p along the
+    // ray by more than its own size suggests, so the largest errors are ~1e-4 on these meshes.
+    EXPECT_LE(a.max_uv, 1e-3);
+    EXPECT_GE(a.min_normal_dot, 1 - 1e-6);
+    EXPECT_GT(a.both_hit, a.rays / 5);  // the test means something
+}
+
+const double kZero[3] = {0, 0, 0};
+
+TEST(Tracer, SphereMatchesBruteForce) {
+    auto tris = test::icosphere(4, kZero, 1.0);  // 5120 triangles
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(tris, BuildOptions{}), &lf));
+    const Tracer tracer(lf.file);
+    EXPECT_EQ(tracer.traceableTriangles(), 5120u);
+    const Agreement a = compare(tracer, lf.file, randomRays(kZero, 1.0, 20000, 1));
+    print("sphere ivm12", a);
+    expectAgreement(a);
+}
+
+TEST(Tracer, CubeWithFlatClustersMatchesBruteForce) {
+    const double c[3] = {0.25, -0.5, 2.0};
+    auto tris = test::tessellatedCube(12, c, 0.75);  // 1728 triangles
+    LoadedFile lf;
+    BuildOptions opt;
+    opt.cluster_triangles = 50;
+    ASSERT_TRUE(test::load(test::buildMesh(tris, opt), &lf));
+    const Tracer tracer(lf.file);
+    EXPECT_EQ(tracer.traceableTriangles(), tris.size());
+    const Agreement a = compare(tracer, lf.file, randomRays(c, 0.75 * std::sqrt(3.0), 20000, 2));
+    print("cube ivm12", a);
+    expectAgreement(a);
+}
+
+TEST(Tracer, FarFromOriginStaysAccurate) {
+    // World coordinates around 1e5..1e6: float32 world positions would be spaced 0.06 apart there.
+    auto tris = test::icosphere(4, kZero, 1.0);
+    BuildOptions opt;
+    opt.translation[0] = 123456.75;
+    opt.translation[1] = -654321.125;
+    opt.translation[2] = 987654.5;
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(tris, opt), &lf));
+    const Tracer tracer(lf.file);
+    const Agreement a = compare(tracer, lf.file, randomRays(opt.translation, 1.0, 20000, 3));
+    print("far translation", a);
+    expectAgreement(a);
+}
+
+TEST(Tracer, FarClusterOriginsStayAccurate) {
+    // No translation: the cluster origins themselves carry the 1e6 offset.
+    const double c[3] = {-400000.0, 750000.0, 1000000.0};
+    auto tris = test::icosphere(4, c, 1.0);
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(tris, BuildOptions{}), &lf));
+    const Tracer tracer(lf.file);
+    const Agreement a = compare(tracer, lf.file, randomRays(c, 1.0, 20000, 4));
+    print("far cluster origins", a);
+    expectAgreement(a);
+}
+
+TEST(Tracer, DegenerateTrianglesAreNeverHit) {
+    auto tris = test::icosphere(3, kZero, 1.0);
+    test::insertDegenerates(&tris, 7);
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(tris, BuildOptions{}), &lf));
+    uint32_t degenerate = 0, repeated = 0, zero_area = 0;
+    for (uint32_t i = 0; i < lf.file.triangle_count; ++i) {
+        degenerate += (lf.file.triangle_flags[i] & IVM_TRI_DEGENERATE) != 0;
+        repeated += (lf.file.triangle_flags[i] & IVM_TRI_REPEATED_INDEX) != 0;
+        zero_area += (lf.file.triangle_flags[i] & IVM_TRI_ZERO_AREA) != 0;
+    }
+    ASSERT_GT(repeated, 50u);
+    ASSERT_GT(zero_area, 20u);
+    const Tracer tracer(lf.file);
+    EXPECT_EQ(tracer.traceableTriangles(), lf.file.triangle_count - degenerate);
+
+    // Random rays agree with the reference and never report a degenerate slot.
+    const std::vector<Ray> rays = randomRays(kZero, 1.0, 20000, 5);
+    for (const Ray& r : rays) {
+        const Hit h = tracer.intersect(r);
+        if (h.valid()) EXPECT_FALSE(lf.file.triangle_flags[h.triangle] & IVM_TRI_DEGENERATE) << h.triangle;
+    }
+    const Agreement a = compare(tracer, lf.file, rays);
+    print("with degenerates", a);
+    expectAgreement(a);
+
+    // Rays aimed exactly at the corners and centroids of the degenerate triangles (mesh vertices and
+    // edge points): still never a degenerate slot. Such rays pass exactly through shared vertices and
+    // edges, where separately rounded records can leave cracks; they are counted, not compared.
+    size_t aimed = 0, aimed_hits = 0;
+    for (uint32_t c = 0; c < lf.file.cluster_count; ++c) {
+        const ivm_cluster& cl = lf.file.clusters[c];
+        for (uint32_t s = cl.first_triangle; s < cl.first_triangle + cl.triangle_count; ++s) {
+            if (!(lf.file.triangle_flags[s] & IVM_TRI_DEGENERATE)) continue;
+            double p[3][3];
+            for (int j = 0; j < 3; ++j) test::worldVertex(lf.file, c, lf.file.indices[3 * s + j], p[j]);
+            for (int aim = 0; aim < 2; ++aim) {
+                Ray r;
+                for (int k = 0; k < 3; ++k) {
+                    const double target = aim == 0 ? p[0][k] : (p[0][k] + p[1][k] + p[2][k]) / 3;
+                    r.origin[k] = 3 * target + 0.01 * (k + 1);
+                    r.dir[k] = target - r.origin[k];
+                }
+                const Hit h = tracer.intersect(r);
+                ++aimed;
+                if (!h.valid()) continue;
+                ++aimed_hits;
+                EXPECT_FALSE(lf.file.triangle_flags[h.triangle] & IVM_TRI_DEGENERATE) << "hit degenerate slot " << h.triangle;
+                EXPECT_FALSE(tracer.occluded(r) == false);
+            }
+        }
+    }
+    std::printf("[ degenerates ] %u degenerate of %u; %zu rays aimed at them, %zu hit a real triangle\n", degenerate,
+                lf.file.triangle_count, aimed, aimed_hits);
+    EXPECT_GT(aimed_hits, aimed / 2);
+}
+
+TEST(Tracer, AllDegenerateFileHasNothingToHit) {
+    std::vector<test::Triangle> tris;
+    for (int i = 0; i < 10; ++i) tris.push_back({0.0 + i, 0, 0, 1.0 + i, 0, 0, 0.0 + i, 0, 0});
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(tris, BuildOptions{}), &lf));
+    const Tracer tracer(lf.file);
+    EXPECT_EQ(tracer.traceableTriangles(), 0u);
+    double lo[3], hi[3];
+    EXPECT_FALSE(tracer.worldBounds(lo, hi));
+    for (const Ray& r : randomRays(kZero, 5.0, 100, 6)) {
+        EXPECT_FALSE(tracer.intersect(r).valid());
+        EXPECT_FALSE(tracer.occluded(r));
+    }
+}
+
+TEST(Tracer, OcclusionAgreesWithClosestHit) {
+    auto tris = test::icosphere(3, kZero, 1.0);
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(tris, BuildOptions{}), &lf));
+    const Tracer tracer(lf.file);
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> frac(0.2, 1.5);
+    size_t checked = 0, occluded = 0, shortened_checked = 0;
+    for (Ray r : randomRays(kZero, 1.0, 20000, 8)) {
+        const Hit h = tracer.intersect(r);
+        EXPECT_EQ(tracer.occluded(r), h.valid());
+        ++checked;
+        if (!h.valid()) continue;
+        ++occluded;
+        // Clip the ray before or after its first hit, away from it: occlusion follows the clip.
+        const double f = frac(rng);
+        if (std::fabs(f - 1) < 1e-3) continue;
+        r.tfar = h.t * f;
+        const Hit clipped = tracer.intersect(r);
+        EXPECT_EQ(tracer.occluded(r), clipped.valid());
+        EXPECT_EQ(clipped.valid(), f > 1);
+        ++shortened_checked;
+    }
+    std::printf("[ occlusion ] %zu rays, %zu occluded, %zu clipped rays checked\n", checked, occluded,
+                shortened_checked);
+}
+
+TEST(Tracer, TnearSkipsTheFrontToTheBackFace) {
+    auto tris = test::icosphere(3, kZero, 1.0);
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(tris, BuildOptions{}), &lf));
+    const Tracer tracer(lf.file);
+    size_t n = 0;
+    for (Ray r : randomRays(kZero, 1.0, 2000, 9)) {
+        const Hit front = tracer.intersect(r);
+        if (!front.valid()) continue;
+        r.tnear = front.t * (1 + 1e-4);
+        const Hit back = tracer.intersect(r);
+        const RefHit ref = test::referenceIntersect(lf.file, r.origin, r.dir, r.tnear, r.tfar);
+        EXPECT_EQ(back.valid(), ref.hit);
+        if (!back.valid() || !ref.hit) continue;
+        ++n;
+        EXPECT_NEAR(back.t, ref.t, 1e-5 * ref.t);
+        double nd = 0;
+        for (int k = 0; k < 3; ++k) nd += back.normal[k] * r.dir[k];
+        EXPECT_GT(nd, 0) << "the back face's outward normal points along the ray";
+    }
+    EXPECT_GT(n, 100u);
+}
+
+TEST(Tracer, Ivm9AndIvm12GiveTheSameHits) {
+    auto tris = test::icosphere(4, kZero, 1.0);
+    BuildOptions o9, o12;
+    o9.record_format = IVM_RECORD_IVM9;
+    o12.record_format = IVM_RECORD_IVM12;
+    LoadedFile f9, f12;
+    ASSERT_TRUE(test::load(test::buildMesh(tris, o9), &f9));
+    ASSERT_TRUE(test::load(test::buildMesh(tris, o12), &f12));
+    ASSERT_EQ(f9.file.record_format, IVM_RECORD_IVM9);
+    const Tracer t9(f9.file), t12(f12.file);
+    size_t agree = 0, same = 0, both = 0, n = 0, off_edge = 0;
+    double max_t = 0, max_t_cos = 0;
+    for (const Ray& r : randomRays(kZero, 1.0, 50000, 10)) {
+        ++n;
+        const Hit a = t9.intersect(r), b = t12.intersect(r);
+        agree += a.valid() == b.valid();
+        if (!a.valid() || !b.valid()) continue;
+        ++both;
+        const double rel = std::fabs(a.t - b.t) / b.t;
+        double cosine = 0;
+        for (int k = 0; k < 3; ++k) cosine += b.normal[k] * r.dir[k];
+        max_t = std::max(max_t, rel);
+        max_t_cos = std::max(max_t_cos, rel * std::fabs(cosine));
+        if (a.triangle == b.triangle) {
+            ++same;
+        } else {
+            const float m = std::min({b.u, b.v, 1 - b.u - b.v});
+            if (m >= 1e-4f) ++off_edge;
+        }
+    }
+    std::printf("[ ivm9 vs ivm12 ] rays %zu, agree %.5f%%, both hit %zu, same triangle %zu, off-edge diffs %zu, "
+                "max t rel diff %.3g, max t rel diff x |cos| %.3g\n", n, 100.0 * agree / n, both, same, off_edge, max_t,
+                max_t_cos);
+    EXPECT_GE(double(agree) / n, 0.9999);
+    EXPECT_EQ(off_edge, 0u);
+    // Each is within 1e-5 of the exact t (below); against each other twice that.
+    EXPECT_LE(max_t, 2e-5);
+    EXPECT_LE(max_t_cos, 2e-6);
+    // The IVM9 file is the IVM12 file minus q': also check against the reference directly.
+    const Agreement a9 = compare(t9, f9.file, randomRays(kZero, 1.0, 10000, 11));
+    print("sphere ivm9", a9);
+    expectAgreement(a9);
+}
+
+TEST(Tracer, ReportsSourceTriangleAndSlot) {
+    auto tris = test::icosphere(2, kZero, 1.0);
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(tris, BuildOptions{}), &lf));
+    const Tracer tracer(lf.file);
+    size_t n = 0;
+    for (const Ray& r : randomRays(kZero, 1.0, 500, 12)) {
+        const Hit h = tracer.intersect(r);
+        if (!h.valid()) continue;
+        ++n;
+        EXPECT_EQ(h.source_triangle, lf.file.source_triangles[h.triangle]);
+        EXPECT_EQ(h.source_triangle, lf.file.triangle_count - 1 - h.triangle);  // buildMesh numbers in reverse
+        const ivm_cluster& cl = lf.file.clusters[h.cluster];
+        EXPECT_GE(h.triangle, cl.first_triangle);
+        EXPECT_LT(h.triangle, cl.first_triangle + cl.triangle_count);
+        // The hit point from (u, v) is the hit point from t.
+        double p[3][3];
+        for (int j = 0; j < 3; ++j) test::worldVertex(lf.file, h.cluster, lf.file.indices[3 * h.triangle + j], p[j]);
+        for (int k = 0; k < 3; ++k) {
+            const double from_uv = (1 - h.u - h.v) * p[0][k] + h.u * p[1][k] + h.v * p[2][k];
+            EXPECT_NEAR(from_uv, r.origin[k] + h.t * r.dir[k], 1e-5);
+        }
+    }
+    EXPECT_GT(n, 100u);
+}
+
+TEST(Tracer, BuildAndQueriesAreDeterministicAndThreadSafe) {
+    auto tris = test::icosphere(4, kZero, 1.0);
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(tris, BuildOptions{}), &lf));
+    Tracer::Settings one, two;
+    one.threads = 1;
+    two.threads = 2;
+    const Tracer a(lf.file, one), b(lf.file, two);
+    EXPECT_EQ(a.topNodeCount(), b.topNodeCount());
+    EXPECT_EQ(a.bottomNodeCount(), b.bottomNodeCount());
+    const std::vector<Ray> rays = randomRays(kZero, 1.0, 20000, 13);
+    std::vector<Hit> serial(rays.size()), parallel(rays.size());
+    for (size_t i = 0; i < rays.size(); ++i) serial[i] = a.intersect(rays[i]);
+    tbb::parallel_for(size_t(0), rays.size(), [&](size_t i) { parallel[i] = b.intersect(rays[i]); });
+    for (size_t i = 0; i < rays.size(); ++i) {
+        ASSERT_EQ(serial[i].triangle, parallel[i].triangle) << i;
+        ASSERT_EQ(serial[i].t, parallel[i].t) << i;
+        ASSERT_EQ(serial[i].u, parallel[i].u) << i;
+    }
+}
+
+TEST(Tracer, RayInsideGeometryAndParallelRays) {
+    // Rays from the centre of a cube hit the inside of its faces; axis-aligned rays (zero direction
+    // components) work too.
+    const double c[3] = {0, 0, 0};
+    auto tris = test::tessellatedCube(4, c, 1.0);
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(tris, BuildOptions{}), &lf));
+    const Tracer tracer(lf.file);
+    for (int axis = 0; axis < 3; ++axis)
+        for (int sign = -1; sign <= 1; sign += 2) {
+            Ray r;
+            r.origin[0] = 0.1;
+            r.origin[1] = 0.2;
+            r.origin[2] = 0.3;
+            for (int k = 0; k < 3; ++k) r.dir[k] = k == axis ? sign : 0.0;
+            const Hit h = tracer.intersect(r);
+            ASSERT_TRUE(h.valid());
+            EXPECT_NEAR(h.t, 1.0 - sign * r.origin[axis], 1e-6);
+            EXPECT_NEAR(h.normal[axis], sign, 1e-6);  // outward normal, seen from inside
+        }
+}
+
+}  // namespace
+}  // namespace ivm

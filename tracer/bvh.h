@@ -1,0 +1,44 @@
+// Binned-SAH bounding volume hierarchy over axis-aligned boxes: the one builder that both levels of
+// the tracer use (clusters in the mesh frame, triangles in a cluster's local frame).
+//
+// The build is sequential and uses no randomness or addresses, so the same boxes always give the same
+// tree, on any machine and with any number of threads around it.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+namespace ivm {
+
+struct Box {
+    float lo[3] = {0, 0, 0};
+    float hi[3] = {0, 0, 0};
+};
+
+// Flattened in depth-first order: an inner node's first child is the next node, its second child is
+// at `second`. A leaf holds `count` (> 0) primitives from `first` in BvhBuild::order.
+struct BvhNode {
+    Box box;
+    uint32_t first_or_second = 0;  // leaf: first primitive; inner: index of the second child
+    uint32_t count = 0;            // 0 for an inner node
+    uint32_t axis = 0;             // inner: split axis (the first child lies on the low side)
+    uint32_t pad = 0;
+
+    bool isLeaf() const { return count != 0; }
+};
+
+struct BvhSettings {
+    uint32_t max_leaf_size = 4;   // leaves are never larger; a split is forced above this
+    uint32_t bins = 16;           // SAH bins per axis
+    float traversal_cost = 1.0f;  // relative to one primitive test
+};
+
+struct BvhBuild {
+    std::vector<BvhNode> nodes;    // empty when there are no primitives; nodes[0] is the root
+    std::vector<uint32_t> order;   // primitive indices (into the input boxes) in leaf order
+};
+
+// Builds over `boxes`; primitive i is boxes[i]. Boxes must be finite with lo <= hi.
+BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings = {});
+
+}  // namespace ivm

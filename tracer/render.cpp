@@ -1,0 +1,215 @@
+#include "render.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <csetjmp>
+
+#include <png.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+namespace ivm {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+void sub(const double* a, const double* b, double* o) {
+    for (int k = 0; k < 3; ++k) o[k] = a[k] - b[k];
+}
+void cross(const double* a, const double* b, double* o) {
+    o[0] = a[1] * b[2] - a[2] * b[1];
+    o[1] = a[2] * b[0] - a[0] * b[2];
+    o[2] = a[0] * b[1] - a[1] * b[0];
+}
+double dot(const double* a, const double* b) { return (a[0] * b[0] + a[1] * b[1]) + a[2] * b[2]; }
+double normalize(double* v) {
+    const double l = std::sqrt(dot(v, v));
+    if (l > 0)
+        for (int k = 0; k < 3; ++k) v[k] /= l;
+    return l;
+}
+
+// Orthonormal camera frame: forward, right, up.
+struct Basis {
+    double f[3], r[3], u[3];
+};
+Basis basisOf(const Camera& c) {
+    Basis b;
+    sub(c.target, c.eye, b.f);
+    normalize(b.f);
+    cross(b.f, c.up, b.r);
+    normalize(b.r);
+    cross(b.r, b.f, b.u);
+    return b;
+}
+
+uint8_t quantize(double v) {
+    v = std::min(255.0, std::max(0.0, v));
+    return static_cast<uint8_t>(std::lround(v));
+}
+
+}  // namespace
+
+bool validCamera(const Camera& c, std::string* why) {
+    auto fail = [&](const char* w) {
+        if (why) *why = w;
+        return false;
+    };
+    for (int k = 0; k < 3; ++k)
+        if (!std::isfinite(c.eye[k]) || !std::isfinite(c.target[k]) || !std::isfinite(c.up[k]))
+            return fail("camera vectors must be finite");
+    if (!(c.fov_deg > 0 && c.fov_deg < 180)) return fail("field of view must be between 0 and 180 degrees");
+    double f[3], r[3];
+    sub(c.target, c.eye, f);
+    if (normalize(f) == 0) return fail("eye and target are the same point");
+    double up[3] = {c.up[0], c.up[1], c.up[2]};
+    if (normalize(up) == 0) return fail("up vector is zero");
+    cross(f, up, r);
+    if (std::sqrt(dot(r, r)) < 1e-9) return fail("up vector is parallel to the view direction");
+    return true;
+}
+
+Camera defaultCamera(const Tracer& tracer, uint32_t width, uint32_t height, double fov_deg) {
+    double lo[3] = {-0.5, -0.5, -0.5}, hi[3] = {0.5, 0.5, 0.5};
+    tracer.worldBounds(lo, hi);
+    Camera cam;
+    cam.fov_deg = fov_deg;
+    double radius = 0;
+    for (int k = 0; k < 3; ++k) {
+        cam.target[k] = 0.5 * lo[k] + 0.5 * hi[k];
+        radius += (hi[k] - lo[k]) * (hi[k] - lo[k]);
+    }
+    radius = 0.5 * std::sqrt(radius);
+    if (!(radius > 0)) radius = 1;  // a flat or point-like mesh still gets a sensible view
+    const double aspect = height ? double(width) / height : 1.0;
+    const double half_v = 0.5 * fov_deg * kPi / 180;
+    const double half_h = std::atan(std::tan(half_v) * aspect);
+    const double half = std::min(half_v, half_h);
+    const double distance = 1.05 * radius / std::sin(half);
+    double dir[3] = {0.55, 0.45, 1.0};
+    normalize(dir);
+    for (int k = 0; k < 3; ++k) cam.eye[k] = cam.target[k] + distance * dir[k];
+    cam.up[0] = 0;
+    cam.up[1] = 1;
+    cam.up[2] = 0;
+    return cam;
+}
+
+Ray primaryRay(const Camera& c, uint32_t width, uint32_t height, uint32_t x, uint32_t y) {
+    const Basis b = basisOf(c);
+    const double th = std::tan(0.5 * c.fov_deg * kPi / 180);
+    const double aspect = double(width) / height;
+    const double px = (2.0 * (x + 0.5) / width - 1.0) * th * aspect;
+    const double py = (1.0 - 2.0 * (y + 0.5) / height) * th;
+    Ray ray;
+    for (int k = 0; k < 3; ++k) {
+        ray.origin[k] = c.eye[k];
+        ray.dir[k] = (b.f[k] + px * b.r[k]) + py * b.u[k];
+    }
+    normalize(ray.dir);
+    return ray;
+}
+
+Image render(const Tracer& tracer, const Camera& camera, const RenderSettings& s, RenderStats* stats) {
+    Image img;
+    img.width = s.width;
+    img.height = s.height;
+    img.rgb.assign(3ull * s.width * s.height, 0);
+    if (!s.width || !s.height) return img;
+    const uint32_t ts = std::max(1u, s.tile_size);
+    const uint32_t tiles_x = (s.width + ts - 1) / ts, tiles_y = (s.height + ts - 1) / ts;
+    std::vector<uint64_t> tile_hits(size_t(tiles_x) * tiles_y, 0);
+
+    auto shadeTile = [&](uint32_t tile) {
+        const uint32_t x0 = (tile % tiles_x) * ts, y0 = (tile / tiles_x) * ts;
+        const uint32_t x1 = std::min(s.width, x0 + ts), y1 = std::min(s.height, y0 + ts);
+        uint64_t hits = 0;
+        for (uint32_t y = y0; y < y1; ++y)
+            for (uint32_t x = x0; x < x1; ++x) {
+                const Ray ray = primaryRay(camera, s.width, s.height, x, y);
+                const Hit hit = tracer.intersect(ray);
+                uint8_t* px = &img.rgb[3 * (size_t(y) * s.width + x)];
+                if (!hit.valid()) {
+                    for (int k = 0; k < 3; ++k) px[k] = kBackground[k];
+                    continue;
+                }
+                ++hits;
+                double nd = 0;
+                for (int k = 0; k < 3; ++k) nd += double(hit.normal[k]) * ray.dir[k];
+                const double shade = kAmbient + (1 - kAmbient) * std::fabs(nd);
+                // Front faces (seen from their counter-clockwise side) warm, back faces blue.
+                static const double front[3] = {235, 225, 205}, back[3] = {120, 150, 230};
+                const double* base = nd <= 0 ? front : back;
+                for (int k = 0; k < 3; ++k) px[k] = quantize(base[k] * shade);
+            }
+        tile_hits[tile] = hits;
+    };
+
+    const auto start = std::chrono::steady_clock::now();
+    tbb::task_arena arena(s.threads ? static_cast<int>(s.threads) : tbb::task_arena::automatic);
+    arena.execute([&] {
+        tbb::parallel_for(tbb::blocked_range<uint32_t>(0, tiles_x * tiles_y, 1), [&](const tbb::blocked_range<uint32_t>& r) {
+            for (uint32_t t = r.begin(); t != r.end(); ++t) shadeTile(t);
+        });
+    });
+    const auto end = std::chrono::steady_clock::now();
+    if (stats) {
+        stats->rays = uint64_t(s.width) * s.height;
+        stats->hits = 0;
+        for (uint64_t h : tile_hits) stats->hits += h;
+        stats->seconds = std::chrono::duration<double>(end - start).count();
+    }
+    return img;
+}
+
+namespace {
+struct PngSink {
+    std::vector<uint8_t>* out;
+    std::string message;
+};
+void pngWrite(png_structp png, png_bytep data, png_size_t size) {
+    auto* sink = static_cast<PngSink*>(png_get_io_ptr(png));
+    sink->out->insert(sink->out->end(), data, data + size);
+}
+void pngFlush(png_structp) {}
+void pngError(png_structp png, png_const_charp msg) {
+    auto* sink = static_cast<PngSink*>(png_get_error_ptr(png));
+    sink->message = msg ? msg : "libpng error";
+    png_longjmp(png, 1);
+}
+void pngWarning(png_structp, png_const_charp) {}
+}  // namespace
+
+bool encodePng(const Image& image, std::vector<uint8_t>* out, std::string* error) {
+    out->clear();
+    if (!image.width || !image.height || image.rgb.size() != 3ull * image.width * image.height) {
+        if (error) *error = "image is empty or inconsistent";
+        return false;
+    }
+    PngSink sink{out, {}};
+    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &sink, pngError, pngWarning);
+    if (!png) {
+        if (error) *error = "cannot create PNG encoder";
+        return false;
+    }
+    png_infop info = png_create_info_struct(png);
+    if (!info || setjmp(png_jmpbuf(png))) {
+        png_destroy_write_struct(&png, info ? &info : nullptr);
+        if (error) *error = sink.message.empty() ? "PNG encoding failed" : sink.message;
+        out->clear();
+        return false;
+    }
+    png_set_write_fn(png, &sink, pngWrite, pngFlush);
+    png_set_IHDR(png, info, image.width, image.height, 8, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
+                 PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+    png_write_info(png, info);
+    for (uint32_t y = 0; y < image.height; ++y)
+        png_write_row(png, const_cast<png_bytep>(image.pixel(0, y)));
+    png_write_end(png, info);
+    png_destroy_write_struct(&png, &info);
+    return true;
+}
+
+}  // namespace ivm
