@@ -1,0 +1,30 @@
+# Compiles the loader's implementation alone into an object file and lists the symbols it needs from
+# elsewhere: only memcpy, memset and the CPU feature probe of __builtin_cpu_supports are allowed. No
+# allocator, no I/O, no locale, no global state outside the object: the static half of the proof that
+# ivm_parse and ivm_validate never allocate (zero_alloc.c is the dynamic half).
+# Usage: cmake -DCC=<compiler> -DNM=<nm> -DSRC=<header_impl.c> -DINC=<loader dir> -DOUT=<object> -P undefined_symbols.cmake
+execute_process(COMMAND ${CC} -std=c99 -O2 -fno-builtin -I${INC} -c ${SRC} -o ${OUT} RESULT_VARIABLE rc)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "compiling ${SRC} failed")
+endif()
+execute_process(COMMAND ${NM} -u ${OUT} OUTPUT_VARIABLE out RESULT_VARIABLE rc)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "${NM} failed")
+endif()
+string(REGEX MATCHALL "[^ \t\r\n]+\n" lines "${out}\n")
+set(allowed memcpy memset __cpu_model __cpu_indicator_init _GLOBAL_OFFSET_TABLE_)
+set(bad "")
+foreach(line IN LISTS lines)
+  string(STRIP "${line}" sym)
+  if(sym STREQUAL "" OR sym STREQUAL "U")
+    continue()
+  endif()
+  list(FIND allowed "${sym}" found)
+  if(found EQUAL -1)
+    list(APPEND bad "${sym}")
+  endif()
+endforeach()
+message(STATUS "undefined symbols of the loader implementation: ${out}")
+if(bad)
+  message(FATAL_ERROR "the loader implementation needs symbols beyond memcpy/memset/cpu probe: ${bad}")
+endif()
