@@ -19,3 +19,10 @@ foreach(dir compile fuzz consumer)
     add_subdirectory(${dir})
   endif()
 endforeach()
+
+# The peer tracer for tests/embree_test.cpp (skipped without it).
+find_package(embree 3 QUIET)
+if(embree_FOUND)
+  target_link_libraries(ivm_tests PRIVATE embree)
+  target_compile_definitions(ivm_tests PRIVATE IVM_HAVE_EMBREE=1)
+endif()
