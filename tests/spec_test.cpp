@@ -6,6 +6,8 @@
 // it rewrites the example block of SPEC.md and tests/data/example.ivm, then review the diff.
 #include <gtest/gtest.h>
 
+#include <cstddef>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <string>
@@ -110,6 +112,65 @@ TEST(SpecRules, RuleNumbersAreOneToTwentySixEachOnce) {
         if (rule) ++seen[rule];
     }
     for (int k = 1; k <= 26; ++k) EXPECT_EQ(seen[k], 1) << "rule " << k;
+}
+
+// The catalogue's rows carry the header's type codes and strides.
+TEST(SpecTables, SectionCatalogueMatchesTheHeader) {
+    const std::string spec = readText(sourcePath("format/SPEC.md"));
+    const struct {
+        uint32_t type;
+        const char* stride;
+    } rows[] = {{IVM_SECTION_ORIG, "32"}, {IVM_SECTION_CLUS, "64"}, {IVM_SECTION_IVMR, "36 or 48"},
+                {IVM_SECTION_TRIS, "12"}, {IVM_SECTION_VPOS, "12"}, {IVM_SECTION_TFLG, "1"},
+                {IVM_SECTION_TSRC, "4"},  {IVM_SECTION_VSRC, "4"},  {IVM_SECTION_VNRM, "12"},
+                {IVM_SECTION_VUV0, "8"},  {IVM_SECTION_TERR, "4"},  {IVM_SECTION_BVHN, "any"},
+                {IVM_SECTION_META, "1"}};
+    for (const auto& r : rows) {
+        char name[5], code[16];
+        ivm_section_type_name(r.type, name);
+        std::snprintf(code, sizeof code, "0x%08X", r.type);
+        const std::string row = "| `" + std::string(name) + "` | `" + code + "` | " + r.stride + " |";
+        EXPECT_NE(spec.find(row), std::string::npos) << "format/SPEC.md lacks the catalogue row " << row;
+    }
+    EXPECT_EQ(IVM_TRIS_STRIDE, 12u);
+    EXPECT_EQ(IVM_RECORD_IVM9_STRIDE, 36u);
+    EXPECT_EQ(IVM_RECORD_IVM12_STRIDE, 48u);
+}
+
+// The header and entry tables give the struct offsets of loader/ivm.h.
+TEST(SpecTables, FieldOffsetsMatchTheStructs) {
+    const std::string spec = readText(sourcePath("format/SPEC.md"));
+    const struct {
+        size_t offset, size;
+        const char* field;
+    } fields[] = {
+        {offsetof(ivm_header, version_major), 2, "version_major"},
+        {offsetof(ivm_header, version_minor), 2, "version_minor"},
+        {offsetof(ivm_header, header_size), 4, "header_size"},
+        {offsetof(ivm_header, file_size), 8, "file_size"},
+        {offsetof(ivm_header, section_table_offset), 8, "section_table_offset"},
+        {offsetof(ivm_header, section_count), 4, "section_count"},
+        {offsetof(ivm_header, section_entry_size), 4, "section_entry_size"},
+        {offsetof(ivm_header, table_checksum), 4, "table_checksum"},
+        {offsetof(ivm_header, header_checksum), 4, "header_checksum"},
+        {offsetof(ivm_section_entry, offset), 8, "offset"},
+        {offsetof(ivm_section_entry, size), 8, "size"},
+        {offsetof(ivm_section_entry, count), 8, "count"},
+        {offsetof(ivm_section_entry, stride), 4, "stride"},
+        {offsetof(ivm_section_entry, format), 4, "format"},
+        {offsetof(ivm_section_entry, checksum), 4, "checksum"},
+        {offsetof(ivm_frame, origin_mode), 4, "origin_mode"},
+        {offsetof(ivm_cluster, first_triangle), 4, "first_triangle"},
+        {offsetof(ivm_cluster, triangle_count), 4, "triangle_count"},
+        {offsetof(ivm_cluster, first_vertex), 4, "first_vertex"},
+        {offsetof(ivm_cluster, vertex_count), 4, "vertex_count"},
+        {offsetof(ivm_cluster, bounds_min), 12, "bounds_min"},
+        {offsetof(ivm_cluster, bounds_max), 12, "bounds_max"},
+    };
+    for (const auto& f : fields) {
+        const std::string row = "| " + std::to_string(f.offset) + " | " + std::to_string(f.size) + " | `" + f.field + "` |";
+        EXPECT_NE(spec.find(row), std::string::npos) << "format/SPEC.md lacks the field row " << row;
+    }
 }
 
 TEST(GoldenFile, WriterReproducesTheCheckedInBytes) {
