@@ -55,6 +55,37 @@ inline bool slab(const SlabRay<T>& r, const B& box, T tnear, T tfar, T robust, T
     return lo <= hi;
 }
 
+template <typename T>
+struct StackEntry {
+    uint32_t node;
+    T entry;  // distance at which the ray enters the node's box
+};
+
+// Tests both children of inner node `parent` and pushes those the ray enters, the nearer one last
+// (popped first).
+template <typename T>
+inline void pushChildren(const SlabRay<T>& r, const BvhNode* nodes, uint32_t parent, T tnear, T tfar, T robust,
+                         StackEntry<T>* stack, int* sp, TraceCounters* counters) {
+    const uint32_t a = parent + 1, b = nodes[parent].first_or_second;
+    T ea, eb;
+    const bool ha = slab(r, nodes[a].box, tnear, tfar, robust, &ea);
+    const bool hb = slab(r, nodes[b].box, tnear, tfar, robust, &eb);
+    if (counters) counters->node_visits += 2;
+    if (ha && hb) {
+        if (ea <= eb) {
+            stack[(*sp)++] = {b, eb};
+            stack[(*sp)++] = {a, ea};
+        } else {
+            stack[(*sp)++] = {a, ea};
+            stack[(*sp)++] = {b, eb};
+        }
+    } else if (ha) {
+        stack[(*sp)++] = {a, ea};
+    } else if (hb) {
+        stack[(*sp)++] = {b, eb};
+    }
+}
+
 // Rounds a float64 coordinate to float32 towards -inf (lo) or +inf (hi), plus one more ulp so that
 // the float64 sum that produced it may itself have been rounded.
 inline float roundDown(double v) {
@@ -172,24 +203,20 @@ bool Tracer::traceCluster(uint32_t cluster, const float o[3], const float d[3], 
     const uint32_t floats = file_.record_floats;
     const float* records = file_.records;
     bool found = false;
-    uint32_t stack[kStackSize];
+    // Both children are tested at their parent and pushed nearer last; an entry found behind the
+    // closest hit so far is dropped when popped.
+    StackEntry<float> stack[kStackSize];
     int sp = 0;
-    stack[sp++] = tree.root;
+    float entry;
+    if (counters) ++counters->node_visits;
+    if (!slab(sr, bottom_nodes_[tree.root].box, tnear, *tfar, kRobustF, &entry)) return false;
+    stack[sp++] = {tree.root, entry};
     while (sp > 0) {
-        const BvhNode& node = bottom_nodes_[stack[--sp]];
-        float entry;
-        if (counters) ++counters->node_visits;
-        if (!slab(sr, node.box, tnear, *tfar, kRobustF, &entry)) continue;
+        const StackEntry<float> top = stack[--sp];
+        if (top.entry > *tfar) continue;
+        const BvhNode& node = bottom_nodes_[top.node];
         if (!node.isLeaf()) {
-            const uint32_t first = static_cast<uint32_t>(&node - bottom_nodes_.data()) + 1, second = node.first_or_second;
-            // Nearer child on top of the stack.
-            if (d[node.axis] >= 0) {
-                stack[sp++] = second;
-                stack[sp++] = first;
-            } else {
-                stack[sp++] = first;
-                stack[sp++] = second;
-            }
+            pushChildren(sr, bottom_nodes_.data(), top.node, tnear, *tfar, kRobustF, stack, &sp, counters);
             continue;
         }
         for (uint32_t i = node.first_or_second; i < node.first_or_second + node.count; ++i) {
@@ -254,23 +281,18 @@ bool Tracer::trace(const Ray& ray, Hit* hit, TraceCounters* counters) const {
     if (double(tfar_f) > ray.tfar) tfar_f = std::nextafter(tfar_f, -std::numeric_limits<float>::infinity());
     bool found = false;
 
-    uint32_t stack[kStackSize];
+    StackEntry<double> stack[kStackSize];
     int sp = 0;
-    stack[sp++] = 0;
+    double entry;
+    if (counters) ++counters->node_visits;
+    if (!slab(sr, top_nodes_[0].box, ray.tnear, double(tfar_f), kRobustD, &entry)) return false;
+    stack[sp++] = {0, entry};
     while (sp > 0) {
-        const BvhNode& node = top_nodes_[stack[--sp]];
-        double entry;
-        if (counters) ++counters->node_visits;
-        if (!slab(sr, node.box, ray.tnear, double(tfar_f), kRobustD, &entry)) continue;
+        const StackEntry<double> top = stack[--sp];
+        if (top.entry > double(tfar_f)) continue;
+        const BvhNode& node = top_nodes_[top.node];
         if (!node.isLeaf()) {
-            const uint32_t first = static_cast<uint32_t>(&node - top_nodes_.data()) + 1, second = node.first_or_second;
-            if (ray.dir[node.axis] >= 0) {
-                stack[sp++] = second;
-                stack[sp++] = first;
-            } else {
-                stack[sp++] = first;
-                stack[sp++] = second;
-            }
+            pushChildren(sr, top_nodes_.data(), top.node, ray.tnear, double(tfar_f), kRobustD, stack, &sp, counters);
             continue;
         }
         for (uint32_t i = node.first_or_second; i < node.first_or_second + node.count; ++i) {
