@@ -371,6 +371,30 @@ TEST(Tracer, BuildAndQueriesAreDeterministicAndThreadSafe) {
     }
 }
 
+TEST(Tracer, TIsTheParameterOfAnUnnormalisedDirection) {
+    auto tris = test::icosphere(3, kZero, 1.0);
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(tris, BuildOptions{}), &lf));
+    const Tracer tracer(lf.file);
+    size_t n = 0;
+    for (Ray r : randomRays(kZero, 1.0, 2000, 14)) {
+        const Hit unit = tracer.intersect(r);
+        for (double& x : r.dir) x *= 4.0;
+        const Hit scaled = tracer.intersect(r);
+        ASSERT_EQ(unit.valid(), scaled.valid());
+        if (!unit.valid()) continue;
+        ++n;
+        EXPECT_EQ(unit.triangle, scaled.triangle);
+        EXPECT_NEAR(scaled.t * 4.0, unit.t, 1e-5 * unit.t);
+        // A negative tnear admits nothing behind the origin that is not there: same first hit.
+        r.tnear = -1e3;
+        const Hit behind = tracer.intersect(r);
+        ASSERT_TRUE(behind.valid());
+        EXPECT_LE(behind.t, scaled.t);
+    }
+    EXPECT_GT(n, 500u);
+}
+
 TEST(Tracer, RayInsideGeometryAndParallelRays) {
     // Rays from the centre of a cube hit the inside of its faces; axis-aligned rays (zero direction
     // components) work too.

@@ -17,9 +17,9 @@ constexpr int kStackSize = 128;
 // Robust slab tests (Ize, "Robust BVH Ray Traversal", 2013): the exit distance is scaled up by
 // 1 + 2 gamma(3) so that rounding in (bound - o) * inv_d can never cull a box the exact ray enters.
 constexpr float kGammaF3 = 3.0f * 0x1p-24f / (1.0f - 3.0f * 0x1p-24f);
-constexpr float kRobustF = 1.0f + 2.0f * kGammaF3;
+constexpr float kRobustF = 2.0f * kGammaF3;  // exit distances grow by this fraction
 constexpr double kGammaD3 = 3.0 * 0x1p-53 / (1.0 - 3.0 * 0x1p-53);
-constexpr double kRobustD = 1.0 + 2.0 * kGammaD3;
+constexpr double kRobustD = 2.0 * kGammaD3;
 
 // Written out term by term: with -ffp-contract=off this is exactly one evaluation order everywhere.
 inline float dot3(const float* a, const float* b) {
@@ -48,8 +48,9 @@ inline bool slab(const SlabRay<T>& r, const B& box, T tnear, T tfar, T robust, T
     for (int k = 0; k < 3; ++k) {
         const T t0 = (T(box.lo[k]) - r.o[k]) * r.inv[k];
         const T t1 = (T(box.hi[k]) - r.o[k]) * r.inv[k];
+        const T exit = std::max(t0, t1);
         lo = std::max(lo, std::min(t0, t1));
-        hi = std::min(hi, std::max(t0, t1) * robust);
+        hi = std::min(hi, exit + std::fabs(exit) * robust);  // outward for either sign of exit
     }
     *entry = lo;
     return lo <= hi;
