@@ -82,18 +82,28 @@ Camera defaultCamera(const Tracer& tracer, uint32_t width, uint32_t height, doub
         radius += (hi[k] - lo[k]) * (hi[k] - lo[k]);
     }
     radius = 0.5 * std::sqrt(radius);
-    if (!(radius > 0)) radius = 1;  // a flat or point-like mesh still gets a sensible view
-    const double aspect = height ? double(width) / height : 1.0;
-    const double half_v = 0.5 * fov_deg * kPi / 180;
-    const double half_h = std::atan(std::tan(half_v) * aspect);
-    const double half = std::min(half_v, half_h);
-    const double distance = 1.05 * radius / std::sin(half);
-    double dir[3] = {0.55, 0.45, 1.0};
-    normalize(dir);
-    for (int k = 0; k < 3; ++k) cam.eye[k] = cam.target[k] + distance * dir[k];
+    if (!(radius > 0)) radius = 1;  // a point-like mesh still gets a sensible view
     cam.up[0] = 0;
     cam.up[1] = 1;
     cam.up[2] = 0;
+    double dir[3] = {0.55, 0.45, 1.0};  // from the target towards the eye
+    normalize(dir);
+    for (int k = 0; k < 3; ++k) cam.eye[k] = cam.target[k] + dir[k];  // for the basis only
+    const Basis b = basisOf(cam);
+
+    // The nearest eye distance at which every corner of the box projects inside the picture, with a
+    // margin of about 8% on each side: a corner at (x, y) across and z towards the eye needs
+    // distance >= z + |x| / tan(half horizontal fov) and >= z + |y| / tan(half vertical fov).
+    const double aspect = height ? double(width) / height : 1.0;
+    const double tan_v = 0.92 * std::tan(0.5 * fov_deg * kPi / 180), tan_h = tan_v * aspect;
+    double distance = 0.01 * radius;
+    for (int corner = 0; corner < 8; ++corner) {
+        double p[3];
+        for (int k = 0; k < 3; ++k) p[k] = ((corner >> k) & 1 ? hi[k] : lo[k]) - cam.target[k];
+        const double x = dot(p, b.r), y = dot(p, b.u), z = -dot(p, b.f);
+        distance = std::max({distance, z + std::fabs(x) / tan_h, z + std::fabs(y) / tan_v, z + 0.01 * radius});
+    }
+    for (int k = 0; k < 3; ++k) cam.eye[k] = cam.target[k] + distance * dir[k];
     return cam;
 }
 

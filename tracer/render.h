@@ -24,8 +24,8 @@ struct Camera {
 bool validCamera(const Camera& camera, std::string* why);
 
 // A camera that frames the tracer's world bounds: looks at the box centre from a fixed oblique
-// direction (+x, +y, +z side), far enough that the bounding sphere fits the smaller field of view.
-// For an empty mesh, the unit box at the origin.
+// direction (+x, +y, +z side, up +y), as close as it can while all eight corners of the box stay in
+// the picture with a margin. For an empty mesh, the unit box at the origin.
 Camera defaultCamera(const Tracer& tracer, uint32_t width, uint32_t height, double fov_deg = 45);
 
 // 8-bit RGB, rows top to bottom.
