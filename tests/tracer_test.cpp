@@ -4,12 +4,16 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <fstream>
 #include <random>
 
 #include <gtest/gtest.h>
 #include <tbb/parallel_for.h>
 
+#include "convert.h"
 #include "support/tracer_meshes.h"
+#include "writer.h"
 
 namespace ivm {
 namespace {
@@ -42,12 +46,44 @@ std::vector<Ray> randomRays(const double center[3], double radius, size_t count,
     return rays;
 }
 
+// Rays from a sphere around the mesh towards random points inside random non-degenerate triangles:
+// nearly all of them hit something.
+std::vector<Ray> raysAtTriangles(const ivm_file& f, const double center[3], double radius, size_t count,
+                                 uint32_t seed) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> uni(0.0, 1.0);
+    std::vector<uint32_t> slots, clusters;
+    for (uint32_t c = 0; c < f.cluster_count; ++c)
+        for (uint32_t s = f.clusters[c].first_triangle; s < f.clusters[c].first_triangle + f.clusters[c].triangle_count; ++s)
+            if (!(f.triangle_flags[s] & IVM_TRI_DEGENERATE)) {
+                slots.push_back(s);
+                clusters.push_back(c);
+            }
+    std::vector<Ray> rays = randomRays(center, radius, count, seed);
+    for (Ray& r : rays) {
+        const size_t i = std::min(slots.size() - 1, static_cast<size_t>(uni(rng) * slots.size()));
+        double p[3][3], a = uni(rng), b = uni(rng);
+        if (a + b > 1) {
+            a = 1 - a;
+            b = 1 - b;
+        }
+        for (int j = 0; j < 3; ++j) test::worldVertex(f, clusters[i], f.indices[3ull * slots[i] + j], p[j]);
+        double l = 0;
+        for (int k = 0; k < 3; ++k) {
+            r.dir[k] = ((1 - a - b) * p[0][k] + a * p[1][k] + b * p[2][k]) - r.origin[k];
+            l += r.dir[k] * r.dir[k];
+        }
+        for (double& x : r.dir) x /= std::sqrt(l);
+    }
+    return rays;
+}
+
 struct Agreement {
     size_t rays = 0, agree_hit = 0, both_hit = 0, same_triangle = 0, edge_differences = 0;
     size_t off_edge_differences = 0;
     double max_t_rel = 0, max_uv = 0, min_normal_dot = 1;
     double max_t_rel_cos = 0;  // relative t error times |cos| of the incidence angle
-    size_t t_rel_above_1e6 = 0;
+    size_t t_rel_above_1e6 = 0, t_rel_above_1e5 = 0;
     double hitFraction() const { return rays ? double(agree_hit) / rays : 0; }
 };
 
@@ -62,23 +98,41 @@ Agreement compare(const Tracer& tracer, const ivm_file& f, const std::vector<Ray
         if (h.valid() == ref.hit) ++a.agree_hit;
         if (!h.valid() || !ref.hit) continue;
         ++a.both_hit;
-        const double rel = std::fabs(h.t - ref.t) / ref.t;
-        a.max_t_rel = std::max(a.max_t_rel, rel);
-        a.t_rel_above_1e6 += rel > 1e-6;
-        double cosine = 0;
-        for (int k = 0; k < 3; ++k) cosine += ref.normal[k] * r.dir[k];
-        a.max_t_rel_cos = std::max(a.max_t_rel_cos, rel * std::fabs(cosine));
         if (h.triangle == ref.triangle) {
             ++a.same_triangle;
+            const double rel = std::fabs(h.t - ref.t) / ref.t;
+            a.max_t_rel = std::max(a.max_t_rel, rel);
+            a.t_rel_above_1e6 += rel > 1e-6;
+            a.t_rel_above_1e5 += rel > 1e-5;
+            double cosine = 0, nd = 0;
+            for (int k = 0; k < 3; ++k) {
+                cosine += ref.normal[k] * r.dir[k];
+                nd += h.normal[k] * ref.normal[k];
+            }
+            a.max_t_rel_cos = std::max(a.max_t_rel_cos, rel * std::fabs(cosine));
             a.max_uv = std::max({a.max_uv, std::fabs(h.u - ref.u), std::fabs(h.v - ref.v)});
-            double nd = 0;
-            for (int k = 0; k < 3; ++k) nd += h.normal[k] * ref.normal[k];
             a.min_normal_dot = std::min(a.min_normal_dot, nd);
-        } else {
-            const double m = std::min({ref.u, ref.v, 1 - ref.u - ref.v});
-            if (m < edge) ++a.edge_differences;
-            else ++a.off_edge_differences;
+            continue;
         }
+        // A different triangle is fine where the ray passes near an edge of either triangle (by the
+        // reference's barycentrics): there the two may disagree which side of the edge it is on. "Near"
+        // is 1e-4, or twice the converter's error bound estimate (TERR) of the triangle when larger.
+        auto tolerance = [&](uint32_t slot) {
+            return f.error_bounds ? std::max(edge, 2.0 * f.error_bounds[slot]) : edge;
+        };
+        double tt, tu, tv;
+        test::referenceTriangle(f, h.triangle, r.origin, r.dir, &tt, &tu, &tv);
+        const double m_ref = std::min({ref.u, ref.v, 1 - ref.u - ref.v});
+        const double m_ours = std::min({tu, tv, 1 - tu - tv});
+        if (std::fabs(m_ref) < tolerance(ref.triangle) || std::fabs(m_ours) < tolerance(h.triangle)) {
+            ++a.edge_differences;
+            continue;
+        }
+        ++a.off_edge_differences;
+        if (std::getenv("IVM_TRACER_DEBUG"))
+            std::printf("  off-edge: tracer slot %u t %.9g uv %.6g %.6g | ref slot %u t %.9g uv %.6g %.6g | "
+                        "reference on the tracer's triangle: t %.9g uv %.6g %.6g\n",
+                        h.triangle, h.t, h.u, h.v, ref.triangle, ref.t, ref.u, ref.v, tt, tu, tv);
     }
     return a;
 }
@@ -86,10 +140,10 @@ Agreement compare(const Tracer& tracer, const ivm_file& f, const std::vector<Ray
 void print(const char* name, const Agreement& a) {
     std::printf("[ %s ] rays %zu, hit/miss agree %.5f%%, both hit %zu, same triangle %zu, edge diffs %zu, "
                 "off-edge diffs %zu, max t rel err %.3g, max uv err %.3g, min normal dot %.9f, "
-                "t rel err > 1e-6: %zu, max t rel err x |cos| %.3g\n",
+                "t rel err > 1e-6: %zu, > 1e-5: %zu, max t rel err x |cos| %.3g\n",
                 name, a.rays, 100.0 * a.hitFraction(), a.both_hit, a.same_triangle, a.edge_differences,
                 a.off_edge_differences, a.max_t_rel, a.max_uv, a.min_normal_dot,
-                a.t_rel_above_1e6, a.max_t_rel_cos);
+                a.t_rel_above_1e6, a.t_rel_above_1e5, a.max_t_rel_cos);
 }
 
 void expectAgreement(const Agreement& a) {
@@ -415,6 +469,54 @@ TEST(Tracer, RayInsideGeometryAndParallelRays) {
             EXPECT_NEAR(h.t, 1.0 - sign * r.origin[axis], 1e-6);
             EXPECT_NEAR(h.normal[axis], sign, 1e-6);  // outward normal, seen from inside
         }
+}
+
+// Real meshes through the converter (importMesh + prepareMesh), then the same comparison with the
+// float64 brute force over the converted file. Skipped when the shared meshes are not there.
+void convertedMatchesBruteForce(const std::string& relative, uint32_t record_format, size_t ray_count) {
+    const std::string path = std::string(IVM_SHARED_MESHES_DIR) + "/" + relative;
+    std::ifstream probe(path);
+    if (!probe) GTEST_SKIP() << "no " << path;
+    SourceMesh source;
+    std::string error;
+    ASSERT_TRUE(importMesh(path, &source, &error)) << error;
+    ConvertSettings settings;
+    settings.record_format = record_format;
+    PreparedMesh prepared;
+    ConvertStats stats;
+    ASSERT_TRUE(prepareMesh(source, settings, &prepared, &stats, &error)) << error;
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(prepared, &lf));
+    const Tracer tracer(lf.file);
+    double lo[3], hi[3], c[3], radius = 0;
+    ASSERT_TRUE(tracer.worldBounds(lo, hi));
+    for (int k = 0; k < 3; ++k) {
+        c[k] = 0.5 * (lo[k] + hi[k]);
+        radius += (hi[k] - lo[k]) * (hi[k] - lo[k]);
+    }
+    radius = 0.5 * std::sqrt(radius);
+    const Agreement a = compare(tracer, lf.file, raysAtTriangles(lf.file, c, radius, ray_count, 31));
+    const std::string name = relative + (record_format == IVM_RECORD_IVM9 ? " ivm9" : " ivm12") + " (" +
+                             std::to_string(lf.file.triangle_count) + " tris)";
+    print(name.c_str(), a);
+    EXPECT_GE(a.hitFraction(), 0.9999);
+    // Rays aimed at triangles graze many of them: t is within 1e-5 for all but a few; the error
+    // times |cos| of the incidence angle stays at float32 level for all.
+    EXPECT_LE(a.max_t_rel_cos, 1e-6);
+    EXPECT_LE(double(a.t_rel_above_1e5), 2 + 1e-3 * a.same_triangle);
+    EXPECT_EQ(a.off_edge_differences, 0u);
+    EXPECT_GT(a.both_hit, ray_count * 9 / 10);
+}
+
+TEST(TracerOnConvertedMeshes, Bunny) { convertedMatchesBruteForce("scan/bun_zipper.ply", IVM_RECORD_IVM12, 600); }
+TEST(TracerOnConvertedMeshes, FarOriginDragon) {
+    convertedMatchesBruteForce("far_origin/ChineseDragon-10kv.off", IVM_RECORD_IVM12, 2000);
+}
+TEST(TracerOnConvertedMeshes, FarOriginBuilding) { convertedMatchesBruteForce("far_origin/v405.off", IVM_RECORD_IVM12, 50000); }
+TEST(TracerOnConvertedMeshes, SliversIvm9) { convertedMatchesBruteForce("sliver/turbine.off", IVM_RECORD_IVM9, 2000); }
+TEST(TracerOnConvertedMeshes, SliversIvm12) { convertedMatchesBruteForce("sliver/turbine.off", IVM_RECORD_IVM12, 2000); }
+TEST(TracerOnConvertedMeshes, Degenerates) {
+    convertedMatchesBruteForce("degenerate/Spider_binary.stl", IVM_RECORD_IVM12, 20000);
 }
 
 }  // namespace
