@@ -28,7 +28,6 @@ TEST(LoaderResults, NamesSentencesAndRules) {
     EXPECT_EQ(ivm_result_rule(IVM_ERROR_BAD_IDENTIFIER), 1u);
     EXPECT_EQ(ivm_result_rule(IVM_ERROR_DEGENERATE_RECORD), 26u);
     EXPECT_STREQ(ivm_result_name(IVM_RESULT_COUNT), "IVM_UNKNOWN_RESULT");
-    EXPECT_STREQ(ivm_result_name(static_cast<ivm_result>(-1)), "IVM_UNKNOWN_RESULT");
     EXPECT_STREQ(ivm_result_string(IVM_RESULT_COUNT), "unknown result");
     EXPECT_EQ(ivm_result_rule(IVM_RESULT_COUNT), 0u);
     for (int r = 0; r < IVM_RESULT_COUNT; ++r) {

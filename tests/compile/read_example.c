@@ -5,6 +5,7 @@
 
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 
 static int fail(const char* what) {
     fprintf(stderr, "read_example: %s\n", what);
@@ -56,6 +57,9 @@ int main(int argc, char** argv) {
         for (k = 0; k < 3; ++k)
             if (file.indices[3 * t + k] >= file.vertex_count) return fail("index out of range after validation");
     if (file.metadata_size == 0 || file.metadata[0] != '{') return fail("no META");
+    /* In C any int converts to the enum: names of values outside the list are defined too. */
+    if (strcmp(ivm_result_name((ivm_result)999), "IVM_UNKNOWN_RESULT") != 0 || ivm_result_rule((ivm_result)999) != 0)
+        return fail("out-of-range result names");
     free(bytes);
     return 0;
 }
