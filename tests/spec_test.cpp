@@ -64,6 +64,9 @@ TEST(SpecExample, DumpCoversEveryByteOfTheFile) {
     const std::string dump = annotatedDump(bytes);
     ASSERT_FALSE(dump.empty());
     EXPECT_NE(dump.find("end of file: " + std::to_string(bytes.size()) + " bytes"), std::string::npos);
+    const std::string spec = readText(sourcePath("format/SPEC.md"));
+    EXPECT_NE(spec.find("A complete file of " + std::to_string(bytes.size()) + " bytes"), std::string::npos)
+        << "section 13's prose gives the wrong file size";
     // Each line's offset plus its byte count is the next line's offset: nothing skipped, nothing twice.
     uint64_t expect_at = 0;
     size_t pos = 0;
