@@ -285,8 +285,9 @@ enum {
  * allocates nothing. On failure *file is zeroed and, when diag is not NULL, *diag says where. */
 ivm_result ivm_parse(const void* data, size_t size, ivm_file* file, ivm_diagnostic* diag);
 
-/* Runs the data checks selected by `checks` (IVM_CHECK_*) over a parsed file, in the order of the
- * rules in format/SPEC.md, and stops at the first failure. O(file size); allocates nothing. */
+/* Runs the data checks selected by `checks` (IVM_CHECK_*) over a parsed file and stops at the first
+ * failure; the order in which rules are reached is stated in format/SPEC.md section 11. O(file size);
+ * allocates nothing. */
 ivm_result ivm_validate(const ivm_file* file, uint32_t checks, ivm_diagnostic* diag);
 
 /* The index-th entry of the section table (0 <= index < file->section_count). */
@@ -841,7 +842,9 @@ ivm_result ivm_validate(const ivm_file* file, uint32_t checks, ivm_diagnostic* d
             for (k = 0; k < 3; ++k) {
                 if (!ivm__finite_double(cl->origin[k]) || (global && cl->origin[k] != 0.0))
                     return ivm__fail(diag, IVM_ERROR_BAD_FRAME, IVM_SECTION_CLUS, IVM_NO_LOCATION, c);
-                if (!(cl->bounds_min[k] <= cl->bounds_max[k]) && cl->vertex_count)
+                /* A box with an infinite side would hold any vertex and tell a tracer nothing. */
+                if (cl->vertex_count && !(ivm__finite_double(cl->bounds_min[k]) && ivm__finite_double(cl->bounds_max[k]) &&
+                                          cl->bounds_min[k] <= cl->bounds_max[k]))
                     return ivm__fail(diag, IVM_ERROR_CLUSTER_BOUNDS, IVM_SECTION_CLUS, IVM_NO_LOCATION, c);
             }
             for (t = cl->first_triangle; t < cl->first_triangle + cl->triangle_count; ++t)

@@ -187,6 +187,7 @@ std::vector<RuleCase> cases() {
         {"vertex outside its cluster's box", IVM_ERROR_CLUSTER_BOUNDS, Fix::kAll, [](Bytes& b) { putFloat(b, cluster(b, 0, 52), 0.5f); }},
         {"cluster box inverted", IVM_ERROR_CLUSTER_BOUNDS, Fix::kAll, [](Bytes& b) { putFloat(b, cluster(b, 1, 44), 2.0f); }},
         {"cluster box NaN", IVM_ERROR_CLUSTER_BOUNDS, Fix::kAll, [](Bytes& b) { putFloat(b, cluster(b, 1, 60), kNaN); }},
+        {"cluster box infinite", IVM_ERROR_CLUSTER_BOUNDS, Fix::kAll, [](Bytes& b) { putFloat(b, cluster(b, 1, 52), kInf); }},
         {"unknown triangle flag", IVM_ERROR_BAD_TRIANGLE_FLAGS, Fix::kAll, [](Bytes& b) { b[flags(b, 0)] = 0x40; }},
         {"DEGENERATE without a reason", IVM_ERROR_BAD_TRIANGLE_FLAGS, Fix::kAll, [](Bytes& b) { b[flags(b, 1)] = IVM_TRI_DEGENERATE; }},
         {"reason without DEGENERATE", IVM_ERROR_BAD_TRIANGLE_FLAGS, Fix::kAll, [](Bytes& b) { b[flags(b, 1)] = IVM_TRI_REPEATED_INDEX; }},
