@@ -20,6 +20,7 @@ struct ConvertSettings {
     uint32_t record_format = IVM_RECORD_IVM12;  // IVM_RECORD_IVM9 or IVM_RECORD_IVM12
     uint32_t cluster_triangles = 64;            // most triangles per cluster
     std::string source_name;                    // recorded in META (file name only, no directories)
+    bool error_bounds = true;                   // write TERR (per-triangle error bound estimates)
 };
 
 // What prepareMesh found and did; also what --report writes for a file.
@@ -31,6 +32,10 @@ struct ConvertStats {
     uint64_t ill_conditioned = 0;                 // error bound estimate > 1e-5
     double error_bound_max = 0, error_bound_p99 = 0;
     std::vector<std::pair<uint32_t, double>> worst_triangles;  // (source triangle, bound), worst first
+    uint64_t zero_area_stored = 0;   // of zero_area: flat only after rounding to the stored float32 values
+    uint64_t degenerate = 0;         // triangles flagged IVM_TRI_DEGENERATE, for any reason
+    uint64_t polygons = 0, fan_polygons = 0;  // source faces > 3 corners; of those, fan-triangulated
+    uint64_t vertices = 0;           // stored (per-cluster copies)
     // Seconds by phase, in pipeline order.
     double read_s = 0, clean_s = 0, cluster_s = 0, reorigin_s = 0, exact_check_s = 0, ivm_s = 0, write_s = 0;
 };

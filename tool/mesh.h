@@ -21,6 +21,11 @@ struct SourceMesh {
     std::vector<float> texcoords;   // empty, or 2 per vertex
     uint64_t skipped_lines = 0;     // line primitives / 2-vertex faces, reported and skipped
     uint64_t skipped_points = 0;    // point primitives / 1-vertex faces, reported and skipped
+    // Per triangle: the index of the face (polygon) of the source file it came from. Empty means
+    // "triangle i is face i" (importers of pure triangle formats may leave it empty).
+    std::vector<uint32_t> source_face;
+    uint64_t polygons = 0;      // faces with more than 3 corners, triangulated by the importer
+    uint64_t fan_polygons = 0;  // of those, degenerate ones that were fan-triangulated instead of ear-clipped
 
     size_t vertexCount() const { return positions.size() / 3; }
     size_t triangleCount() const { return indices.size() / 3; }

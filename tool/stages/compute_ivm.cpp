@@ -1,0 +1,154 @@
+// IVM stage: the inverse vertex matrix of every non-degenerate triangle, from the stored float32
+// local coordinates, rounded once to float32.
+//
+// With M = [v0 v1 v2] (columns), the rows of M^-1 are r0 = (v1 x v2)/det, r1 = (v2 x v0)/det,
+// r2 = (v0 x v1)/det with det = v0 . (v1 x v2), and q' = r0 + r1 + r2 = ((v1-v0) x (v2-v0))/det.
+//
+// Precision: everything is computed in long double (x87 80-bit, 64-bit significand). Why that is
+// enough: the corners are float32 (24-bit significands), so every product in a cross product is exact
+// in 64 bits and each cross-product component is a single rounding of its exact value (relative
+// error 2^-64). The determinant and q' sums can cancel, by a factor of about D/h and D/s (distance
+// over plane clearance, over triangle size); the re-origin stage keeps those near 1..100, and even at
+// 1e7 the error stays around 1e-12 relative, far below float32's 2^-24. So the float32 result is the
+// correctly rounded exact inverse except in rare double-rounding ties (at most 1 ulp off). Exact
+// rationals (CGAL::Gmpq) would cost ~100x more for that last half ulp.
+//
+// Representability: an entry beyond float32's range, or one that underflows to zero/subnormal while
+// mattering (bigger than 2^-24 of the record's largest entry), makes the triangle UNREPRESENTABLE:
+// degenerate, zero record.
+//
+// Conditioning: error bound estimate = kappa_inf(M) * FLT_EPSILON with kappa_inf = ||M||_inf *
+// ||M^-1||_inf, the usual first-order bound on the relative error of solving with a rounded M^-1.
+// Above 1e-5 the triangle is flagged ILL_CONDITIONED (informative; it is still traced).
+//
+// The rounded values go straight into float arrays (records, error_bounds): the store is the
+// rounding, so no compiler transformation can keep a wider intermediate in their place.
+#include <algorithm>
+#include <cfloat>
+#include <cmath>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include "stages/stages.h"
+
+namespace ivm {
+namespace {
+
+using Real = long double;
+
+constexpr double kIllConditioned = 1e-5;
+
+inline void cross(const Real* a, const Real* b, Real* out) {
+    out[0] = a[1] * b[2] - a[2] * b[1];
+    out[1] = a[2] * b[0] - a[0] * b[2];
+    out[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+}  // namespace
+
+bool computeRecord(const float* f0, const float* f1, const float* f2, uint32_t format, float* record,
+                   float* error_bound) {
+    const uint32_t floats = format == IVM_RECORD_IVM9 ? 9u : 12u;
+    std::fill(record, record + floats, 0.f);
+    *error_bound = 0.f;
+    Real v[3][3];
+    for (int j = 0; j < 3; ++j) {
+        v[0][j] = f0[j];
+        v[1][j] = f1[j];
+        v[2][j] = f2[j];
+    }
+    Real c[3][3];  // c[k] = cross product giving row k before division
+    cross(v[1], v[2], c[0]);
+    cross(v[2], v[0], c[1]);
+    cross(v[0], v[1], c[2]);
+    const Real det = v[0][0] * c[0][0] + v[0][1] * c[0][1] + v[0][2] * c[0][2];
+    if (det == 0 || !std::isfinite(det)) return false;
+    Real r[3][4];
+    Real largest = 0;
+    for (int k = 0; k < 3; ++k)
+        for (int j = 0; j < 3; ++j) {
+            r[k][j] = c[k][j] / det;
+            largest = std::max(largest, std::fabs(r[k][j]));
+        }
+    if (floats == 12u) {
+        // q' from the sum of the three cross products (one division), not from rounded rows.
+        for (int j = 0; j < 3; ++j) {
+            r[j][3] = (c[0][j] + c[1][j] + c[2][j]) / det;
+            largest = std::max(largest, std::fabs(r[j][3]));
+        }
+    }
+    if (!std::isfinite(largest) || largest > static_cast<Real>(FLT_MAX)) return false;
+    const int width = floats == 12u ? 4 : 3;
+    for (int k = 0; k < 3; ++k)
+        for (int j = 0; j < width; ++j) {
+            const Real x = r[k][j];
+            const float f = static_cast<float>(x);
+            if (!std::isfinite(f)) return false;
+            if (x != 0 && std::fabs(f) < FLT_MIN && std::fabs(x) > largest * static_cast<Real>(FLT_EPSILON) * 0.5L) {
+                std::fill(record, record + floats, 0.f);
+                return false;  // an entry that matters underflows
+            }
+            record[width * k + j] = f;
+        }
+    // kappa_inf(M) = max row sum of |M| times max row sum of |M^-1|; M's rows are (v0_j, v1_j, v2_j).
+    Real norm_m = 0, norm_inv = 0;
+    for (int j = 0; j < 3; ++j)
+        norm_m = std::max(norm_m, std::fabs(v[0][j]) + std::fabs(v[1][j]) + std::fabs(v[2][j]));
+    for (int k = 0; k < 3; ++k)
+        norm_inv = std::max(norm_inv, std::fabs(r[k][0]) + std::fabs(r[k][1]) + std::fabs(r[k][2]));
+    const Real bound = norm_m * norm_inv * static_cast<Real>(FLT_EPSILON);
+    *error_bound = bound > static_cast<Real>(FLT_MAX) ? FLT_MAX : static_cast<float>(bound);
+    return true;
+}
+
+void computeIvms(PreparedMesh* out, ConvertStats* stats) {
+    const size_t n = out->triangleCount();
+    const uint32_t floats = out->recordFloats();
+    out->records.assign(floats * n, 0.f);
+    out->error_bounds.assign(n, 0.f);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i < r.end(); ++i) {
+            uint8_t& flags = out->triangle_flags[i];
+            if (flags & IVM_TRI_DEGENERATE) continue;
+            const uint32_t* v = &out->indices[3 * i];
+            float* record = &out->records[floats * i];
+            if (!computeRecord(&out->positions[3ull * v[0]], &out->positions[3ull * v[1]], &out->positions[3ull * v[2]],
+                               out->record_format, record, &out->error_bounds[i])) {
+                flags |= IVM_TRI_DEGENERATE | IVM_TRI_UNREPRESENTABLE;
+                std::fill(record, record + floats, 0.f);
+                out->error_bounds[i] = 0.f;
+                continue;
+            }
+            if (out->error_bounds[i] > kIllConditioned) flags |= IVM_TRI_ILL_CONDITIONED;
+        }
+    });
+
+    // Statistics over the non-degenerate triangles, in a fixed order.
+    std::vector<std::pair<double, uint32_t>> bounds;  // (bound, source triangle)
+    bounds.reserve(n);
+    stats->ill_conditioned = 0;
+    for (size_t i = 0; i < n; ++i) {
+        if (out->triangle_flags[i] & IVM_TRI_DEGENERATE) continue;
+        bounds.emplace_back(out->error_bounds[i], out->source_triangles[i]);
+        stats->ill_conditioned += (out->triangle_flags[i] & IVM_TRI_ILL_CONDITIONED) != 0;
+    }
+    stats->error_bound_max = 0;
+    stats->error_bound_p99 = 0;
+    stats->worst_triangles.clear();
+    if (bounds.empty()) return;
+    // Worst first; equal bounds by source index, so the list is unique.
+    const auto worse = [](const std::pair<double, uint32_t>& a, const std::pair<double, uint32_t>& b) {
+        return a.first != b.first ? a.first > b.first : a.second < b.second;
+    };
+    const size_t worst = std::min<size_t>(10, bounds.size());
+    std::partial_sort(bounds.begin(), bounds.begin() + worst, bounds.end(), worse);
+    stats->error_bound_max = bounds[0].first;
+    for (size_t i = 0; i < worst; ++i) stats->worst_triangles.emplace_back(bounds[i].second, bounds[i].first);
+    // p99 by nearest rank: the ceil(0.99 n)-th smallest bound, i.e. index n - ceil(0.99 n) from the top.
+    const size_t rank = bounds.size() - (99 * bounds.size() + 99) / 100;
+    std::nth_element(bounds.begin(), bounds.begin() + rank, bounds.end(), worse);
+    stats->error_bound_p99 = bounds[rank].first;
+}
+
+}  // namespace ivm

@@ -1,0 +1,458 @@
+// Re-origin stage: where the origin of each cluster's coordinates goes.
+//
+// Why it matters: the IVM of a triangle exists only if the triangle's plane misses the origin, and
+// the error of barycentrics computed with the rounded inverse is bounded by kappa(M) * eps, with
+// kappa(M) = ||M|| ||M^-1|| growing roughly like D^2 / (h * a) for a triangle at distance D from the
+// origin, h from the origin to its plane and altitude a. The origin must be near the triangles (D
+// small) and well off every plane (h comparable to D). Local mode gives every cluster its own origin;
+// global mode one for the whole mesh (the classic IVM set-up, kept for comparison and for consumers
+// without per-cluster origins).
+//
+// Local mode, per cluster: candidates around the centroid c of its triangles, pushed along the
+// average normal (and the six axis directions, for clusters whose normals cancel) by 0.5, 1 and 2
+// cluster radii, plus c itself, scored by the worst triangle's kappa_inf(M) computed in double (the
+// very quantity compute_ivm.cpp reports, so the choice optimises the reported bound). The best one is
+// refined by a pattern search (axis moves, step halved when none improves) over the 8 worst triangles
+// only, then re-scored on all and kept only if it really is better. Ties go to the earlier candidate:
+// deterministic. Then, if the cluster's worst kappa is still above the ill-conditioning threshold,
+// the cluster is cut in two halves of its Morton range and each half gets its own origin: a long or
+// strongly curved cluster cannot have one good origin, its halves can. A cut is kept only if it lowers
+// the worst kappa by a tenth; slivers, whose kappa no origin fixes, so stop the cutting.
+//
+// Global mode: candidates spread over the mesh's box (a fixed Halton set), scored by the smallest
+// plane clearance relative to triangle size, min_t h_t / s_t, over all triangles.
+//
+// Frame translation: in local mode the box centre rounded to float32 (a short, exact number that
+// brings all cluster origins near zero); in global mode the chosen point itself.
+//
+// Stored positions (storeLocalPositions) are float32((world - translation) - origin): computed in
+// double, rounded once by the store into the float array.
+#include <algorithm>
+#include <cfloat>
+#include <cmath>
+#include <limits>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
+
+#include "stages/stages.h"
+
+namespace ivm {
+namespace {
+
+constexpr int kRefineSteps = 6;
+constexpr size_t kActiveTriangles = 8;
+// kappa above which the error bound kappa * FLT_EPSILON exceeds 1e-5 (IVM_TRI_ILL_CONDITIONED).
+constexpr double kKappaTarget = 1e-5 / FLT_EPSILON;
+constexpr int kMaxSplitDepth = 4;
+
+struct TriangleGeometry {
+    double p[3][3];  // corners relative to the frame translation
+    double c[3];     // centroid
+    double n[3];     // unit normal
+    double s;        // longest edge
+};
+
+inline bool finite3(const double* p) { return std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]); }
+
+inline void cross(const double* a, const double* b, double* r) {
+    r[0] = a[1] * b[2] - a[2] * b[1];
+    r[1] = a[2] * b[0] - a[0] * b[2];
+    r[2] = a[0] * b[1] - a[1] * b[0];
+}
+inline double norm(const double* a) { return std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]); }
+
+bool triangleGeometry(const double* a, const double* b, const double* c, const double* T, TriangleGeometry* g) {
+    for (int j = 0; j < 3; ++j) {
+        g->p[0][j] = a[j] - T[j];
+        g->p[1][j] = b[j] - T[j];
+        g->p[2][j] = c[j] - T[j];
+    }
+    double e1[3], e2[3], e3[3], n[3];
+    for (int j = 0; j < 3; ++j) {
+        e1[j] = g->p[1][j] - g->p[0][j];
+        e2[j] = g->p[2][j] - g->p[0][j];
+        e3[j] = g->p[2][j] - g->p[1][j];
+    }
+    cross(e1, e2, n);
+    const double len = norm(n);
+    if (!(len > 0) || !std::isfinite(len)) return false;
+    for (int j = 0; j < 3; ++j) {
+        g->c[j] = (g->p[0][j] + g->p[1][j] + g->p[2][j]) / 3.0;
+        g->n[j] = n[j] / len;
+    }
+    g->s = std::max(norm(e1), std::max(norm(e2), norm(e3)));
+    return true;
+}
+
+// kappa_inf of M = [v0 v1 v2] with v_k = p_k - o, as compute_ivm.cpp defines it (in double here:
+// it only steers the choice). Infinite when the plane passes through o.
+double kappa(const TriangleGeometry& g, const double* o) {
+    double v[3][3];
+    for (int k = 0; k < 3; ++k)
+        for (int j = 0; j < 3; ++j) v[k][j] = g.p[k][j] - o[j];
+    double c[3][3];
+    cross(v[1], v[2], c[0]);
+    cross(v[2], v[0], c[1]);
+    cross(v[0], v[1], c[2]);
+    const double det = std::fabs(v[0][0] * c[0][0] + v[0][1] * c[0][1] + v[0][2] * c[0][2]);
+    double nm = 0, ni = 0;
+    for (int j = 0; j < 3; ++j) nm = std::max(nm, std::fabs(v[0][j]) + std::fabs(v[1][j]) + std::fabs(v[2][j]));
+    for (int k = 0; k < 3; ++k) ni = std::max(ni, std::fabs(c[k][0]) + std::fabs(c[k][1]) + std::fabs(c[k][2]));
+    const double kap = nm * ni / det;
+    return std::isfinite(kap) ? kap : HUGE_VAL;
+}
+
+double worstKappa(const TriangleGeometry* g, size_t count, const double* o) {
+    double worst = 0;
+    for (size_t i = 0; i < count; ++i) worst = std::max(worst, kappa(g[i], o));
+    return worst;
+}
+
+// The non-degenerate triangles of file range [begin, end), relative to T.
+void gatherRange(const SourceMesh& mesh, const PreparedMesh& out, uint32_t begin, uint32_t end, const double* T,
+                 std::vector<TriangleGeometry>* geo) {
+    geo->clear();
+    for (uint32_t i = begin; i < end; ++i) {
+        if (out.triangle_flags[i] & IVM_TRI_DEGENERATE) continue;
+        const uint32_t* v = &mesh.indices[3ull * out.source_triangles[i]];
+        TriangleGeometry g;
+        if (triangleGeometry(&mesh.positions[3ull * v[0]], &mesh.positions[3ull * v[1]], &mesh.positions[3ull * v[2]], T, &g))
+            geo->push_back(g);
+    }
+}
+
+// Mean of the finite corners of [begin, end): the origin of a cluster with nothing to trace.
+void finiteMean(const SourceMesh& mesh, const PreparedMesh& out, uint32_t begin, uint32_t end, const double* T,
+                double* o) {
+    double sum[3] = {0, 0, 0};
+    size_t count = 0;
+    for (uint32_t i = begin; i < end; ++i)
+        for (int k = 0; k < 3; ++k) {
+            const uint32_t v = mesh.indices[3ull * out.source_triangles[i] + k];
+            if (v >= mesh.vertexCount()) continue;
+            const double* p = &mesh.positions[3ull * v];
+            if (!finite3(p)) continue;
+            for (int j = 0; j < 3; ++j) sum[j] += p[j] - T[j];
+            ++count;
+        }
+    for (int j = 0; j < 3; ++j) o[j] = count ? sum[j] / count : 0.0;
+    if (!finite3(o)) o[0] = o[1] = o[2] = 0;
+}
+
+// Best origin for the triangles `geo` (non-empty); returns its worst kappa. `active` is scratch.
+double chooseOrigin(const std::vector<TriangleGeometry>& geo, std::vector<TriangleGeometry>* active, double* origin) {
+    double centre[3] = {0, 0, 0}, nsum[3] = {0, 0, 0}, edge = 0;
+    for (const TriangleGeometry& g : geo)
+        for (int j = 0; j < 3; ++j) centre[j] += g.c[j];
+    for (int j = 0; j < 3; ++j) centre[j] /= static_cast<double>(geo.size());
+    double radius = 0;
+    for (const TriangleGeometry& g : geo) {
+        double area[3], e1[3], e2[3], d[3];
+        for (int j = 0; j < 3; ++j) {
+            e1[j] = g.p[1][j] - g.p[0][j];
+            e2[j] = g.p[2][j] - g.p[0][j];
+            d[j] = g.c[j] - centre[j];
+        }
+        cross(e1, e2, area);
+        for (int j = 0; j < 3; ++j) nsum[j] += area[j];
+        edge += g.s;
+        radius = std::max(radius, norm(d) + g.s);
+    }
+    edge /= static_cast<double>(geo.size());
+    const double nlen = norm(nsum);
+    const bool has_normal = nlen > 0 && std::isfinite(nlen);
+    const double dirs[7][3] = {{has_normal ? nsum[0] / nlen : 0, has_normal ? nsum[1] / nlen : 0, has_normal ? nsum[2] / nlen : 0},
+                               {1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+    const double r = std::max(edge, radius);
+    std::copy(centre, centre + 3, origin);
+    double best = worstKappa(geo.data(), geo.size(), centre);
+    const auto consider = [&](const double* o) {
+        const double k = worstKappa(geo.data(), geo.size(), o);
+        if (k < best) {
+            best = k;
+            std::copy(o, o + 3, origin);
+        }
+    };
+    if (has_normal)
+        for (double step : {0.5 * r, r, 2 * r})
+            for (int sgn = -1; sgn <= 1; sgn += 2) {
+                const double o[3] = {centre[0] + sgn * step * dirs[0][0], centre[1] + sgn * step * dirs[0][1],
+                                     centre[2] + sgn * step * dirs[0][2]};
+                consider(o);
+            }
+    for (int d = 1; d < 7; ++d) {
+        const double o[3] = {centre[0] + r * dirs[d][0], centre[1] + r * dirs[d][1], centre[2] + r * dirs[d][2]};
+        consider(o);
+    }
+    // Pattern search over the worst few triangles (they decide the maximum), then a full re-check.
+    active->clear();
+    if (geo.size() <= kActiveTriangles) {
+        active->assign(geo.begin(), geo.end());
+    } else {
+        std::vector<std::pair<double, size_t>> order(geo.size());
+        for (size_t i = 0; i < geo.size(); ++i) order[i] = {-kappa(geo[i], origin), i};
+        std::partial_sort(order.begin(), order.begin() + kActiveTriangles, order.end());
+        for (size_t i = 0; i < kActiveTriangles; ++i) active->push_back(geo[order[i].second]);
+    }
+    double o[3] = {origin[0], origin[1], origin[2]};
+    double local_best = worstKappa(active->data(), active->size(), o);
+    double step = 0.25 * r;
+    for (int iteration = 0; iteration < kRefineSteps; ++iteration) {
+        bool improved = false;
+        for (int a = 0; a < 3; ++a)
+            for (int sgn = -1; sgn <= 1; sgn += 2) {
+                double t[3] = {o[0], o[1], o[2]};
+                t[a] += sgn * step;
+                const double k = worstKappa(active->data(), active->size(), t);
+                if (k < local_best) {
+                    local_best = k;
+                    std::copy(t, t + 3, o);
+                    improved = true;
+                }
+            }
+        if (!improved) step *= 0.5;
+    }
+    consider(o);
+    return best;
+}
+
+// Box of the finite source positions; false if there are none.
+bool finiteBox(const SourceMesh& mesh, double* lo, double* hi) {
+    for (int j = 0; j < 3; ++j) lo[j] = HUGE_VAL, hi[j] = -HUGE_VAL;
+    bool any = false;
+    const size_t n = mesh.vertexCount();
+    for (size_t v = 0; v < n; ++v) {
+        const double* p = &mesh.positions[3 * v];
+        if (!finite3(p)) continue;
+        any = true;
+        for (int j = 0; j < 3; ++j) {
+            lo[j] = std::min(lo[j], p[j]);
+            hi[j] = std::max(hi[j], p[j]);
+        }
+    }
+    return any;
+}
+
+// Radical inverse in base b: the Halton sequence, a fixed spread of points in [0,1).
+double halton(uint32_t i, uint32_t b) {
+    double f = 1, r = 0;
+    while (i > 0) {
+        f /= b;
+        r += f * (i % b);
+        i /= b;
+    }
+    return r;
+}
+
+// Smallest h_t / s_t over all non-degenerate triangles for translation T (exact min: deterministic).
+double globalScore(const SourceMesh& mesh, const PreparedMesh& out, const double* T) {
+    const size_t n = out.source_triangles.size();
+    return tbb::parallel_reduce(
+        tbb::blocked_range<size_t>(0, n, 8192), HUGE_VAL,
+        [&](const tbb::blocked_range<size_t>& r, double worst) {
+            for (size_t i = r.begin(); i < r.end(); ++i) {
+                if (out.triangle_flags[i] & IVM_TRI_DEGENERATE) continue;
+                const uint32_t* v = &mesh.indices[3ull * out.source_triangles[i]];
+                TriangleGeometry g;
+                if (!triangleGeometry(&mesh.positions[3ull * v[0]], &mesh.positions[3ull * v[1]],
+                                      &mesh.positions[3ull * v[2]], T, &g))
+                    continue;
+                const double h = std::fabs(g.n[0] * g.c[0] + g.n[1] * g.c[1] + g.n[2] * g.c[2]);
+                worst = std::min(worst, h / g.s);
+            }
+            return worst;
+        },
+        [](double a, double b) { return std::min(a, b); });
+}
+
+// The retry directions: fixed, irregular unit-ish vectors, so that a move never lands on a plane
+// the old origin was on by symmetry.
+const double kMoves[8][3] = {{0.5773, 0.6172, 0.5345},  {-0.7071, 0.4082, 0.5774}, {0.2673, -0.8018, 0.5345},
+                             {-0.4472, -0.3651, -0.8165}, {0.8944, -0.2236, 0.3873}, {-0.1826, 0.9129, -0.3651},
+                             {0.6325, 0.3162, -0.7071},  {-0.3333, -0.6667, 0.6667}};
+
+struct Piece {
+    uint32_t begin, end;
+    double origin[3];
+};
+
+// Origins for the file range [begin, end), cutting it in halves while that helps (header comment).
+// Appends the resulting pieces, in order.
+void placeRange(const SourceMesh& mesh, const PreparedMesh& out, uint32_t begin, uint32_t end, int depth,
+                std::vector<TriangleGeometry>* geo, std::vector<TriangleGeometry>* active, std::vector<Piece>* pieces,
+                double* worst_out) {
+    const double* T = out.frame.translation;
+    gatherRange(mesh, out, begin, end, T, geo);
+    Piece piece{begin, end, {0, 0, 0}};
+    if (geo->empty()) {
+        finiteMean(mesh, out, begin, end, T, piece.origin);
+        pieces->push_back(piece);
+        *worst_out = 0;
+        return;
+    }
+    const double worst = chooseOrigin(*geo, active, piece.origin);
+    if (worst <= kKappaTarget || depth >= kMaxSplitDepth || end - begin < 2) {
+        pieces->push_back(piece);
+        *worst_out = worst;
+        return;
+    }
+    const uint32_t mid = begin + (end - begin) / 2;
+    std::vector<Piece> halves;
+    double left = 0, right = 0;
+    placeRange(mesh, out, begin, mid, depth + 1, geo, active, &halves, &left);
+    placeRange(mesh, out, mid, end, depth + 1, geo, active, &halves, &right);
+    if (std::max(left, right) < 0.9 * worst) {
+        pieces->insert(pieces->end(), halves.begin(), halves.end());
+        *worst_out = std::max(left, right);
+    } else {
+        pieces->push_back(piece);
+        *worst_out = worst;
+    }
+}
+
+}  // namespace
+
+void storeLocalPositions(const SourceMesh& mesh, uint32_t c, PreparedMesh* out) {
+    ivm_cluster& cl = out->clusters[c];
+    const double* T = out->frame.translation;
+    float lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
+    bool first = true, bad = false;
+    for (uint32_t v = cl.first_vertex; v < cl.first_vertex + cl.vertex_count; ++v) {
+        const double* p = &mesh.positions[3ull * out->source_vertices[v]];
+        float* q = &out->positions[3ull * v];
+        bool ok = true;
+        for (int j = 0; j < 3; ++j) {
+            // One rounding to float32, of the local value computed in double. The store into the
+            // float array is the rounding: nothing keeps a wider copy around.
+            q[j] = static_cast<float>((p[j] - T[j]) - cl.origin[j]);
+            ok = ok && std::isfinite(p[j]) && std::isfinite(q[j]);
+        }
+        if (!ok) {
+            // NaN/inf in the source (the triangles are already flagged) or beyond float32 after
+            // re-origin (flagged below): store the origin itself, which the loader accepts.
+            q[0] = q[1] = q[2] = 0.f;
+            bad = true;
+        }
+        for (int j = 0; j < 3; ++j) {
+            lo[j] = first ? q[j] : std::min(lo[j], q[j]);
+            hi[j] = first ? q[j] : std::max(hi[j], q[j]);
+        }
+        first = false;
+    }
+    std::copy(lo, lo + 3, cl.bounds_min);
+    std::copy(hi, hi + 3, cl.bounds_max);
+    if (!bad) return;
+    for (uint32_t i = cl.first_triangle; i < cl.first_triangle + cl.triangle_count; ++i) {
+        if (out->triangle_flags[i] & IVM_TRI_DEGENERATE) continue;
+        for (int k = 0; k < 3; ++k) {
+            const uint32_t v = out->indices[3ull * i + k];
+            const double* p = &mesh.positions[3ull * out->source_vertices[v]];
+            bool ok = true;
+            for (int j = 0; j < 3; ++j) ok = ok && std::isfinite(static_cast<float>((p[j] - T[j]) - cl.origin[j]));
+            if (!ok) out->triangle_flags[i] |= IVM_TRI_DEGENERATE | IVM_TRI_UNREPRESENTABLE;
+        }
+    }
+}
+
+void storeAllLocalPositions(const SourceMesh& mesh, PreparedMesh* out) {
+    out->positions.assign(3 * out->source_vertices.size(), 0.f);
+    const size_t cluster_count = out->clusters.size();
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, cluster_count, 16), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t c = r.begin(); c < r.end(); ++c) storeLocalPositions(mesh, static_cast<uint32_t>(c), out);
+    });
+}
+
+void chooseOrigins(const SourceMesh& mesh, const ConvertSettings& settings, PreparedMesh* out) {
+    double lo[3], hi[3];
+    const bool any = finiteBox(mesh, lo, hi);
+    double centre[3] = {0, 0, 0};
+    if (any)
+        for (int j = 0; j < 3; ++j) centre[j] = 0.5 * lo[j] + 0.5 * hi[j];
+    out->frame = ivm_frame{};
+
+    if (settings.origin == OriginMode::kGlobal) {
+        out->frame.origin_mode = IVM_ORIGIN_GLOBAL;
+        // Candidates: the centre, then Halton points over the box (grown by a tenth, so that a flat
+        // mesh still gets candidates off its plane).
+        double best_T[3] = {centre[0], centre[1], centre[2]};
+        double best = globalScore(mesh, *out, best_T);
+        double size[3];
+        double diag = 0;
+        for (int j = 0; j < 3; ++j) {
+            size[j] = any ? hi[j] - lo[j] : 0.0;
+            diag = std::max(diag, size[j]);
+        }
+        for (int j = 0; j < 3; ++j) size[j] = 1.1 * size[j] + 0.1 * diag + (diag == 0 ? 1.0 : 0.0);
+        for (uint32_t i = 1; i <= 24; ++i) {
+            const double T[3] = {centre[0] + (halton(i, 2) - 0.5) * size[0], centre[1] + (halton(i, 3) - 0.5) * size[1],
+                                 centre[2] + (halton(i, 5) - 0.5) * size[2]};
+            const double q = globalScore(mesh, *out, T);
+            if (q > best) {
+                best = q;
+                std::copy(T, T + 3, best_T);
+            }
+        }
+        std::copy(best_T, best_T + 3, out->frame.translation);
+        for (ivm_cluster& cl : out->clusters) cl.origin[0] = cl.origin[1] = cl.origin[2] = 0;
+        return;
+    }
+
+    out->frame.origin_mode = IVM_ORIGIN_LOCAL;
+    for (int j = 0; j < 3; ++j) {
+        out->frame.translation[j] = static_cast<float>(centre[j]);
+        if (!std::isfinite(out->frame.translation[j])) out->frame.translation[j] = centre[j];
+    }
+    // Each cluster becomes one or more pieces; pieces are collected per cluster (disjoint slots) and
+    // concatenated in cluster order, so the result does not depend on the thread count.
+    const size_t cluster_count = out->clusters.size();
+    std::vector<std::vector<Piece>> pieces(cluster_count);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, cluster_count, 8), [&](const tbb::blocked_range<size_t>& r) {
+        std::vector<TriangleGeometry> geo, active;  // scratch per task, reused over its clusters
+        geo.reserve(256);
+        for (size_t c = r.begin(); c < r.end(); ++c) {
+            const ivm_cluster& cl = out->clusters[c];
+            double worst;
+            placeRange(mesh, *out, cl.first_triangle, cl.first_triangle + cl.triangle_count, 0, &geo, &active,
+                       &pieces[c], &worst);
+        }
+    });
+    std::vector<ivm_cluster> clusters;
+    clusters.reserve(cluster_count);
+    for (const std::vector<Piece>& list : pieces)
+        for (const Piece& p : list) {
+            ivm_cluster cl{};
+            std::copy(p.origin, p.origin + 3, cl.origin);
+            cl.first_triangle = p.begin;
+            cl.triangle_count = p.end - p.begin;
+            clusters.push_back(cl);
+        }
+    out->clusters.swap(clusters);
+}
+
+void moveClusterOrigin(const SourceMesh& mesh, uint32_t c, uint32_t attempt, PreparedMesh* out) {
+    const ivm_cluster& cl = out->clusters[c];
+    std::vector<TriangleGeometry> geo;
+    gatherRange(mesh, *out, cl.first_triangle, cl.first_triangle + cl.triangle_count, out->frame.translation, &geo);
+    double edge = 0;
+    for (const TriangleGeometry& g : geo) edge += g.s;
+    edge = geo.empty() ? 1.0 : edge / static_cast<double>(geo.size());
+    if (!(edge > 0) || !std::isfinite(edge)) edge = 1.0;
+    const double step = edge * 0.25 * (1 + attempt);
+    const double* m = kMoves[attempt % 8];
+    for (int j = 0; j < 3; ++j) out->clusters[c].origin[j] += step * m[j];
+    storeLocalPositions(mesh, c, out);
+}
+
+void moveGlobalOrigin(const SourceMesh& mesh, uint32_t attempt, PreparedMesh* out) {
+    double lo[3], hi[3], diag = 0;
+    if (finiteBox(mesh, lo, hi))
+        for (int j = 0; j < 3; ++j) diag = std::max(diag, hi[j] - lo[j]);
+    const double step = (diag > 0 ? diag : 1.0) * 0.01 * (1 + attempt);
+    const double* m = kMoves[attempt % 8];
+    for (int j = 0; j < 3; ++j) out->frame.translation[j] += step * m[j];
+    storeAllLocalPositions(mesh, out);
+}
+
+}  // namespace ivm
