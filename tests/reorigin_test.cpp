@@ -1,0 +1,168 @@
+// reorigin.cpp and exact_check.cpp: planes through the origin in both modes, the exact predicate,
+// forced retries, and conditioning of tiny triangles far from the world origin.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "convert.h"
+#include "stages/stages.h"
+#include "writer.h"
+
+namespace {
+
+// n triangles whose planes all contain the z axis (so all pass through the world origin), plus
+// the 12 triangles of a cube centred on the origin (planes x, y, z = +-1, not through it).
+ivm::SourceMesh planesThroughOrigin(int n) {
+    ivm::SourceMesh m;
+    m.positions = {0, 0, -1, 0, 0, 1};
+    for (int k = 0; k < n; ++k) {
+        const double a = 2 * M_PI * k / n;
+        m.positions.insert(m.positions.end(), {2 * std::cos(a), 2 * std::sin(a), 0.25});
+        m.indices.insert(m.indices.end(), {0, 1, static_cast<uint32_t>(2 + k)});
+    }
+    const uint32_t base = static_cast<uint32_t>(m.vertexCount());
+    for (int i = 0; i < 8; ++i)
+        m.positions.insert(m.positions.end(), {i & 1 ? 1.0 : -1.0, i & 2 ? 1.0 : -1.0, i & 4 ? 1.0 : -1.0});
+    const uint32_t quads[6][4] = {{0, 1, 3, 2}, {4, 6, 7, 5}, {0, 4, 5, 1}, {2, 3, 7, 6}, {0, 2, 6, 4}, {1, 5, 7, 3}};
+    for (const auto& q : quads) {
+        m.indices.insert(m.indices.end(), {base + q[0], base + q[1], base + q[2]});
+        m.indices.insert(m.indices.end(), {base + q[0], base + q[2], base + q[3]});
+    }
+    return m;
+}
+
+ivm::SourceMesh farTorus(double size, double distance) {
+    ivm::SourceMesh m;
+    const int n = 48, k = 24;
+    const double R = 8 * size, r = 3 * size;
+    const double c[3] = {distance / std::sqrt(3.0), -distance / std::sqrt(3.0), distance / std::sqrt(3.0)};
+    for (int i = 0; i < n; ++i)
+        for (int j = 0; j < k; ++j) {
+            const double u = 2 * M_PI * i / n, v = 2 * M_PI * j / k;
+            m.positions.insert(m.positions.end(), {c[0] + (R + r * std::cos(v)) * std::cos(u),
+                                                   c[1] + (R + r * std::cos(v)) * std::sin(u), c[2] + r * std::sin(v)});
+        }
+    const auto at = [&](int i, int j) { return static_cast<uint32_t>(((i + n) % n) * k + (j + k) % k); };
+    for (int i = 0; i < n; ++i)
+        for (int j = 0; j < k; ++j) {
+            m.indices.insert(m.indices.end(), {at(i, j), at(i + 1, j), at(i + 1, j + 1)});
+            m.indices.insert(m.indices.end(), {at(i, j), at(i + 1, j + 1), at(i, j + 1)});
+        }
+    return m;
+}
+
+// The proof, re-done here on the finished mesh: no non-degenerate stored triangle has a plane
+// through its cluster's origin, and none is exactly collinear.
+void expectProofHolds(const ivm::PreparedMesh& p) {
+    for (size_t i = 0; i < p.triangleCount(); ++i) {
+        if (p.triangle_flags[i] & IVM_TRI_DEGENERATE) continue;
+        const float* a = &p.positions[3ull * p.indices[3 * i]];
+        const float* b = &p.positions[3ull * p.indices[3 * i + 1]];
+        const float* c = &p.positions[3ull * p.indices[3 * i + 2]];
+        EXPECT_FALSE(ivm::exactlyCollinear(a, b, c)) << i;
+        EXPECT_FALSE(ivm::planeThroughOrigin(a, b, c)) << i;
+    }
+}
+
+void expectValid(const ivm::PreparedMesh& p) {
+    std::string error;
+    const std::vector<uint8_t> bytes = ivm::serializeIvm(p, &error);
+    ASSERT_FALSE(bytes.empty()) << error;
+    ivm_file file;
+    ASSERT_EQ(ivm_parse(bytes.data(), bytes.size(), &file, nullptr), IVM_OK);
+    ASSERT_EQ(ivm_validate(&file, IVM_CHECK_ALL, nullptr), IVM_OK);
+}
+
+}  // namespace
+
+TEST(ExactPredicate, PlaneThroughOriginAndCollinear) {
+    const float a[3] = {1, 0, 0}, b[3] = {0, 1, 0}, c[3] = {-1, -1, 0};
+    EXPECT_TRUE(ivm::planeThroughOrigin(a, b, c));
+    const float d[3] = {-1, -1, std::ldexp(1.0f, -100)};  // off the plane by 2^-100: not through
+    EXPECT_FALSE(ivm::planeThroughOrigin(a, b, d));
+    const float e[3] = {1, 0, 1}, f[3] = {0, 1, 1}, g[3] = {0, 0, 1};
+    EXPECT_FALSE(ivm::planeThroughOrigin(e, f, g));
+    const float p[3] = {0.1f, 0.2f, 0.3f}, q[3] = {0.2f, 0.4f, 0.6f}, r[3] = {0.4f, 0.8f, 1.2f};
+    // 0.1f, 0.2f, 0.4f are exact multiples of each other in float32 (same mantissa): collinear.
+    EXPECT_TRUE(ivm::exactlyCollinear(p, q, r));
+    EXPECT_FALSE(ivm::exactlyCollinear(a, b, c));
+}
+
+TEST(Reorigin, PlanesThroughWorldOriginBothModes) {
+    const ivm::SourceMesh mesh = planesThroughOrigin(36);
+    for (ivm::OriginMode mode : {ivm::OriginMode::kLocal, ivm::OriginMode::kGlobal}) {
+        ivm::ConvertSettings s;
+        s.origin = mode;
+        ivm::PreparedMesh p;
+        ivm::ConvertStats st;
+        std::string error;
+        ASSERT_TRUE(ivm::prepareMesh(mesh, s, &p, &st, &error)) << error;
+        EXPECT_EQ(st.degenerate, 0u);
+        expectProofHolds(p);
+        expectValid(p);
+    }
+}
+
+TEST(Reorigin, ExactCheckMovesAClusterOriginOffAPlane) {
+    const ivm::SourceMesh mesh = farTorus(1.0, 100.0);
+    ivm::ConvertSettings s;
+    ivm::PreparedMesh p;
+    ivm::ConvertStats st;
+    std::string error;
+    ASSERT_TRUE(ivm::prepareMesh(mesh, s, &p, &st, &error)) << error;
+    EXPECT_EQ(st.origin_retries, 0u);
+    // Put cluster 3's origin exactly on a corner of its first triangle: that corner is stored as
+    // (0,0,0), so the triangle's plane passes through the origin; the check must notice and move it.
+    ivm_cluster& cl = p.clusters[3];
+    const uint32_t v = p.indices[3ull * cl.first_triangle];
+    for (int j = 0; j < 3; ++j) cl.origin[j] = mesh.positions[3ull * p.source_vertices[v] + j] - p.frame.translation[j];
+    ivm::storeAllLocalPositions(mesh, &p);
+    ASSERT_EQ(p.positions[3ull * v], 0.f);
+    ASSERT_TRUE(ivm::planeThroughOrigin(&p.positions[3ull * p.indices[3ull * cl.first_triangle]],
+                                        &p.positions[3ull * p.indices[3ull * cl.first_triangle + 1]],
+                                        &p.positions[3ull * p.indices[3ull * cl.first_triangle + 2]]));
+    ivm::ConvertStats st2;
+    ASSERT_TRUE(ivm::exactCheck(mesh, s, &p, &st2, &error)) << error;
+    EXPECT_GE(st2.origin_retries, 1u);
+    expectProofHolds(p);
+    ivm::computeIvms(&p, &st2);
+    expectValid(p);
+}
+
+TEST(Reorigin, ExactCheckMovesTheGlobalOrigin) {
+    const ivm::SourceMesh mesh = farTorus(1.0, 100.0);
+    ivm::ConvertSettings s;
+    s.origin = ivm::OriginMode::kGlobal;
+    ivm::PreparedMesh p;
+    ivm::ConvertStats st;
+    std::string error;
+    ASSERT_TRUE(ivm::prepareMesh(mesh, s, &p, &st, &error)) << error;
+    for (int j = 0; j < 3; ++j) p.frame.translation[j] = mesh.positions[j];  // on vertex 0: its planes hit the origin
+    ivm::storeAllLocalPositions(mesh, &p);
+    ivm::ConvertStats st2;
+    ASSERT_TRUE(ivm::exactCheck(mesh, s, &p, &st2, &error)) << error;
+    EXPECT_GE(st2.origin_retries, 1u);
+    expectProofHolds(p);
+}
+
+// Tiny triangles far away: local mode keeps every error bound below 1e-5 whatever the distance
+// ratio R/s; global mode (one origin near the mesh centre) is shown for contrast only.
+TEST(Reorigin, TinyTrianglesFarAwayStayWellConditioned) {
+    for (double ratio : {1e5, 1e6, 1e7}) {
+        const double size = 1e-3;
+        const ivm::SourceMesh mesh = farTorus(size, ratio * size);
+        ivm::ConvertSettings s;
+        ivm::PreparedMesh p;
+        ivm::ConvertStats st;
+        std::string error;
+        ASSERT_TRUE(ivm::prepareMesh(mesh, s, &p, &st, &error)) << error;
+        EXPECT_EQ(st.degenerate, 0u) << ratio;
+        EXPECT_LT(st.error_bound_max, 1e-5) << "R/s = " << ratio;
+        EXPECT_EQ(st.ill_conditioned, 0u) << ratio;
+        for (float b : p.error_bounds) EXPECT_LT(b, 1e-5f);
+        expectProofHolds(p);
+        expectValid(p);
+        RecordProperty("max_bound_" + std::to_string(static_cast<int>(std::log10(ratio))), std::to_string(st.error_bound_max));
+    }
+}
