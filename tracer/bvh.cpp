@@ -130,7 +130,6 @@ struct Builder {
         }
 
         uint32_t mid;
-        uint32_t split_axis;
         if (best_axis >= 0) {
             const float lo = cbox.lo[best_axis];
             const double scale = double(nb) / (cbox.hi[best_axis] - cbox.lo[best_axis]);
@@ -138,15 +137,12 @@ struct Builder {
                 return binOf(centroids[3 * p + best_axis], lo, scale, nb) < best_bin;
             });
             mid = static_cast<uint32_t>(it - out.order.begin());
-            split_axis = static_cast<uint32_t>(best_axis);
         } else {
             mid = medianSplit(begin, end, widest);
-            split_axis = static_cast<uint32_t>(widest);
         }
 
         BvhNode node;
         node.box = box;
-        node.axis = split_axis;
         const size_t self = out.nodes.size();
         out.nodes.push_back(node);
         build(begin, mid, depth + 1);

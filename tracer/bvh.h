@@ -16,16 +16,17 @@ struct Box {
 };
 
 // Flattened in depth-first order: an inner node's first child is the next node, its second child is
-// at `second`. A leaf holds `count` (> 0) primitives from `first` in BvhBuild::order.
+// at `first_or_second`. A leaf holds `count` (> 0) primitives from `first_or_second` in
+// BvhBuild::order. 32 bytes: two nodes per cache line.
 struct BvhNode {
     Box box;
     uint32_t first_or_second = 0;  // leaf: first primitive; inner: index of the second child
     uint32_t count = 0;            // 0 for an inner node
-    uint32_t axis = 0;             // inner: split axis (the first child lies on the low side)
-    uint32_t pad = 0;
 
     bool isLeaf() const { return count != 0; }
 };
+
+static_assert(sizeof(BvhNode) == 32, "BvhNode layout");
 
 struct BvhSettings {
     uint32_t max_leaf_size = 4;   // leaves are never larger; a split is forced above this
