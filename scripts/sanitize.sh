@@ -9,9 +9,9 @@
 #   --all    run the whole test suite under the sanitizers, not only the loader's tests
 # Environment: IVM_JOBS (default 2) parallel build and test jobs.
 #
-# Not a CTest test: ivm_tests links the whole tool (CGAL, OpenMesh, TBB), and building all of that with
-# the sanitizers takes well over 5 minutes on 2 cores. Once built, the loader tests themselves take
-# about 10 seconds under the sanitizers (45 GoogleTest tests, 12 CTest tests).
+# The default test run already has the sanitizer build of the loader's and writer's tests (CTest
+# sanitize_loader_tests, tests/sanitize/). This script is for more: the whole suite with --all, which
+# builds CGAL, OpenMesh and TBB users with the sanitizers too and takes well over 5 minutes on 2 cores.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 all=0

@@ -14,7 +14,7 @@ add_dependencies(ivm_tests ivm)
 gtest_discover_tests(ivm_tests DISCOVERY_TIMEOUT 60)
 
 # Further test groups (each directory owns its CMakeLists.txt).
-foreach(dir compile fuzz consumer)
+foreach(dir compile fuzz consumer sanitize)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

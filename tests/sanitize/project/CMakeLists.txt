@@ -1,0 +1,15 @@
+cmake_minimum_required(VERSION 3.16)
+project(ivm_sanitized_tests CXX)
+set(CMAKE_CXX_STANDARD 17)
+find_package(GTest REQUIRED)
+set(t ${IVM_ROOT}/tests)
+add_executable(ivm_loader_tests_sanitized
+  ${t}/loader_parse_test.cpp ${t}/loader_rules_test.cpp ${t}/loader_validate_test.cpp ${t}/loader_mutation_test.cpp
+  ${t}/spec_test.cpp ${t}/writer_test.cpp ${t}/support/example_file.cpp ${t}/support/loader_checks.cpp
+  ${IVM_ROOT}/tool/writer.cpp ${IVM_ROOT}/tool/loader_impl.cpp)
+target_include_directories(ivm_loader_tests_sanitized PRIVATE ${IVM_ROOT}/loader ${IVM_ROOT}/tool ${t})
+target_compile_definitions(ivm_loader_tests_sanitized PRIVATE IVM_SOURCE_DIR="${IVM_ROOT}")
+target_compile_options(ivm_loader_tests_sanitized PRIVATE -fsanitize=address,undefined -fno-sanitize-recover=all
+  -fno-omit-frame-pointer -ffp-contract=off)
+target_link_options(ivm_loader_tests_sanitized PRIVATE -fsanitize=address,undefined)
+target_link_libraries(ivm_loader_tests_sanitized PRIVATE GTest::gtest GTest::gtest_main)
