@@ -101,6 +101,21 @@ TEST(Render, DefaultCameraFramesAFarMesh) {
     expectFramed(tracer, 120, 90);
 }
 
+TEST(Render, EmptyMeshRendersBackground) {
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh({}, BuildOptions{}), &lf));
+    const Tracer tracer(lf.file);
+    RenderSettings s;
+    s.width = 8;
+    s.height = 8;
+    const Camera cam = defaultCamera(tracer, 8, 8);
+    std::string why;
+    EXPECT_TRUE(validCamera(cam, &why)) << why;
+    const Image img = render(tracer, cam, s);
+    for (uint32_t y = 0; y < 8; ++y)
+        for (uint32_t x = 0; x < 8; ++x) EXPECT_TRUE(isBackground(img.pixel(x, y)));
+}
+
 TEST(Render, PrimaryRayOfTheCentrePixelLooksAtTheTarget) {
     Camera cam;
     cam.eye[0] = 1;

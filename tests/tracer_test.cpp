@@ -284,6 +284,37 @@ TEST(Tracer, AllDegenerateFileHasNothingToHit) {
     }
 }
 
+TEST(Tracer, EmptyFileAndBadRaysHitNothing) {
+    LoadedFile empty;
+    ASSERT_TRUE(test::load(test::buildMesh({}, BuildOptions{}), &empty));
+    ASSERT_EQ(empty.file.triangle_count, 0u);
+    const Tracer none(empty.file);
+    Ray ray;
+    EXPECT_FALSE(none.intersect(ray).valid());
+    EXPECT_FALSE(none.occluded(ray));
+
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(test::icosphere(2, kZero, 1.0), BuildOptions{}), &lf));
+    const Tracer tracer(lf.file);
+    ray.origin[2] = -5;
+    ASSERT_TRUE(tracer.intersect(ray).valid());
+    EXPECT_NEAR(tracer.intersect(ray).t, 4.0, 0.05);  // the icosphere's faces lie inside the unit sphere
+    Ray nan = ray;
+    nan.origin[1] = std::nan("");
+    EXPECT_FALSE(tracer.intersect(nan).valid());
+    EXPECT_FALSE(tracer.occluded(nan));
+    Ray zero = ray;
+    zero.dir[2] = 0;
+    EXPECT_FALSE(tracer.intersect(zero).valid());
+    Ray inf = ray;
+    inf.dir[0] = INFINITY;
+    EXPECT_FALSE(tracer.intersect(inf).valid());
+    Ray empty_interval = ray;
+    empty_interval.tnear = 10;
+    empty_interval.tfar = 1;
+    EXPECT_FALSE(tracer.intersect(empty_interval).valid());
+}
+
 TEST(Tracer, OcclusionAgreesWithClosestHit) {
     auto tris = test::icosphere(3, kZero, 1.0);
     LoadedFile lf;

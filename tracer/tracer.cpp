@@ -267,6 +267,9 @@ bool Tracer::traceCluster(uint32_t cluster, const float o[3], const float d[3], 
 template <bool kAnyHit>
 bool Tracer::trace(const Ray& ray, Hit* hit, TraceCounters* counters) const {
     if (top_nodes_.empty()) return false;
+    for (int k = 0; k < 3; ++k)  // a NaN would pass every slab test and visit the whole tree
+        if (!std::isfinite(ray.origin[k]) || !std::isfinite(ray.dir[k])) return false;
+    if (std::isnan(ray.tnear) || std::isnan(ray.tfar) || !(ray.tnear < ray.tfar)) return false;
     const double* T = file_.frame->translation;
     SlabRay<double> sr;  // mesh frame, float64
     float d[3];

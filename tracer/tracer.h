@@ -61,7 +61,8 @@ public:
     explicit Tracer(const ivm_file& file) : Tracer(file, Settings()) {}
     Tracer(const ivm_file& file, const Settings& settings);
 
-    // Closest hit with tnear < t < tfar; an invalid Hit when there is none.
+    // Closest hit with tnear < t < tfar; an invalid Hit when there is none, or when the ray has a
+    // non-finite origin or direction component (a zero direction hits nothing).
     Hit intersect(const Ray& ray, TraceCounters* counters = nullptr) const;
     // Whether any hit with tnear < t < tfar exists (stops at the first one found).
     bool occluded(const Ray& ray, TraceCounters* counters = nullptr) const;
