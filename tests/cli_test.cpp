@@ -142,3 +142,17 @@ TEST_F(Cli, CheckSurvivesTruncationsAndMutations) {
 }
 
 }  // namespace
+
+namespace {
+
+// The worked example of format/SPEC.md is what the tool prints for the checked-in example file.
+TEST(CliDump, SpecExampleIsTheToolsDump) {
+    const auto r = runCommand({ivmBinary(), "inspect", std::string(IVM_SOURCE_DIR) + "/tests/data/example.ivm", "--dump"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    std::ifstream in(std::string(IVM_SOURCE_DIR) + "/format/SPEC.md");
+    const std::string spec((std::istreambuf_iterator<char>(in)), {});
+    EXPECT_NE(spec.find("```text\n" + r.out + "```\n"), std::string::npos)
+        << "format/SPEC.md's example differs from 'ivm inspect --dump tests/data/example.ivm'";
+}
+
+}  // namespace

@@ -10,6 +10,7 @@
 
 #include "commands.h"
 #include "diagnostics.h"
+#include "dump.h"
 #include "exit_codes.h"
 #include "open_ivm.h"
 
@@ -151,8 +152,13 @@ CLI::App* addInspectCommand(CLI::App& app, int* exit_code) {
     cmd->footer("Example: ivm inspect bunny.ivm --json\nThe file is parsed (structure only); run 'ivm check' to validate its data.");
     auto path = std::make_shared<std::string>();
     auto json_out = std::make_shared<bool>(false);
+    auto dump = std::make_shared<bool>(false);
     cmd->add_option("file", *path, "The .ivm file")->required();
     cmd->add_flag("--json", *json_out, "Print one JSON document on stdout instead of a table (default: off)");
+    cmd->add_flag("--dump", *dump,
+                  "Print an annotated hex dump, field by field and element by element, as in the worked\n"
+                  "example of format/SPEC.md; meant for small files (default: off)")
+        ->excludes("--json");
     cmd->callback([=]() {
         OpenedIvm opened;
         Finding finding;
@@ -160,6 +166,12 @@ CLI::App* addInspectCommand(CLI::App& app, int* exit_code) {
         if (!openIvm(*path, 0, &opened, &finding, &io_error)) {
             reportError(*path, io_error.empty() ? formatFinding(finding) : io_error);
             *exit_code = kExitFailed;
+            return;
+        }
+        if (*dump) {
+            const std::vector<uint8_t> bytes(opened.map.data(), opened.map.data() + opened.map.size());
+            std::fputs(annotatedDump(bytes).c_str(), stdout);
+            *exit_code = kExitOk;
             return;
         }
         const Summary s = summarize(opened.file);
