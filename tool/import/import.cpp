@@ -449,6 +449,8 @@ MeshFormat sniffFormat(const uint8_t* p, size_t n, uint64_t file_size, const std
     return MeshFormat::kUnknown;
 }
 
+constexpr size_t kBestEarLimit = 256;
+
 bool triangulatePolygon(const uint32_t* poly, size_t n, const double* pos, std::vector<uint32_t>* out) {
     if (n < 3) return true;
     if (n == 3) {
@@ -517,8 +519,53 @@ bool triangulatePolygon(const uint32_t* poly, size_t n, const double* pos, std::
         }
         return true;
     };
+    // Shape of the ear at i: area over the sum of squared edges (1/(4 sqrt 3) for an equilateral
+    // triangle, 0 for a flat one). Well-shaped triangles are well-conditioned IVMs.
+    const auto quality = [&](uint32_t i) {
+        const double* a = P(prev[i]);
+        const double* b = P(i);
+        const double* c = P(next[i]);
+        const double l = (b[0] - a[0]) * (b[0] - a[0]) + (b[1] - a[1]) * (b[1] - a[1]) + (c[0] - b[0]) * (c[0] - b[0]) +
+                         (c[1] - b[1]) * (c[1] - b[1]) + (a[0] - c[0]) * (a[0] - c[0]) + (a[1] - c[1]) * (a[1] - c[1]);
+        return l > 0 ? cross2(a, b, c) / l : 0.0;
+    };
     size_t remaining = n;
     uint32_t cur = 0;
+    // Polygons of moderate size clip the best-shaped ear each time (O(n^3) worst, fine up to a few
+    // hundred corners); bigger ones take the next ear found (O(n^2) typical).
+    if (n <= kBestEarLimit) {
+        while (remaining > 3) {
+            uint32_t best = UINT32_MAX;
+            double best_q = -1;
+            uint32_t i = cur;
+            for (size_t k = 0; k < remaining; ++k, i = next[i]) {
+                if (!isEar(i)) continue;
+                const double q = quality(i);
+                if (q > best_q) best_q = q, best = i;
+            }
+            if (best == UINT32_MAX) break;  // no ear: fan the rest below
+            out->push_back(poly[prev[best]]);
+            out->push_back(poly[best]);
+            out->push_back(poly[next[best]]);
+            next[prev[best]] = next[best];
+            prev[next[best]] = prev[best];
+            cur = next[best];
+            --remaining;
+        }
+        if (remaining > 3) {
+            const uint32_t first = cur;
+            for (uint32_t j = next[first]; next[j] != first; j = next[j]) {
+                out->push_back(poly[first]);
+                out->push_back(poly[j]);
+                out->push_back(poly[next[j]]);
+            }
+            return false;
+        }
+        out->push_back(poly[prev[cur]]);
+        out->push_back(poly[cur]);
+        out->push_back(poly[next[cur]]);
+        return true;
+    }
     size_t misses = 0;
     while (remaining > 3) {
         if (isEar(cur)) {
@@ -561,8 +608,13 @@ bool importMesh(const std::string& path, SourceMesh* mesh, std::string* error) {
 
     std::ifstream file(path, std::ios::binary);
     if (!file) return fail(std::string("cannot open (") + std::strerror(errno) + ")");
-    std::string bytes((std::istreambuf_iterator<char>(file)), std::istreambuf_iterator<char>());
-    if (file.bad()) return fail("cannot read the file");
+    std::string bytes;
+    file.seekg(0, std::ios::end);
+    const std::streamoff size = file.tellg();
+    file.seekg(0, std::ios::beg);
+    if (size < 0) return fail("cannot read the file (not a regular file?)");
+    bytes.resize(static_cast<size_t>(size));
+    if (size > 0 && !file.read(&bytes[0], size)) return fail("cannot read the file");
 
     const std::string ext = lowerExtension(path);
     const size_t head = std::min<size_t>(bytes.size(), 64 * 1024);

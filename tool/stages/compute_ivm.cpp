@@ -64,17 +64,19 @@ bool computeRecord(const float* f0, const float* f1, const float* f2, uint32_t f
     cross(v[0], v[1], c[2]);
     const Real det = v[0][0] * c[0][0] + v[0][1] * c[0][1] + v[0][2] * c[0][2];
     if (det == 0 || !std::isfinite(det)) return false;
+    // One division; each entry then has two roundings in 64 bits (2^-63), still far below float32's.
+    const Real inv = 1.0L / det;
     Real r[3][4];
     Real largest = 0;
     for (int k = 0; k < 3; ++k)
         for (int j = 0; j < 3; ++j) {
-            r[k][j] = c[k][j] / det;
+            r[k][j] = c[k][j] * inv;
             largest = std::max(largest, std::fabs(r[k][j]));
         }
     if (floats == 12u) {
         // q' from the sum of the three cross products (one division), not from rounded rows.
         for (int j = 0; j < 3; ++j) {
-            r[j][3] = (c[0][j] + c[1][j] + c[2][j]) / det;
+            r[j][3] = (c[0][j] + c[1][j] + c[2][j]) * inv;
             largest = std::max(largest, std::fabs(r[j][3]));
         }
     }

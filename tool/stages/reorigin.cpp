@@ -104,9 +104,14 @@ double kappa(const TriangleGeometry& g, const double* o) {
     return std::isfinite(kap) ? kap : HUGE_VAL;
 }
 
-double worstKappa(const TriangleGeometry* g, size_t count, const double* o) {
+// The largest kappa over the triangles, or some value >= `bound` as soon as one reaches it (the
+// caller only wants to know whether a candidate beats `bound`).
+double worstKappa(const TriangleGeometry* g, size_t count, const double* o, double bound = HUGE_VAL) {
     double worst = 0;
-    for (size_t i = 0; i < count; ++i) worst = std::max(worst, kappa(g[i], o));
+    for (size_t i = 0; i < count; ++i) {
+        worst = std::max(worst, kappa(g[i], o));
+        if (worst >= bound) return worst;
+    }
     return worst;
 }
 
@@ -169,7 +174,7 @@ double chooseOrigin(const std::vector<TriangleGeometry>& geo, std::vector<Triang
     std::copy(centre, centre + 3, origin);
     double best = worstKappa(geo.data(), geo.size(), centre);
     const auto consider = [&](const double* o) {
-        const double k = worstKappa(geo.data(), geo.size(), o);
+        const double k = worstKappa(geo.data(), geo.size(), o, best);
         if (k < best) {
             best = k;
             std::copy(o, o + 3, origin);
@@ -205,7 +210,7 @@ double chooseOrigin(const std::vector<TriangleGeometry>& geo, std::vector<Triang
             for (int sgn = -1; sgn <= 1; sgn += 2) {
                 double t[3] = {o[0], o[1], o[2]};
                 t[a] += sgn * step;
-                const double k = worstKappa(active->data(), active->size(), t);
+                const double k = worstKappa(active->data(), active->size(), t, local_best);
                 if (k < local_best) {
                     local_best = k;
                     std::copy(t, t + 3, o);
@@ -246,13 +251,18 @@ double halton(uint32_t i, uint32_t b) {
     return r;
 }
 
-// Smallest h_t / s_t over all non-degenerate triangles for translation T (exact min: deterministic).
+// Smallest h_t / s_t over the non-degenerate triangles for translation T (exact min: deterministic).
+// Candidates are ranked on at most kGlobalSample triangles (every stride-th, a fixed subset); the
+// exact check still proves every triangle afterwards.
+constexpr size_t kGlobalSample = 1u << 16;
 double globalScore(const SourceMesh& mesh, const PreparedMesh& out, const double* T) {
     const size_t n = out.source_triangles.size();
+    const size_t stride = n > kGlobalSample ? (n + kGlobalSample - 1) / kGlobalSample : 1;
     return tbb::parallel_reduce(
-        tbb::blocked_range<size_t>(0, n, 8192), HUGE_VAL,
+        tbb::blocked_range<size_t>(0, (n + stride - 1) / stride, 2048), HUGE_VAL,
         [&](const tbb::blocked_range<size_t>& r, double worst) {
-            for (size_t i = r.begin(); i < r.end(); ++i) {
+            for (size_t k = r.begin(); k < r.end(); ++k) {
+                const size_t i = k * stride;
                 if (out.triangle_flags[i] & IVM_TRI_DEGENERATE) continue;
                 const uint32_t* v = &mesh.indices[3ull * out.source_triangles[i]];
                 TriangleGeometry g;
