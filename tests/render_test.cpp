@@ -216,6 +216,13 @@ TEST_F(RenderCommand, WritesAPngAndRefusesToOverwrite) {
         EXPECT_EQ(e.path().string().find(".tmp-"), std::string::npos) << "left a temporary: " << e.path();
 }
 
+TEST_F(RenderCommand, UnwritableOutputExitsFour) {
+    const std::string out = dir_ + "/no-such-dir/out.png";
+    const auto r = test::runCommand({test::ivmBinary(), "render", ivm_, "-o", out, "--width", "8", "--height", "8"});
+    EXPECT_EQ(r.exit_code, 4);
+    EXPECT_NE(r.err.find("ivm: error: " + out + ": cannot create output"), std::string::npos) << r.err;
+}
+
 TEST_F(RenderCommand, SameBytesForAnyThreadCount) {
     const std::string a = dir_ + "/a.png", b = dir_ + "/b.png";
     ASSERT_EQ(test::runCommand({test::ivmBinary(), "render", ivm_, "-o", a, "--width", "80", "--height", "60",
