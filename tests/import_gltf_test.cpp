@@ -800,6 +800,13 @@ TEST(GltfSynthetic, GlbRoundTripAndTruncation) {
             EXPECT_TRUE(!ok && !u.error.empty()) << n;
         }
     }
+    // The pointer + size entry point reads the same bytes held in a std::string.
+    const std::string held(glb.begin(), glb.end());
+    const auto* p = reinterpret_cast<const uint8_t*>(held.data());
+    EXPECT_TRUE(ivm::looksLikeGlb(p, held.size()));
+    Result s;
+    ASSERT_TRUE(ivm::importGltf("t.glb", p, held.size(), &s.mesh, &s.error)) << s.error;
+    EXPECT_EQ(s.mesh.indices, r.mesh.indices);
     // Version 1 GLB is refused with a reason.
     std::vector<uint8_t> v1 = glb;
     v1[4] = 1;

@@ -68,25 +68,33 @@
 
 namespace ivm {
 
-bool looksLikeGlb(const std::vector<uint8_t>& bytes) {
-    return bytes.size() >= 4 && std::memcmp(bytes.data(), "glTF", 4) == 0;
-}
+bool looksLikeGlb(const uint8_t* data, size_t size) { return size >= 4 && std::memcmp(data, "glTF", 4) == 0; }
 
-bool looksLikeDraco(const std::vector<uint8_t>& bytes) {
-    return bytes.size() >= 5 && std::memcmp(bytes.data(), "DRACO", 5) == 0;
-}
+bool looksLikeDraco(const uint8_t* data, size_t size) { return size >= 5 && std::memcmp(data, "DRACO", 5) == 0; }
 
-bool looksLikeGltf(const std::vector<uint8_t>& bytes) {
+bool looksLikeGltf(const uint8_t* data, size_t size) {
     size_t i = 0;
-    if (bytes.size() >= 3 && bytes[0] == 0xEF && bytes[1] == 0xBB && bytes[2] == 0xBF) i = 3;
-    while (i < bytes.size() && (bytes[i] == ' ' || bytes[i] == '\t' || bytes[i] == '\r' || bytes[i] == '\n')) ++i;
-    if (i >= bytes.size() || bytes[i] != '{') return false;
+    if (size >= 3 && data[0] == 0xEF && data[1] == 0xBB && data[2] == 0xBF) i = 3;
+    while (i < size && (data[i] == ' ' || data[i] == '\t' || data[i] == '\r' || data[i] == '\n')) ++i;
+    if (i >= size || data[i] != '{') return false;
     static const char kKey[] = "\"asset\"";
-    const auto it = std::search(bytes.begin() + static_cast<std::ptrdiff_t>(i), bytes.end(), kKey, kKey + 7);
-    return it != bytes.end();
+    return std::search(data + i, data + size, kKey, kKey + 7) != data + size;
 }
+
+bool looksLikeGlb(const std::vector<uint8_t>& bytes) { return looksLikeGlb(bytes.data(), bytes.size()); }
+bool looksLikeDraco(const std::vector<uint8_t>& bytes) { return looksLikeDraco(bytes.data(), bytes.size()); }
+bool looksLikeGltf(const std::vector<uint8_t>& bytes) { return looksLikeGltf(bytes.data(), bytes.size()); }
 
 namespace {
+
+// The file's bytes, wherever the caller keeps them.
+struct ByteView {
+    const uint8_t* ptr;
+    size_t len;
+    size_t size() const { return len; }
+    const uint8_t* data() const { return ptr; }
+    const uint8_t& operator[](size_t i) const { return ptr[i]; }
+};
 
 constexpr int kByte = TINYGLTF_COMPONENT_TYPE_BYTE;                     // 5120
 constexpr int kUByte = TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE;           // 5121
@@ -816,7 +824,7 @@ struct GlbParts {
     bool canonical = true;
 };
 
-bool splitGlb(const std::vector<uint8_t>& bytes, GlbParts* parts, std::string* error) {
+bool splitGlb(ByteView bytes, GlbParts* parts, std::string* error) {
     const size_t n = bytes.size();
     if (n < 20) {
         *error = "truncated GLB: " + std::to_string(n) + " bytes, less than the 20-byte header";
@@ -936,8 +944,8 @@ std::string directoryOf(const std::string& path) {
     return path.substr(0, slash);
 }
 
-bool importGltfImpl(const std::string& path, const std::vector<uint8_t>& bytes, SourceMesh* mesh, std::string* error) {
-    const bool binary = looksLikeGlb(bytes);
+bool importGltfImpl(const std::string& path, ByteView bytes, SourceMesh* mesh, std::string* error) {
+    const bool binary = looksLikeGlb(bytes.data(), bytes.size());
     std::vector<uint8_t> rebuilt;
     const uint8_t* data = bytes.data();
     size_t size = bytes.size();
@@ -1088,7 +1096,7 @@ bool importGltfImpl(const std::string& path, const std::vector<uint8_t>& bytes, 
     return true;
 }
 
-bool importDracoImpl(const std::vector<uint8_t>& bytes, SourceMesh* mesh, std::string* error) {
+bool importDracoImpl(ByteView bytes, SourceMesh* mesh, std::string* error) {
     draco::DecoderBuffer probe;
     probe.Init(reinterpret_cast<const char*>(bytes.data()), bytes.size());
     auto type = draco::Decoder::GetEncodedGeometryType(&probe);
@@ -1163,14 +1171,22 @@ void reset(const std::string& path, SourceMesh* mesh) {
 
 }  // namespace
 
-bool importGltf(const std::string& path, const std::vector<uint8_t>& bytes, SourceMesh* mesh, std::string* error) {
+bool importGltf(const std::string& path, const uint8_t* data, size_t size, SourceMesh* mesh, std::string* error) {
     reset(path, mesh);
-    return guarded("glTF", mesh, error, [&](std::string* why) { return importGltfImpl(path, bytes, mesh, why); });
+    return guarded("glTF", mesh, error, [&](std::string* why) { return importGltfImpl(path, ByteView{data, size}, mesh, why); });
+}
+
+bool importDraco(const std::string& path, const uint8_t* data, size_t size, SourceMesh* mesh, std::string* error) {
+    reset(path, mesh);
+    return guarded("Draco", mesh, error, [&](std::string* why) { return importDracoImpl(ByteView{data, size}, mesh, why); });
+}
+
+bool importGltf(const std::string& path, const std::vector<uint8_t>& bytes, SourceMesh* mesh, std::string* error) {
+    return importGltf(path, bytes.data(), bytes.size(), mesh, error);
 }
 
 bool importDraco(const std::string& path, const std::vector<uint8_t>& bytes, SourceMesh* mesh, std::string* error) {
-    reset(path, mesh);
-    return guarded("Draco", mesh, error, [&](std::string* why) { return importDracoImpl(bytes, mesh, why); });
+    return importDraco(path, bytes.data(), bytes.size(), mesh, error);
 }
 
 }  // namespace ivm

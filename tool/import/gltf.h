@@ -20,10 +20,15 @@
 //   - triangles come out in traversal order, primitive by primitive, each primitive's in its own
 //     order; degenerate triangles are kept. Only the vertices a primitive references are copied
 //     (in accessor order), once per instance.
+//   - glTF 1.0 (JSON or GLB version 1) is refused with a message, as are files that require
+//     EXT_meshopt_compression / KHR_meshopt_compression / EXT_mesh_gpu_instancing.
 // Both readers return false with a message in `error` for broken input and never crash on it; a
 // file without a single triangle is an error too ("... has no triangles"), with skipped_* filled.
+// On failure positions/indices/normals/texcoords are left empty. source_face stays empty
+// (triangle i is face i) and polygons / fan_polygons stay 0: glTF and Draco hold triangles only.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -39,6 +44,10 @@ bool looksLikeGlb(const std::vector<uint8_t>& bytes);
 bool looksLikeGltf(const std::vector<uint8_t>& bytes);
 // Draco: the magic "DRACO".
 bool looksLikeDraco(const std::vector<uint8_t>& bytes);
+// The same on bytes held elsewhere (importMesh keeps the file in a std::string).
+bool looksLikeGlb(const uint8_t* data, size_t size);
+bool looksLikeGltf(const uint8_t* data, size_t size);
+bool looksLikeDraco(const uint8_t* data, size_t size);
 
 // `bytes` is the whole file; `path` names it (external buffers are resolved relative to its
 // directory, and it goes into messages). GLB or JSON is decided from the bytes, not the name.
@@ -47,5 +56,9 @@ bool importGltf(const std::string& path, const std::vector<uint8_t>& bytes, Sour
 // A raw Draco file. A Draco point cloud (no faces) is an error, "Draco point cloud has no
 // triangles (N points)", with mesh->skipped_points = N.
 bool importDraco(const std::string& path, const std::vector<uint8_t>& bytes, SourceMesh* mesh, std::string* error);
+
+// The same without a copy into a vector: `data` holds the whole file, `size` bytes.
+bool importGltf(const std::string& path, const uint8_t* data, size_t size, SourceMesh* mesh, std::string* error);
+bool importDraco(const std::string& path, const uint8_t* data, size_t size, SourceMesh* mesh, std::string* error);
 
 }  // namespace ivm
