@@ -101,6 +101,21 @@ TEST(Render, DefaultCameraFramesAFarMesh) {
     expectFramed(tracer, 120, 90);
 }
 
+TEST(Render, NormalShadingShowsTheNormal) {
+    const LoadedFile lf = sphereFile();
+    const Tracer tracer(lf.file);
+    const Camera cam = defaultCamera(tracer, 64, 48);
+    RenderSettings s;
+    s.width = 64;
+    s.height = 48;
+    s.shading = Shading::kNormals;
+    const Image img = render(tracer, cam, s);
+    const Hit h = tracer.intersect(primaryRay(cam, 64, 48, 32, 24));
+    ASSERT_TRUE(h.valid());
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR(img.pixel(32, 24)[k], 127.5 * (h.normal[k] + 1), 0.51);
+    EXPECT_TRUE(isBackground(img.pixel(0, 0)));
+}
+
 TEST(Render, EmptyMeshRendersBackground) {
     LoadedFile lf;
     ASSERT_TRUE(test::load(test::buildMesh({}, BuildOptions{}), &lf));
@@ -256,6 +271,7 @@ TEST_F(RenderCommand, UsageErrorsExitTwo) {
     EXPECT_NE(r.err.find("--eye"), std::string::npos) << r.err;
     EXPECT_EQ(test::runCommand({test::ivmBinary(), "render", ivm_, "-o", out, "--fov", "0"}).exit_code, 2);
     EXPECT_EQ(test::runCommand({test::ivmBinary(), "render", ivm_, "-o", out, "--width", "0"}).exit_code, 2);
+    EXPECT_EQ(test::runCommand({test::ivmBinary(), "render", ivm_, "-o", out, "--shade", "phong"}).exit_code, 2);
     EXPECT_EQ(test::runCommand({test::ivmBinary(), "render", ivm_, "-o", out, "--eye", "0,0,0", "--target", "0,0,0"})
                   .exit_code, 2);
     EXPECT_FALSE(fs::exists(out));
@@ -265,7 +281,7 @@ TEST_F(RenderCommand, HelpStatesDefaults) {
     const auto r = test::runCommand({test::ivmBinary(), "help", "render"});
     EXPECT_EQ(r.exit_code, 0);
     for (const char* s : {"default: 800", "default: 600", "default: 45", "default: 0,1,0", "--eye", "--target",
-                          "--force"})
+                          "--force", "default: headlight"})
         EXPECT_NE(r.out.find(s), std::string::npos) << s << "\n" << r.out;
 }
 

@@ -24,6 +24,7 @@ struct RenderOptions {
     uint32_t width = 800, height = 600;
     std::string eye, target, up;
     double fov = 45;
+    std::string shade = "headlight";
     uint32_t threads = 0;
     bool force = false, stats = false;
 };
@@ -89,6 +90,7 @@ int run(const RenderOptions& o) {
     settings.width = o.width;
     settings.height = o.height;
     settings.threads = o.threads;
+    settings.shading = o.shade == "normals" ? Shading::kNormals : Shading::kHeadlight;
     RenderStats stats;
     const Image image = render(tracer, camera, settings, &stats);
 
@@ -123,7 +125,7 @@ CLI::App* addRenderCommand(CLI::App& app, int* exit_code) {
     cmd->footer(
         "Example: ivm render bunny.ivm -o bunny.png --width 1024 --height 768\n"
         "The file is fully validated first (as 'ivm check' does); an invalid file is refused.\n"
-        "Warm grey: front faces (vertices counter-clockwise); blue: back faces.");
+        "Headlight shading: warm grey front faces (vertices counter-clockwise), blue back faces.");
     auto o = std::make_shared<RenderOptions>();
     cmd->add_option("file", o->input, "The .ivm file to render")->required();
     cmd->add_option("-o,--output", o->output, "The PNG file to write (required)")->required();
@@ -134,6 +136,10 @@ CLI::App* addRenderCommand(CLI::App& app, int* exit_code) {
     cmd->add_option("--target", o->target, "Point the camera looks at, X,Y,Z (default: the centre of the mesh's bounds)");
     cmd->add_option("--up", o->up, "Camera up direction X,Y,Z (default: 0,1,0)");
     cmd->add_option("--fov", o->fov, "Vertical field of view in degrees, in (0, 180) (default: 45)");
+    cmd->add_option("--shade", o->shade,
+                    "headlight: grey by |n.d|, front faces warm, back faces blue; normals: the geometric normal "
+                    "as RGB (default: headlight)")
+        ->check(CLI::IsMember({"headlight", "normals"}));
     cmd->add_option("--threads", o->threads, "Render threads; 0: all cores; the picture is the same for any (default: 0)");
     cmd->add_flag("--force", o->force, "Overwrite an existing output (default: off)");
     cmd->add_flag("--stats", o->stats, "Print size, ray count, time and rays/s on stderr (default: off)");

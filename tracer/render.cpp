@@ -146,6 +146,10 @@ Image render(const Tracer& tracer, const Camera& camera, const RenderSettings& s
                     continue;
                 }
                 ++hits;
+                if (s.shading == Shading::kNormals) {
+                    for (int k = 0; k < 3; ++k) px[k] = quantize(127.5 * (double(hit.normal[k]) + 1.0));
+                    continue;
+                }
                 double nd = 0;
                 for (int k = 0; k < 3; ++k) nd += double(hit.normal[k]) * ray.dir[k];
                 const double shade = kAmbient + (1 - kAmbient) * std::fabs(nd);

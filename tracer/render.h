@@ -35,8 +35,14 @@ struct Image {
     const uint8_t* pixel(uint32_t x, uint32_t y) const { return &rgb[3 * (size_t(y) * width + x)]; }
 };
 
+enum class Shading {
+    kHeadlight,  // grey by ambient + (1 - ambient) |n.d|: warm for front faces, blue for back faces
+    kNormals,    // the unit geometric normal n as colour: 255 * (n + 1) / 2 per channel
+};
+
 struct RenderSettings {
     uint32_t width = 800, height = 600;
+    Shading shading = Shading::kHeadlight;
     uint32_t threads = 0;        // 0: all cores; the picture is the same for any count
     uint32_t tile_size = 16;     // pixels per tile side; tiles are the unit of parallel work
 };
