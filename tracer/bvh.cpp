@@ -16,6 +16,9 @@ struct Builder {
     const BvhSettings& settings;
     std::vector<float> centroids;  // 3 per primitive
     BvhBuild out;
+    std::vector<Box> bin_box;
+    std::vector<uint32_t> bin_count, right_count;
+    std::vector<double> right_area;
 
     Builder(const std::vector<Box>& b, const BvhSettings& s) : boxes(b), settings(s) {}
 
@@ -83,10 +86,11 @@ struct Builder {
         int best_axis = -1;
         uint32_t best_bin = 0;  // the split is between bins best_bin-1 and best_bin
         const double parent_area = halfArea(box);
-        std::vector<Box> bin_box(nb);
-        std::vector<uint32_t> bin_count(nb);
-        std::vector<double> right_area(nb);
-        std::vector<uint32_t> right_count(nb);
+        // Scratch shared by all levels: it is only used before the recursion.
+        bin_box.resize(nb);
+        bin_count.resize(nb);
+        right_area.resize(nb);
+        right_count.resize(nb);
         for (int axis = 0; axis < 3 && depth < kSahDepthLimit; ++axis) {
             const float lo = cbox.lo[axis], extent = cbox.hi[axis] - cbox.lo[axis];
             if (!(extent > 0)) continue;
