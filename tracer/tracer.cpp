@@ -14,8 +14,9 @@ namespace {
 // Both trees are at most 40 + 33 levels deep (see bvh.cpp); a stack entry per level suffices.
 constexpr int kStackSize = 128;
 
-// Robust slab tests (Ize, "Robust BVH Ray Traversal", 2013): the exit distance is scaled up by
-// 1 + 2 gamma(3) so that rounding in (bound - o) * inv_d can never cull a box the exact ray enters.
+// Robust slab tests (Ize, "Robust BVH Ray Traversal", 2013): each exit distance is widened by
+// 2 gamma(3) of its magnitude so that rounding in (bound - o) * inv_d can never cull a box the exact
+// ray enters.
 constexpr float kGammaF3 = 3.0f * 0x1p-24f / (1.0f - 3.0f * 0x1p-24f);
 constexpr float kRobustF = 2.0f * kGammaF3;  // exit distances grow by this fraction
 constexpr double kGammaD3 = 3.0 * 0x1p-53 / (1.0 - 3.0 * 0x1p-53);
@@ -41,7 +42,7 @@ struct SlabRay {
     T o[3], inv[3];
 };
 
-// Entry distance of the ray into `box` clipped to [tnear, tfar], or a value > tfar when it misses.
+// Whether the ray meets `box` within [tnear, tfar]; *entry is where it enters (clipped to tnear).
 template <typename T, typename B>
 inline bool slab(const SlabRay<T>& r, const B& box, T tnear, T tfar, T robust, T* entry) {
     T lo = tnear, hi = tfar;
