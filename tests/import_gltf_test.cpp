@@ -745,6 +745,19 @@ TEST(GltfSynthetic, MalformedStructureGivesErrors) {
         j["asset"]["version"] = "1.0";
         expectError(j, "glTF version \"1.0\" is not supported");
     }
+    {  // brackets nested deep enough to overflow tinygltf's recursive parser
+        const std::string deep = "{\"asset\":{\"version\":\"2.0\",\"extras\":" + std::string(100000, '[') +
+                                 std::string(100000, ']') + "}}";
+        Result r;
+        EXPECT_FALSE(ivm::importGltf("deep.gltf", bytesOf(deep), &r.mesh, &r.error));
+        EXPECT_NE(r.error.find("nested"), std::string::npos) << r.error;
+        // Brackets inside strings do not count.
+        Doc d;
+        const int pos = d.positions({0, 0, 0, 1, 0, 0, 0, 1, 0});
+        json j = singleMesh(d, {{{"attributes", {{"POSITION", pos}}}}});
+        j["asset"]["generator"] = std::string(1000, '[') + "\\\"" + std::string(1000, '{');
+        EXPECT_TRUE(importJson(j).ok);
+    }
     {  // not JSON at all / JSON without a mesh
         Result r;
         EXPECT_FALSE(ivm::importGltf("x.gltf", bytesOf("{\"asset\": [1, 2"), &r.mesh, &r.error));

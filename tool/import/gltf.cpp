@@ -24,6 +24,8 @@
 //   - tinygltf's default file lookup tries <dir>/<uri> and then ./<uri>, i.e. the current
 //     directory. Our own callbacks read files only under the glTF file's directory, with the
 //     path as written (2.7 no longer wordexp()-expands paths; older tinygltf did).
+//   - tinygltf builds its Value tree recursively: deeply nested JSON (say 20,000 brackets in
+//     "extras") overflows the stack. Nesting deeper than 256 levels is refused before parsing.
 //   - tinygltf's GLB reader refuses a BIN chunk of length 0 and a second chunk of an unknown type
 //     (both allowed by the spec) and can read 8 bytes past a BIN chunk whose length fills the file;
 //     the GLB container is checked here first (and rebuilt when needed) before tinygltf sees it.
@@ -897,6 +899,30 @@ std::vector<uint8_t> assembleGlb(const uint8_t* json, size_t json_len, const uin
     return out;
 }
 
+// tinygltf turns JSON into its Value tree recursively (ParseJsonAsValue), so a few thousand nested
+// brackets (e.g. in "extras") overflow the stack. Real glTF nests a handful of levels deep; the
+// text is checked before tinygltf sees it.
+constexpr size_t kMaxJsonDepth = 256;
+
+bool jsonTooDeep(const uint8_t* text, size_t size) {
+    size_t depth = 0;
+    bool in_string = false;
+    for (size_t i = 0; i < size; ++i) {
+        const uint8_t c = text[i];
+        if (in_string) {
+            if (c == '\\') ++i;
+            else if (c == '"') in_string = false;
+        } else if (c == '"') {
+            in_string = true;
+        } else if (c == '[' || c == '{') {
+            if (++depth > kMaxJsonDepth) return true;
+        } else if ((c == ']' || c == '}') && depth > 0) {
+            --depth;
+        }
+    }
+    return false;
+}
+
 // tinygltf 2.7 refuses a primitive whose indices accessor has no bufferView ("accessor[i] invalid
 // bufferView"), which is exactly how KHR_draco_mesh_compression primitives are written. Their
 // indices come from the Draco data, so the reference is removed from the JSON before tinygltf
@@ -953,6 +979,10 @@ bool importGltfImpl(const std::string& path, ByteView bytes, SourceMesh* mesh, s
     if (binary) {
         GlbParts parts;
         if (!splitGlb(bytes, &parts, error)) return false;
+        if (jsonTooDeep(parts.json, parts.json_len)) {
+            *error = "glTF JSON is nested more than " + std::to_string(kMaxJsonDepth) + " levels deep";
+            return false;
+        }
         size = parts.length;
         const bool changed = removeDracoIndices(parts.json, parts.json_len, &patched);
         if (changed || !parts.canonical) {
@@ -964,6 +994,10 @@ bool importGltfImpl(const std::string& path, ByteView bytes, SourceMesh* mesh, s
         }
     } else {
         if (bytes.size() >= 3 && bytes[0] == 0xEF && bytes[1] == 0xBB && bytes[2] == 0xBF) data += 3, size -= 3;
+        if (jsonTooDeep(data, size)) {
+            *error = "glTF JSON is nested more than " + std::to_string(kMaxJsonDepth) + " levels deep";
+            return false;
+        }
         if (removeDracoIndices(data, size, &patched)) {
             data = reinterpret_cast<const uint8_t*>(patched.data());
             size = patched.size();
