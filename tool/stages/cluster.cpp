@@ -20,6 +20,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 #include <tbb/parallel_sort.h>
 
 #include "stages/stages.h"
@@ -96,33 +97,48 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
     const uint32_t* idx = mesh.indices.data();
     const size_t vertex_count = mesh.vertexCount();
 
-    // Centroids from the finite corners only (a degenerate triangle still needs a place).
-    std::vector<double> centroid(3 * n);
-    std::vector<uint8_t> has_centroid(n);
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t t = r.begin(); t < r.end(); ++t) {
-            double s[3] = {0, 0, 0};
-            int count = 0;
-            for (int k = 0; k < 3; ++k) {
-                const uint32_t v = idx[3 * t + k];
-                if (v >= vertex_count) continue;
-                const double* p = pos + 3ull * v;
-                if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2])) continue;
-                for (int j = 0; j < 3; ++j) s[j] += p[j];
-                ++count;
-            }
-            for (int j = 0; j < 3; ++j) centroid[3 * t + j] = count ? s[j] / count : 0.0;
-            has_centroid[t] = count > 0 && std::isfinite(centroid[3 * t]) && std::isfinite(centroid[3 * t + 1]) &&
-                              std::isfinite(centroid[3 * t + 2]);
+    // Centroids from the finite corners only (a degenerate triangle still needs a place). They are
+    // recomputed where needed rather than stored: three doubles per triangle are more memory traffic
+    // (and page faults) than the few additions they save.
+    const auto centroidOf = [&](size_t t, double* c) {
+        double s[3] = {0, 0, 0};
+        int count = 0;
+        for (int k = 0; k < 3; ++k) {
+            const uint32_t v = idx[3 * t + k];
+            if (v >= vertex_count) continue;
+            const double* p = pos + 3ull * v;
+            if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2])) continue;
+            for (int j = 0; j < 3; ++j) s[j] += p[j];
+            ++count;
         }
-    });
-    double lo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
-    for (size_t t = 0; t < n; ++t)
-        if (has_centroid[t])
+        for (int j = 0; j < 3; ++j) c[j] = count ? s[j] / count : 0.0;
+        return count > 0 && std::isfinite(c[0]) && std::isfinite(c[1]) && std::isfinite(c[2]);
+    };
+    struct Box {
+        double lo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+    };
+    // min/max are exact, so the parallel reduction gives the same box for any split.
+    const Box all = tbb::parallel_reduce(
+        tbb::blocked_range<size_t>(0, n, 8192), Box{},
+        [&](const tbb::blocked_range<size_t>& r, Box b) {
+            double c[3];
+            for (size_t t = r.begin(); t < r.end(); ++t)
+                if (centroidOf(t, c))
+                    for (int j = 0; j < 3; ++j) {
+                        b.lo[j] = std::min(b.lo[j], c[j]);
+                        b.hi[j] = std::max(b.hi[j], c[j]);
+                    }
+            return b;
+        },
+        [](Box a, const Box& b) {
             for (int j = 0; j < 3; ++j) {
-                lo[j] = std::min(lo[j], centroid[3 * t + j]);
-                hi[j] = std::max(hi[j], centroid[3 * t + j]);
+                a.lo[j] = std::min(a.lo[j], b.lo[j]);
+                a.hi[j] = std::max(a.hi[j], b.hi[j]);
             }
+            return a;
+        });
+    const double* lo = all.lo;
+    const double* hi = all.hi;
     // One scale for all axes keeps the cells cubes, so clusters are compact in space.
     double extent = 0;
     for (int j = 0; j < 3; ++j)
@@ -133,10 +149,11 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t t = r.begin(); t < r.end(); ++t) {
             uint64_t code = 0;
-            if (has_centroid[t]) {
+            double c[3];
+            if (centroidOf(t, c)) {
                 uint64_t q[3];
                 for (int j = 0; j < 3; ++j) {
-                    const double x = (centroid[3 * t + j] - lo[j]) * scale;
+                    const double x = (c[j] - lo[j]) * scale;
                     q[j] = static_cast<uint64_t>(std::min(2097151.0, std::max(0.0, x)));
                 }
                 code = spread3(q[0]) << 2 | spread3(q[1]) << 1 | spread3(q[2]);
@@ -153,12 +170,12 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
     // bigger than the larger of the two: fewer, fuller clusters without giving up compactness.
     const auto box = [&](Range r, double* bl, double* bh) {
         for (int j = 0; j < 3; ++j) bl[j] = HUGE_VAL, bh[j] = -HUGE_VAL;
+        double c[3];
         for (uint32_t i = r.begin; i < r.end; ++i) {
-            const uint32_t t = keys[i].triangle;
-            if (!has_centroid[t]) continue;
+            if (!centroidOf(keys[i].triangle, c)) continue;
             for (int j = 0; j < 3; ++j) {
-                bl[j] = std::min(bl[j], centroid[3 * t + j]);
-                bh[j] = std::max(bh[j], centroid[3 * t + j]);
+                bl[j] = std::min(bl[j], c[j]);
+                bh[j] = std::max(bh[j], c[j]);
             }
         }
     };

@@ -26,6 +26,8 @@
 #include <algorithm>
 #include <cfloat>
 #include <cmath>
+#include <cstring>
+#include <functional>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -50,8 +52,12 @@ inline void cross(const Real* a, const Real* b, Real* out) {
 bool computeRecord(const float* f0, const float* f1, const float* f2, uint32_t format, float* record,
                    float* error_bound) {
     const uint32_t floats = format == IVM_RECORD_IVM9 ? 9u : 12u;
-    std::fill(record, record + floats, 0.f);
+    const int width = floats == 12u ? 4 : 3;
     *error_bound = 0.f;
+    const auto reject = [&]() {
+        std::fill(record, record + floats, 0.f);
+        return false;
+    };
     Real v[3][3];
     for (int j = 0; j < 3; ++j) {
         v[0][j] = f0[j];
@@ -63,44 +69,43 @@ bool computeRecord(const float* f0, const float* f1, const float* f2, uint32_t f
     cross(v[2], v[0], c[1]);
     cross(v[0], v[1], c[2]);
     const Real det = v[0][0] * c[0][0] + v[0][1] * c[0][1] + v[0][2] * c[0][2];
-    if (det == 0 || !std::isfinite(det)) return false;
+    // Finite float32 inputs give a finite det; zero is excluded by the exact check, but a det that
+    // rounds to zero in 64 bits (never seen) is refused rather than divided by.
+    if (det == 0) return reject();
     // One division; each entry then has two roundings in 64 bits (2^-63), still far below float32's.
     const Real inv = 1.0L / det;
-    Real r[3][4];
-    Real largest = 0;
-    for (int k = 0; k < 3; ++k)
+    // Each entry is rounded once to float32 by the store into `record`. The largest magnitude, kept in
+    // double, decides whether a flushed-to-zero or subnormal entry matters.
+    double mag[12];
+    double largest = 0;
+    for (int k = 0; k < 3; ++k) {
         for (int j = 0; j < 3; ++j) {
-            r[k][j] = c[k][j] * inv;
-            largest = std::max(largest, std::fabs(r[k][j]));
+            const Real x = c[k][j] * inv;
+            record[width * k + j] = static_cast<float>(x);
+            mag[width * k + j] = std::fabs(static_cast<double>(x));
         }
-    if (floats == 12u) {
-        // q' from the sum of the three cross products (one division), not from rounded rows.
-        for (int j = 0; j < 3; ++j) {
-            r[j][3] = (c[0][j] + c[1][j] + c[2][j]) * inv;
-            largest = std::max(largest, std::fabs(r[j][3]));
+        if (width == 4) {
+            // q'_k from the sum of the three cross products (one rounding), not from rounded rows.
+            const Real q = (c[0][k] + c[1][k] + c[2][k]) * inv;
+            record[4 * k + 3] = static_cast<float>(q);
+            mag[4 * k + 3] = std::fabs(static_cast<double>(q));
         }
     }
-    if (!std::isfinite(largest) || largest > static_cast<Real>(FLT_MAX)) return false;
-    const int width = floats == 12u ? 4 : 3;
-    for (int k = 0; k < 3; ++k)
-        for (int j = 0; j < width; ++j) {
-            const Real x = r[k][j];
-            const float f = static_cast<float>(x);
-            if (!std::isfinite(f)) return false;
-            if (x != 0 && std::fabs(f) < FLT_MIN && std::fabs(x) > largest * static_cast<Real>(FLT_EPSILON) * 0.5L) {
-                std::fill(record, record + floats, 0.f);
-                return false;  // an entry that matters underflows
-            }
-            record[width * k + j] = f;
-        }
+    for (uint32_t i = 0; i < floats; ++i) largest = std::max(largest, mag[i]);
+    if (!(largest <= static_cast<double>(FLT_MAX))) return reject();  // overflow (or NaN)
+    for (uint32_t i = 0; i < floats; ++i) {
+        if (!std::isfinite(record[i])) return reject();  // rounded up past FLT_MAX
+        // An entry that matters (above 2^-24 of the largest) but lands below FLT_MIN loses digits.
+        if (std::fabs(record[i]) < FLT_MIN && mag[i] != 0 && mag[i] > largest * (0.5 * FLT_EPSILON)) return reject();
+    }
     // kappa_inf(M) = max row sum of |M| times max row sum of |M^-1|; M's rows are (v0_j, v1_j, v2_j).
-    Real norm_m = 0, norm_inv = 0;
+    double norm_m = 0, norm_inv = 0;
     for (int j = 0; j < 3; ++j)
-        norm_m = std::max(norm_m, std::fabs(v[0][j]) + std::fabs(v[1][j]) + std::fabs(v[2][j]));
+        norm_m = std::max(norm_m, std::fabs(double(f0[j])) + std::fabs(double(f1[j])) + std::fabs(double(f2[j])));
     for (int k = 0; k < 3; ++k)
-        norm_inv = std::max(norm_inv, std::fabs(r[k][0]) + std::fabs(r[k][1]) + std::fabs(r[k][2]));
-    const Real bound = norm_m * norm_inv * static_cast<Real>(FLT_EPSILON);
-    *error_bound = bound > static_cast<Real>(FLT_MAX) ? FLT_MAX : static_cast<float>(bound);
+        norm_inv = std::max(norm_inv, mag[width * k] + mag[width * k + 1] + mag[width * k + 2]);
+    const double bound = norm_m * norm_inv * FLT_EPSILON;
+    *error_bound = bound > FLT_MAX ? FLT_MAX : static_cast<float>(bound);
     return true;
 }
 
@@ -126,31 +131,38 @@ void computeIvms(PreparedMesh* out, ConvertStats* stats) {
         }
     });
 
-    // Statistics over the non-degenerate triangles, in a fixed order.
-    std::vector<std::pair<double, uint32_t>> bounds;  // (bound, source triangle)
-    bounds.reserve(n);
+    // Statistics over the non-degenerate triangles. Each (bound, source triangle) is packed in one
+    // uint64: a non-negative float's bits order like its value, and the inverted source index makes
+    // "larger key" mean "worse bound, then smaller source index", so the order is total and unique.
+    std::vector<uint64_t> keys;
+    keys.reserve(n);
     stats->ill_conditioned = 0;
     for (size_t i = 0; i < n; ++i) {
         if (out->triangle_flags[i] & IVM_TRI_DEGENERATE) continue;
-        bounds.emplace_back(out->error_bounds[i], out->source_triangles[i]);
+        uint32_t bits;
+        std::memcpy(&bits, &out->error_bounds[i], 4);
+        keys.push_back(uint64_t{bits} << 32 | (0xFFFFFFFFu - out->source_triangles[i]));
         stats->ill_conditioned += (out->triangle_flags[i] & IVM_TRI_ILL_CONDITIONED) != 0;
     }
     stats->error_bound_max = 0;
     stats->error_bound_p99 = 0;
     stats->worst_triangles.clear();
-    if (bounds.empty()) return;
-    // Worst first; equal bounds by source index, so the list is unique.
-    const auto worse = [](const std::pair<double, uint32_t>& a, const std::pair<double, uint32_t>& b) {
-        return a.first != b.first ? a.first > b.first : a.second < b.second;
+    if (keys.empty()) return;
+    const auto bound = [](uint64_t key) {
+        const uint32_t bits = static_cast<uint32_t>(key >> 32);
+        float f;
+        std::memcpy(&f, &bits, 4);
+        return static_cast<double>(f);
     };
-    const size_t worst = std::min<size_t>(10, bounds.size());
-    std::partial_sort(bounds.begin(), bounds.begin() + worst, bounds.end(), worse);
-    stats->error_bound_max = bounds[0].first;
-    for (size_t i = 0; i < worst; ++i) stats->worst_triangles.emplace_back(bounds[i].second, bounds[i].first);
+    const size_t worst = std::min<size_t>(10, keys.size());
+    std::partial_sort(keys.begin(), keys.begin() + worst, keys.end(), std::greater<uint64_t>());
+    stats->error_bound_max = bound(keys[0]);
+    for (size_t i = 0; i < worst; ++i)
+        stats->worst_triangles.emplace_back(0xFFFFFFFFu - static_cast<uint32_t>(keys[i]), bound(keys[i]));
     // p99 by nearest rank: the ceil(0.99 n)-th smallest bound, i.e. index n - ceil(0.99 n) from the top.
-    const size_t rank = bounds.size() - (99 * bounds.size() + 99) / 100;
-    std::nth_element(bounds.begin(), bounds.begin() + rank, bounds.end(), worse);
-    stats->error_bound_p99 = bounds[rank].first;
+    const size_t rank = keys.size() - (99 * keys.size() + 99) / 100;
+    std::nth_element(keys.begin(), keys.begin() + rank, keys.end(), std::greater<uint64_t>());
+    stats->error_bound_p99 = bound(keys[rank]);
 }
 
 }  // namespace ivm
