@@ -223,6 +223,9 @@ TEST(Import, ClearErrors) {
     r = importText(dir, "bad.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n");
     EXPECT_FALSE(r.ok);
     EXPECT_FALSE(r.error.empty());
+    r = importPath(fs::temp_directory_path().string());
+    EXPECT_FALSE(r.ok);
+    EXPECT_NE(r.error.find("directory"), std::string::npos) << r.error;
     r = importPath((fs::temp_directory_path() / "ivm_no_such_file.obj").string());
     EXPECT_FALSE(r.ok);
     EXPECT_NE(r.error.find("cannot open"), std::string::npos) << r.error;

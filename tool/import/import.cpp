@@ -28,6 +28,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <istream>
 #include <mutex>
@@ -606,6 +607,12 @@ bool importMesh(const std::string& path, SourceMesh* mesh, std::string* error) {
     *mesh = SourceMesh{};
     mesh->path = path;
 
+    {
+        std::error_code ec;
+        const auto status = std::filesystem::status(path, ec);
+        if (!ec && std::filesystem::exists(status) && !std::filesystem::is_regular_file(status))
+            return fail(std::filesystem::is_directory(status) ? "cannot read: is a directory" : "cannot read: not a regular file");
+    }
     std::ifstream file(path, std::ios::binary);
     if (!file) return fail(std::string("cannot open (") + std::strerror(errno) + ")");
     std::string bytes;
@@ -613,7 +620,11 @@ bool importMesh(const std::string& path, SourceMesh* mesh, std::string* error) {
     const std::streamoff size = file.tellg();
     file.seekg(0, std::ios::beg);
     if (size < 0) return fail("cannot read the file (not a regular file?)");
-    bytes.resize(static_cast<size_t>(size));
+    try {
+        bytes.resize(static_cast<size_t>(size));
+    } catch (const std::exception&) {
+        return fail("cannot read the file: too large for memory");
+    }
     if (size > 0 && !file.read(&bytes[0], size)) return fail("cannot read the file");
 
     const std::string ext = lowerExtension(path);
@@ -712,7 +723,8 @@ bool importMesh(const std::string& path, SourceMesh* mesh, std::string* error) {
     if (mesh->indices.empty()) {
         if (mesh->vertexCount() == 0) return fail(std::string(formatName(format)) + " file holds no vertices and no triangles");
         return fail(std::string(formatName(format)) + " file holds no triangles (" + std::to_string(mesh->vertexCount()) +
-                    " vertices, " + std::to_string(face_count) + " faces)");
+                    " vertices, " + std::to_string(face_count) + " faces, " + std::to_string(mesh->skipped_lines) +
+                    " lines and " + std::to_string(mesh->skipped_points) + " points skipped)");
     }
     if (!mesh->normals.empty() && mesh->normals.size() != 3 * mesh->vertexCount()) mesh->normals.clear();
     if (!mesh->texcoords.empty() && mesh->texcoords.size() != 2 * mesh->vertexCount()) mesh->texcoords.clear();
