@@ -9,6 +9,7 @@
 #include <fstream>
 #include <iterator>
 #include <string>
+#include <thread>
 #include <unistd.h>
 #include <vector>
 
@@ -787,6 +788,18 @@ TEST(GltfSynthetic, ExternalBufferAndMissingBuffer) {
     r = importFile(dir / "b.gltf");
     EXPECT_FALSE(r.ok);
     EXPECT_NE(r.error.find("gone.bin"), std::string::npos) << r.error;
+
+    // A buffer is looked for next to the glTF file only, never in the current directory (which
+    // tinygltf's own file lookup would try).
+    fs::create_directories(dir / "sub");
+    j["buffers"][0]["uri"] = "tri.bin";
+    std::ofstream(dir / "sub" / "c.gltf") << j.dump();
+    const fs::path cwd = fs::current_path();
+    fs::current_path(dir);
+    r = importFile(dir / "sub" / "c.gltf");
+    fs::current_path(cwd);
+    EXPECT_FALSE(r.ok);
+    EXPECT_NE(r.error.find("tri.bin"), std::string::npos) << r.error;
     fs::remove_all(dir);
 }
 
@@ -877,6 +890,27 @@ TEST(GltfShared, TruncatedRealFilesFailCleanly) {
             else expectValid(r.mesh);
         }
     }
+}
+
+// The readers keep no global state: batch conversion may call them from several threads.
+TEST(GltfShared, ConcurrentImportsAgree) {
+    REQUIRE_SHARED();
+    const char* files[] = {"scan/Duck.glb", "draco/Box_Draco.glb", "draco/car.drc", "gltf/SimpleMeshes.gltf"};
+    std::vector<Result> first;
+    for (const char* f : files) first.push_back(importFile(kShared / f));
+    std::vector<std::vector<Result>> got(4);
+    std::vector<std::thread> threads;
+    for (size_t t = 0; t < got.size(); ++t)
+        threads.emplace_back([&, t] {
+            for (const char* f : files) got[t].push_back(importFile(kShared / f));
+        });
+    for (std::thread& t : threads) t.join();
+    for (const auto& run : got)
+        for (size_t i = 0; i < first.size(); ++i) {
+            EXPECT_TRUE(run[i].ok) << files[i] << ": " << run[i].error;
+            EXPECT_EQ(run[i].mesh.positions, first[i].mesh.positions) << files[i];
+            EXPECT_EQ(run[i].mesh.indices, first[i].mesh.indices) << files[i];
+        }
 }
 
 // Debian's assimp-testmodels: each file either imports or fails with a message; none crashes.

@@ -11,8 +11,9 @@
 //     LINE_LOOP add their segment count to skipped_lines and POINTS their point count to
 //     skipped_points (per instance).
 //   - POSITION (float VEC3; integer types only with KHR_mesh_quantization), NORMAL (transformed by
-//     the inverse transpose, normalised) and TEXCOORD_0 (float or normalised u8/u16). An attribute
-//     that some emitted primitive lacks is dropped for the whole mesh.
+//     the inverse transpose, normalised) and TEXCOORD_0 (float or normalised u8/u16, as stored:
+//     KHR_texture_transform is not applied). An attribute that some emitted primitive lacks is
+//     dropped for the whole mesh.
 //   - sparse accessors, strided and normalised accessors, 8/16/32-bit and absent indices,
 //     KHR_draco_mesh_compression, CESIUM_RTC (its centre is added to every world position).
 //   - a node whose world transform has a negative determinant (a mirror) has the winding of its
