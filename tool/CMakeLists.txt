@@ -9,7 +9,6 @@ find_package(nlohmann_json REQUIRED)
 find_package(PNG REQUIRED)
 find_package(Threads REQUIRED)
 find_package(draco REQUIRED)
-find_package(TinyGLTF REQUIRED)
 
 file(GLOB IVM_CORE_SOURCES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp
@@ -19,7 +18,9 @@ list(FILTER IVM_CORE_SOURCES EXCLUDE REGEX "/(main|cmd_[a-z_]+)\\.cpp$")
 add_library(ivm_core STATIC ${IVM_CORE_SOURCES})
 target_include_directories(ivm_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ivm_core PUBLIC ivm::loader nlohmann_json::nlohmann_json TBB::tbb Threads::Threads
-  PRIVATE OpenMeshCore CGAL::CGAL draco::draco TinyGLTF::TinyGLTF)
+  PRIVATE OpenMeshCore CGAL::CGAL draco::draco)
+# tinygltf is compiled in from Debian's header under a private namespace (import/tinygltf_impl.cpp):
+# libdraco.so exports an older, layout-incompatible copy of tinygltf under the same symbol names.
 target_compile_definitions(ivm_core PUBLIC IVM_TOOL_VERSION="${PROJECT_VERSION}")
 target_compile_options(ivm_core PRIVATE -Wall -Wextra)
 
