@@ -8,6 +8,8 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <random>
 #include <set>
 #include <sstream>
 #include <string>
@@ -407,4 +409,38 @@ TEST(RealFiles, AssimpModelsSmoke) {
     }
     EXPECT_GT(files, 20u);
     EXPECT_GT(converted, files / 2);
+}
+
+// Truncated and byte-damaged copies of small files of every format: each imports or fails with a
+// message, and never crashes or hangs (OpenMesh's OFF/PLY readers did both before the pre-checks).
+TEST(RealFiles, DamagedCopiesFailCleanly) {
+    const std::vector<fs::path> sources = {
+        "/usr/share/assimp/models/PLY/cube.ply",        "/usr/share/assimp/models/PLY/cube_binary.ply",
+        "/usr/share/assimp/models/PLY/issue623.ply",    "/usr/share/assimp/models/OFF/Cube.off",
+        kShared / "nonmanifold/twocubes.obj",           kShared / "robustness/triangle_with_two_solids.stl",
+        kShared / "nonmanifold/overlapping_triangles.off"};
+    TempDir dir;
+    std::mt19937 rng(5);
+    size_t tried = 0;
+    for (const fs::path& src : sources) {
+        if (!fs::exists(src)) continue;
+        std::ifstream f(src, std::ios::binary);
+        const std::string bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+        for (int cut = 0; cut < 40; ++cut) {
+            std::string damaged = bytes.substr(0, bytes.size() * cut / 40);
+            if (cut % 3 == 1 && !damaged.empty())
+                for (int k = 0; k < 5; ++k) damaged[rng() % damaged.size()] = static_cast<char>(rng());
+            const Imported r = importText(dir, "damaged" + src.extension().string(), damaged);
+            ++tried;
+            if (!r.ok) {
+                EXPECT_FALSE(r.error.empty()) << src << " cut " << cut;
+                continue;
+            }
+            std::string error;
+            ivm::PreparedMesh prepared;
+            ivm::ConvertStats stats;
+            if (!ivm::prepareMesh(r.mesh, {}, &prepared, &stats, &error)) EXPECT_FALSE(error.empty());
+        }
+    }
+    if (tried == 0) GTEST_SKIP() << "no sample files";
 }

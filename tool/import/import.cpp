@@ -312,6 +312,38 @@ inline bool inTriangle(const double* a, const double* b, const double* c, const 
     return cross2(a, b, p) >= 0 && cross2(b, c, p) >= 0 && cross2(c, a, p) >= 0;
 }
 
+// Counts the whitespace-separated tokens of bytes[begin..] ('#' comments skipped where `comments`);
+// false (error set) at the first that is not a plain decimal number. OpenMesh's ascii readers loop
+// forever on a token they cannot parse or on an early end of file, so both are refused before them.
+bool numericTokens(const std::string& bytes, size_t begin, bool comments, const char* format, uint64_t* count,
+                   std::string* error) {
+    const char* p = bytes.data() + begin;
+    const char* end = bytes.data() + bytes.size();
+    *count = 0;
+    while (p < end) {
+        while (p < end && isSpace(static_cast<uint8_t>(*p))) ++p;
+        if (p >= end) break;
+        if (comments && *p == '#') {
+            while (p < end && *p != '\n') ++p;
+            continue;
+        }
+        const char* b = p;
+        while (p < end && !isSpace(static_cast<uint8_t>(*p))) ++p;
+        const char* t = b;
+        if (*t == '+' || *t == '-') ++t;
+        double value;
+        const auto r = std::from_chars(t, p, value);
+        const bool digit_first = t < p && (std::isdigit(static_cast<unsigned char>(*t)) || *t == '.');
+        if (!digit_first || r.ptr != p) {
+            *error = std::string(format) + " data holds a token that is not a number: '" +
+                     std::string(b, std::min<size_t>(p - b, 40)) + "'";
+            return false;
+        }
+        ++*count;
+    }
+    return true;
+}
+
 // OpenMesh's OFF and PLY readers trust the element counts in the header and call add_vertex that
 // many times even past the end of the data (assimp's OutOfMemory.off claims 3.5e9 vertices). So the
 // counts are checked against the file size first: every element takes at least one byte per value in
@@ -341,20 +373,75 @@ bool plausibleHeader(MeshFormat format, const std::string& bytes, std::string* e
         if (binary) ++i;
         if (tokens[0].find('n') != std::string::npos) ++i;  // nOFF: a dimension comes first
         if (binary) return true;  // binary counts are not text; OpenMesh reads them itself
-        uint64_t counts[2] = {0, 0};
-        for (int k = 0; k < 2 && i + k < tokens.size(); ++k) {
-            const char* b = tokens[i + k].data();
-            std::from_chars(b, b + tokens[i + k].size(), counts[k]);
+        uint64_t counts[3] = {0, 0, 0};
+        for (int k = 0; k < 3; ++k) {
+            const char* b = i + k < tokens.size() ? tokens[i + k].data() : nullptr;
+            const auto r = b ? std::from_chars(b, b + tokens[i + k].size(), counts[k]) : std::from_chars_result{};
+            if (!b || r.ec != std::errc() || r.ptr != b + tokens[i + k].size()) {
+                *error = "OFF header lacks its vertex, face and edge counts";
+                return false;
+            }
         }
         if (counts[0] > size / 6) return tooMany("vertices", counts[0]);
         if (counts[1] > size / 2) return tooMany("faces", counts[1]);
+        // Everything after the keyword is numbers: the counts, 3+ per vertex, 1+ per face.
+        size_t body = bytes.find(tokens[0]);
+        body = body == std::string::npos ? bytes.size() : body + tokens[0].size();
+        uint64_t numbers;
+        if (!numericTokens(bytes, body, true, "OFF", &numbers, error)) return false;
+        const uint64_t needed = (i - 1) + 3 + 3 * counts[0] + counts[1];
+        if (numbers < needed) {
+            *error = "OFF data ends early: " + std::to_string(numbers) + " numbers where the header needs at least " +
+                     std::to_string(needed);
+            return false;
+        }
         return true;
     }
     if (format == MeshFormat::kPly) {
+        // OpenMesh's PLY reader loops forever looking for the end of a header that has none.
+        if (std::string_view(bytes.data(), std::min<size_t>(bytes.size(), 1 << 16)).find("end_header") ==
+            std::string_view::npos) {
+            *error = "PLY header has no end_header line (truncated, or not a PLY file)";
+            return false;
+        }
+        // Every header line must be one OpenMesh understands: with anything else (a damaged keyword or
+        // type) its reader goes on with a half-parsed layout and can crash.
+        {
+            static const char* const kTypes[] = {"char",   "uchar", "short",   "ushort",  "int",    "uint",
+                                                 "float",  "double", "int8",   "uint8",   "int16",  "uint16",
+                                                 "int32",  "uint32", "float32", "float64"};
+            const auto known = [](const std::string& t) {
+                for (const char* k : kTypes)
+                    if (t == k) return true;
+                return false;
+            };
+            std::istringstream header(bytes.substr(0, std::min<size_t>(bytes.size(), 1 << 16)));
+            std::string text;
+            size_t number = 0;
+            while (std::getline(header, text)) {
+                ++number;
+                if (!text.empty() && text.back() == '\r') text.pop_back();
+                std::istringstream words(text);
+                std::string key, a, b, c, d;
+                words >> key >> a >> b >> c >> d;
+                bool ok;
+                if (number == 1) ok = key == "ply" && a.empty();
+                else if (key == "format") ok = (a == "ascii" || a == "binary_little_endian" || a == "binary_big_endian") && !b.empty();
+                else if (key == "comment" || key == "obj_info") ok = true;
+                else if (key == "element") ok = !a.empty() && !b.empty() && b.find_first_not_of("0123456789") == std::string::npos;
+                else if (key == "property") ok = a == "list" ? known(b) && known(c) && !d.empty() : known(a) && !b.empty();
+                else if (key == "end_header") break;
+                else ok = false;
+                if (!ok) {
+                    *error = "PLY header line " + std::to_string(number) + " is not understood: '" + text.substr(0, 80) + "'";
+                    return false;
+                }
+            }
+        }
         std::string line;
         bool binary = false;
         std::string name;
-        uint64_t count = 0, element_bytes = 0;
+        uint64_t count = 0, element_bytes = 0, ascii_values = 0;
         const auto close = [&]() {
             if (name.empty()) return true;
             const uint64_t per = std::max<uint64_t>(1, element_bytes);
@@ -378,6 +465,7 @@ bool plausibleHeader(MeshFormat format, const std::string& bytes, std::string* e
                 words >> type;
                 if (!binary) {
                     element_bytes += 1;
+                    ascii_values += count;  // a list gives at least its length
                     continue;
                 }
                 if (type == "list") words >> type;  // a list costs at least its count
@@ -389,7 +477,17 @@ bool plausibleHeader(MeshFormat format, const std::string& bytes, std::string* e
                 break;
             }
         }
-        return close();
+        if (!close()) return false;
+        if (binary) return true;
+        const size_t body = bytes.find("end_header");
+        uint64_t numbers;
+        if (!numericTokens(bytes, body + std::strlen("end_header"), false, "PLY", &numbers, error)) return false;
+        if (numbers < ascii_values) {
+            *error = "PLY data ends early: " + std::to_string(numbers) + " numbers where the header needs at least " +
+                     std::to_string(ascii_values);
+            return false;
+        }
+        return true;
     }
     return true;
 }
@@ -443,8 +541,8 @@ MeshFormat sniffFormat(const uint8_t* p, size_t n, uint64_t file_size, const std
         return MeshFormat::kGltf;
     if (looksLikeObj(p, n)) return MeshFormat::kObj;
     // Text the bytes do not settle (comments only, an unusual first line): the extension decides.
+    // (Not OFF or PLY: their keyword is mandatory, and OpenMesh's readers hang on text without it.)
     if (ext == "obj") return MeshFormat::kObj;
-    if (ext == "off") return MeshFormat::kOff;
     if (ext == "stl") return MeshFormat::kStlAscii;
     if (ext == "gltf") return MeshFormat::kGltf;
     return MeshFormat::kUnknown;
