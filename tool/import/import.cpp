@@ -42,9 +42,7 @@
 #include <OpenMesh/Core/System/omstream.hh>
 
 #include "convert.h"
-#if __has_include("import/gltf.h")
 #include "import/gltf.h"
-#endif
 
 namespace ivm {
 namespace {
@@ -735,17 +733,14 @@ bool importMesh(const std::string& path, SourceMesh* mesh, std::string* error) {
         case MeshFormat::kGltf:
         case MeshFormat::kGlb:
         case MeshFormat::kDraco: {
-#if __has_include("import/gltf.h")
-            // glTF and Draco have readers of their own (import/gltf.cpp), which fill the SourceMesh.
-            const std::vector<uint8_t> data(bytes.begin(), bytes.end());
+            // glTF and Draco have readers of their own (import/gltf.cpp), which fill the SourceMesh;
+            // the pointer form reads the bytes in place.
             std::string why;
-            const bool ok = format == MeshFormat::kDraco ? importDraco(path, data, mesh, &why)
-                                                         : importGltf(path, data, mesh, &why);
+            const uint8_t* data = reinterpret_cast<const uint8_t*>(bytes.data());
+            const bool ok = format == MeshFormat::kDraco ? importDraco(path, data, bytes.size(), mesh, &why)
+                                                         : importGltf(path, data, bytes.size(), mesh, &why);
             mesh->path = path;
             return ok ? true : fail(why);
-#else
-            return fail(format == MeshFormat::kDraco ? "Draco is not supported yet" : "glTF is not supported yet");
-#endif
         }
         default: break;
     }
