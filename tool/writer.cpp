@@ -12,20 +12,12 @@
 namespace ivm {
 namespace {
 
-struct PendingSection {
-    uint32_t type;
-    uint32_t flags;
-    uint32_t stride;
-    uint32_t format;
-    uint64_t count;
-    const void* data;
-};
-
 template <typename T>
-PendingSection section(uint32_t type, bool required, uint32_t stride, uint32_t format, const std::vector<T>& v,
+SectionPayload section(uint32_t type, bool required, uint32_t stride, uint32_t format, const std::vector<T>& v,
                        size_t elements_per_item = 1) {
-    return PendingSection{type, required ? IVM_SECTION_FLAG_REQUIRED : 0u, stride, format,
-                          static_cast<uint64_t>(v.size() / elements_per_item), v.empty() ? nullptr : v.data()};
+    const uint64_t count = v.size() / elements_per_item;
+    return SectionPayload{type, required ? IVM_SECTION_FLAG_REQUIRED : 0u, stride, format, count,
+                          v.empty() ? nullptr : v.data(), count * stride};
 }
 
 uint64_t alignUp(uint64_t v) { return (v + IVM_PAYLOAD_ALIGNMENT - 1) / IVM_PAYLOAD_ALIGNMENT * IVM_PAYLOAD_ALIGNMENT; }
@@ -38,32 +30,12 @@ void put16(std::vector<uint8_t>& b, size_t at, uint16_t v) { std::memcpy(&b[at],
 
 }  // namespace
 
-std::vector<uint8_t> serializeIvm(const PreparedMesh& m, std::string* error) {
-    const std::vector<ivm_frame> frame{m.frame};
-    // Fixed order: small tables first, then the arrays a tracer reads, then the rest.
-    std::vector<PendingSection> sections = {
-        section(IVM_SECTION_ORIG, true, IVM_ORIG_STRIDE, 0, frame),
-        section(IVM_SECTION_CLUS, true, IVM_CLUS_STRIDE, 0, m.clusters),
-        section(IVM_SECTION_IVMR, true, m.recordFloats() * 4u, m.record_format, m.records, m.recordFloats()),
-        section(IVM_SECTION_TRIS, true, IVM_TRIS_STRIDE, 0, m.indices, 3),
-        section(IVM_SECTION_VPOS, true, IVM_VPOS_STRIDE, 0, m.positions, 3),
-        section(IVM_SECTION_TFLG, true, IVM_TFLG_STRIDE, 0, m.triangle_flags),
-        section(IVM_SECTION_TSRC, true, IVM_TSRC_STRIDE, 0, m.source_triangles),
-    };
-    if (!m.source_vertices.empty()) sections.push_back(section(IVM_SECTION_VSRC, false, IVM_VSRC_STRIDE, 0, m.source_vertices));
-    if (!m.normals.empty()) sections.push_back(section(IVM_SECTION_VNRM, false, IVM_VNRM_STRIDE, 0, m.normals, 3));
-    if (!m.texcoords.empty()) sections.push_back(section(IVM_SECTION_VUV0, false, IVM_VUV0_STRIDE, 0, m.texcoords, 2));
-    if (!m.error_bounds.empty()) sections.push_back(section(IVM_SECTION_TERR, false, IVM_TERR_STRIDE, 0, m.error_bounds));
-    if (!m.metadata_json.empty()) {
-        sections.push_back(PendingSection{IVM_SECTION_META, 0u, IVM_META_STRIDE, 0u, m.metadata_json.size(),
-                                          m.metadata_json.data()});
-    }
-
+std::vector<uint8_t> layoutIvm(const std::vector<SectionPayload>& sections) {
     const uint64_t table_end = IVM_HEADER_SIZE + sections.size() * uint64_t{IVM_SECTION_ENTRY_SIZE};
     std::vector<uint64_t> offsets(sections.size());
     uint64_t cursor = table_end;
     for (size_t i = 0; i < sections.size(); ++i) {
-        const uint64_t size = sections[i].count * sections[i].stride;
+        const uint64_t size = sections[i].size;
         offsets[i] = size ? alignUp(cursor) : 0;
         if (size) cursor = offsets[i] + size;
     }
@@ -71,8 +43,8 @@ std::vector<uint8_t> serializeIvm(const PreparedMesh& m, std::string* error) {
 
     std::vector<uint8_t> b(file_size, 0);  // zero padding everywhere
     for (size_t i = 0; i < sections.size(); ++i) {
-        const PendingSection& s = sections[i];
-        const uint64_t size = s.count * s.stride;
+        const SectionPayload& s = sections[i];
+        const uint64_t size = s.size;
         const size_t at = IVM_HEADER_SIZE + i * IVM_SECTION_ENTRY_SIZE;
         if (size) std::memcpy(&b[offsets[i]], s.data, size);
         put32(b, at + 0, s.type);
@@ -97,6 +69,31 @@ std::vector<uint8_t> serializeIvm(const PreparedMesh& m, std::string* error) {
     put32(b, 40, 0);
     put32(b, 44, ivm_crc32c(0, &b[IVM_HEADER_SIZE], table_end - IVM_HEADER_SIZE));
     put32(b, 60, ivm_crc32c(0, &b[0], 60));
+    return b;
+}
+
+std::vector<uint8_t> serializeIvm(const PreparedMesh& m, std::string* error) {
+    const std::vector<ivm_frame> frame{m.frame};
+    // Fixed order: small tables first, then the arrays a tracer reads, then the rest.
+    std::vector<SectionPayload> sections = {
+        section(IVM_SECTION_ORIG, true, IVM_ORIG_STRIDE, 0, frame),
+        section(IVM_SECTION_CLUS, true, IVM_CLUS_STRIDE, 0, m.clusters),
+        section(IVM_SECTION_IVMR, true, m.recordFloats() * 4u, m.record_format, m.records, m.recordFloats()),
+        section(IVM_SECTION_TRIS, true, IVM_TRIS_STRIDE, 0, m.indices, 3),
+        section(IVM_SECTION_VPOS, true, IVM_VPOS_STRIDE, 0, m.positions, 3),
+        section(IVM_SECTION_TFLG, true, IVM_TFLG_STRIDE, 0, m.triangle_flags),
+        section(IVM_SECTION_TSRC, true, IVM_TSRC_STRIDE, 0, m.source_triangles),
+    };
+    if (!m.source_vertices.empty()) sections.push_back(section(IVM_SECTION_VSRC, false, IVM_VSRC_STRIDE, 0, m.source_vertices));
+    if (!m.normals.empty()) sections.push_back(section(IVM_SECTION_VNRM, false, IVM_VNRM_STRIDE, 0, m.normals, 3));
+    if (!m.texcoords.empty()) sections.push_back(section(IVM_SECTION_VUV0, false, IVM_VUV0_STRIDE, 0, m.texcoords, 2));
+    if (!m.error_bounds.empty()) sections.push_back(section(IVM_SECTION_TERR, false, IVM_TERR_STRIDE, 0, m.error_bounds));
+    if (!m.metadata_json.empty()) {
+        sections.push_back(SectionPayload{IVM_SECTION_META, 0u, IVM_META_STRIDE, 0u, m.metadata_json.size(),
+                                          m.metadata_json.data(), m.metadata_json.size()});
+    }
+
+    std::vector<uint8_t> b = layoutIvm(sections);
 
     // The writer trusts nothing it made: parse and validate the bytes with the reader users will run.
     ivm_file file;

@@ -15,6 +15,19 @@ namespace ivm {
 // `error` receives the loader's diagnostic when that fails, and the vector is then empty.
 std::vector<uint8_t> serializeIvm(const PreparedMesh& mesh, std::string* error = nullptr);
 
+// One section: its table fields and its payload (size bytes at data; size is normally count * stride,
+// but layoutIvm does not insist, so that tests can build malformed files).
+struct SectionPayload {
+    uint32_t type = 0, flags = 0, stride = 0, format = 0;
+    uint64_t count = 0;
+    const void* data = nullptr;
+    uint64_t size = 0;
+};
+
+// Lays out the header, the section table and the payloads (in the given order, each at the next
+// multiple of 64, zero padding) with every checksum filled in. No validation: serializeIvm adds it.
+std::vector<uint8_t> layoutIvm(const std::vector<SectionPayload>& sections);
+
 // Outcome of writeFileAtomic.
 enum class WriteStatus { kOk, kExists, kCannotWrite };
 

@@ -143,40 +143,11 @@ std::vector<RawSection> extractSections(const std::vector<uint8_t>& bytes) {
 }
 
 std::vector<uint8_t> assembleIvm(const std::vector<RawSection>& sections) {
-    const uint64_t table_end = IVM_HEADER_SIZE + sections.size() * uint64_t{IVM_SECTION_ENTRY_SIZE};
-    std::vector<uint64_t> offsets(sections.size());
-    uint64_t cursor = table_end;
-    for (size_t i = 0; i < sections.size(); ++i) {
-        const uint64_t size = sections[i].payload.size();
-        offsets[i] = size ? (cursor + IVM_PAYLOAD_ALIGNMENT - 1) / IVM_PAYLOAD_ALIGNMENT * IVM_PAYLOAD_ALIGNMENT : 0;
-        if (size) cursor = offsets[i] + size;
-    }
-    std::vector<uint8_t> b(cursor, 0);
-    static const uint8_t identifier[8] = IVM_IDENTIFIER_BYTES;
-    std::memcpy(b.data(), identifier, 8);
-    put16(b, 8, IVM_FORMAT_VERSION_MAJOR);
-    put16(b, 10, IVM_FORMAT_VERSION_MINOR);
-    put32(b, 12, IVM_HEADER_SIZE);
-    put64(b, 16, cursor);
-    put64(b, 24, IVM_HEADER_SIZE);
-    put32(b, 32, static_cast<uint32_t>(sections.size()));
-    put32(b, 36, IVM_SECTION_ENTRY_SIZE);
-    for (size_t i = 0; i < sections.size(); ++i) {
-        const RawSection& s = sections[i];
-        const size_t e = entryAt(static_cast<uint32_t>(i));
-        if (!s.payload.empty()) std::memcpy(&b[offsets[i]], s.payload.data(), s.payload.size());
-        put32(b, e + 0, s.type);
-        put32(b, e + 4, s.flags);
-        put64(b, e + 8, offsets[i]);
-        put64(b, e + 16, s.payload.size());
-        put64(b, e + 24, s.count);
-        put32(b, e + 32, s.stride);
-        put32(b, e + 36, s.format);
-        put32(b, e + 40, ivm_crc32c(0, s.payload.data(), s.payload.size()));
-    }
-    fixTableChecksum(b);
-    fixHeaderChecksum(b);
-    return b;
+    std::vector<SectionPayload> payloads;
+    for (const RawSection& s : sections)
+        payloads.push_back(SectionPayload{s.type, s.flags, s.stride, s.format, s.count,
+                                          s.payload.empty() ? nullptr : s.payload.data(), s.payload.size()});
+    return layoutIvm(payloads);
 }
 
 void fixSectionChecksums(std::vector<uint8_t>& b) {
