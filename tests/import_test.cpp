@@ -342,20 +342,19 @@ TEST(RealFiles, ConcavePolygonAreaIsPolygonArea) {
 }
 
 // Every OBJ/OFF/PLY/STL file of the manifest: the triangle count of its independent reader, or a
-// clear error for the files listed (malformed on purpose, or a feature OpenMesh's PLY reader lacks).
+// clear error for the files listed (malformed on purpose). Box.ply (CR-only header) and cow.ply
+// (tristrips) are read by our PLY reader (ply.cpp) and counted like the rest.
 TEST(RealFiles, ManifestTriangleCounts) {
     if (!fs::exists(kShared / "manifest.json")) GTEST_SKIP() << "no " << kShared;
     std::ifstream f(kShared / "manifest.json");
     const nlohmann::json manifest = nlohmann::json::parse(f);
     const std::set<std::string> expected_failures = {
-        "robustness/Box.ply",           // CR-only line ends in the header
         "robustness/empty.ply",         // empty
         "robustness/index0.obj",        // OBJ index 0
         "robustness/index901.obj",      // index beyond the vertices
         "robustness/invalid.off",       // index beyond the vertices
         "robustness/malformed.obj",     // OBJ index 0
         "robustness/point_cloud_test_pos.ply",  // no faces
-        "scan/cow.ply",                 // PLY tristrips: not read by OpenMesh 9
     };
     const bool slow = std::getenv("IVM_SLOW_TESTS") != nullptr;
     size_t checked = 0;

@@ -1,27 +1,26 @@
 // importMesh(): the format is sniffed from the bytes, the faces are read exactly as the file gives
 // them, and polygons are triangulated here (ear clipping), into a SourceMesh in source order.
 //
-// OFF and PLY go through OpenMesh's reader modules with a custom importer. Why a custom importer:
+// OFF goes through OpenMesh's reader module with a custom importer. Why a custom importer:
 // OpenMesh's own ImporterT feeds a half-edge mesh, whose add_face refuses non-manifold faces
 // ("complex edge") and so silently drops triangles of perfectly traceable meshes (twocubes.obj: 22 of
 // 23). A ray tracer needs no topology, so CaptureImporter below subclasses BaseImporter and records
 // every face as the reader hands it over: vertex handle lists in file order.
 //
-// OBJ and STL use readers of our own (obj.cpp, stl.cpp), because OpenMesh 9's readers for those two
-// change the faces before any importer sees them: the OBJ reader removes repeated corners of a face
-// and skips vertices that do not parse (shifting later indices); the STL reader welds corners and
-// drops facets that collapse (Spider_binary.stl: 1312 of 1368 arrive).
+// OBJ, STL and PLY use readers of our own (obj.cpp, stl.cpp, ply.cpp), because OpenMesh 9's readers
+// for those change or miss the faces before any importer sees them: the OBJ reader removes repeated
+// corners of a face and skips vertices that do not parse (shifting later indices); the STL reader
+// welds corners and drops facets that collapse (Spider_binary.stl: 1312 of 1368 arrive); the PLY
+// reader knows the "face" element only (a "tristrips" element, e.g. cow.ply, is not read), rounds
+// positions to float32 and does not understand CR-only header line ends.
 //
 // Why the bytes decide the format: files arrive with wrong or missing extensions (".STL" holding
 // ascii, binary STL whose 80-byte header starts with "solid", OBJ saved as .txt). sniffFormat looks
 // at the content; the extension only breaks ties. OpenMesh is then driven through IOManager's stream
 // interface with the sniffed extension, so it never second-guesses the choice.
 //
-// Known limits of OpenMesh 9's OFF and PLY readers (documented, not patched around):
-//   - positions arrive as float32 (add_vertex(Vec3f)): float64 digits in text files are rounded.
-//   - the PLY reader knows the "face" element only; a "tristrips" element is not read (such files,
-//     e.g. cow.ply, fail with a clear error).
-//   - old-Mac CR-only line ends in a PLY header are not understood.
+// Known limit of OpenMesh 9's OFF reader (documented, not patched around): positions arrive as
+// float32 (add_vertex(Vec3f)), so float64 digits in text files are rounded.
 #include "import/import.h"
 
 #include <algorithm>
@@ -342,10 +341,9 @@ bool numericTokens(const std::string& bytes, size_t begin, bool comments, const 
     return true;
 }
 
-// OpenMesh's OFF and PLY readers trust the element counts in the header and call add_vertex that
-// many times even past the end of the data (assimp's OutOfMemory.off claims 3.5e9 vertices). So the
-// counts are checked against the file size first: every element takes at least one byte per value in
-// ascii (a digit, or a separator), or its fixed binary size.
+// OpenMesh's OFF reader trusts the counts in the header and calls add_vertex that many times even
+// past the end of the data (assimp's OutOfMemory.off claims 3.5e9 vertices). So the counts are
+// checked against the file size first: every vertex takes at least six bytes in ascii, every face two.
 bool plausibleHeader(MeshFormat format, const std::string& bytes, std::string* error) {
     const uint64_t size = bytes.size();
     const auto tooMany = [&](const char* what, uint64_t count) {
@@ -391,98 +389,6 @@ bool plausibleHeader(MeshFormat format, const std::string& bytes, std::string* e
         if (numbers < needed) {
             *error = "OFF data ends early: " + std::to_string(numbers) + " numbers where the header needs at least " +
                      std::to_string(needed);
-            return false;
-        }
-        return true;
-    }
-    if (format == MeshFormat::kPly) {
-        // OpenMesh's PLY reader loops forever looking for the end of a header that has none.
-        if (std::string_view(bytes.data(), std::min<size_t>(bytes.size(), 1 << 16)).find("end_header") ==
-            std::string_view::npos) {
-            *error = "PLY header has no end_header line (truncated, or not a PLY file)";
-            return false;
-        }
-        // Every header line must be one OpenMesh understands: with anything else (a damaged keyword or
-        // type) its reader goes on with a half-parsed layout and can crash.
-        {
-            static const char* const kTypes[] = {"char",   "uchar", "short",   "ushort",  "int",    "uint",
-                                                 "float",  "double", "int8",   "uint8",   "int16",  "uint16",
-                                                 "int32",  "uint32", "float32", "float64"};
-            const auto known = [](const std::string& t) {
-                for (const char* k : kTypes)
-                    if (t == k) return true;
-                return false;
-            };
-            std::istringstream header(bytes.substr(0, std::min<size_t>(bytes.size(), 1 << 16)));
-            std::string text;
-            size_t number = 0;
-            while (std::getline(header, text)) {
-                ++number;
-                if (!text.empty() && text.back() == '\r') text.pop_back();
-                std::istringstream words(text);
-                std::string key, a, b, c, d;
-                words >> key >> a >> b >> c >> d;
-                bool ok;
-                if (number == 1) ok = key == "ply" && a.empty();
-                else if (key == "format") ok = (a == "ascii" || a == "binary_little_endian" || a == "binary_big_endian") && !b.empty();
-                else if (key == "comment" || key == "obj_info") ok = true;
-                else if (key == "element") ok = !a.empty() && !b.empty() && b.find_first_not_of("0123456789") == std::string::npos;
-                else if (key == "property") ok = a == "list" ? known(b) && known(c) && !d.empty() : known(a) && !b.empty();
-                else if (key == "end_header") break;
-                else ok = false;
-                if (!ok) {
-                    *error = "PLY header line " + std::to_string(number) + " is not understood: '" + text.substr(0, 80) + "'";
-                    return false;
-                }
-            }
-        }
-        std::string line;
-        bool binary = false;
-        std::string name;
-        uint64_t count = 0, element_bytes = 0, ascii_values = 0;
-        const auto close = [&]() {
-            if (name.empty()) return true;
-            const uint64_t per = std::max<uint64_t>(1, element_bytes);
-            return count <= size / per ? true : tooMany((name + " elements").c_str(), count);
-        };
-        while (std::getline(in, line)) {
-            if (!line.empty() && line.back() == '\r') line.pop_back();
-            std::istringstream words(line);
-            std::string key;
-            words >> key;
-            if (key == "format") {
-                std::string kind;
-                words >> kind;
-                binary = kind != "ascii";
-            } else if (key == "element") {
-                if (!close()) return false;
-                words >> name >> count;
-                element_bytes = 0;
-            } else if (key == "property") {
-                std::string type;
-                words >> type;
-                if (!binary) {
-                    element_bytes += 1;
-                    ascii_values += count;  // a list gives at least its length
-                    continue;
-                }
-                if (type == "list") words >> type;  // a list costs at least its count
-                if (type == "char" || type == "uchar" || type == "int8" || type == "uint8") element_bytes += 1;
-                else if (type == "short" || type == "ushort" || type == "int16" || type == "uint16") element_bytes += 2;
-                else if (type == "double" || type == "float64") element_bytes += 8;
-                else element_bytes += 4;
-            } else if (key == "end_header") {
-                break;
-            }
-        }
-        if (!close()) return false;
-        if (binary) return true;
-        const size_t body = bytes.find("end_header");
-        uint64_t numbers;
-        if (!numericTokens(bytes, body + std::strlen("end_header"), false, "PLY", &numbers, error)) return false;
-        if (numbers < ascii_values) {
-            *error = "PLY data ends early: " + std::to_string(numbers) + " numbers where the header needs at least " +
-                     std::to_string(ascii_values);
             return false;
         }
         return true;
@@ -750,10 +656,12 @@ bool importMesh(const std::string& path, SourceMesh* mesh, std::string* error) {
         bytes.erase(0, 3);  // the sniffer skipped the byte order mark; so must the readers
 
     CapturedFaces faces;
-    if (format == MeshFormat::kObj || format == MeshFormat::kStlAscii || format == MeshFormat::kStlBinary) {
+    if (format == MeshFormat::kObj || format == MeshFormat::kStlAscii || format == MeshFormat::kStlBinary ||
+        format == MeshFormat::kPly) {
         std::string why;
-        const bool ok = format == MeshFormat::kObj ? readObj(bytes, mesh, &faces, &why)
-                                                   : readStl(bytes, format == MeshFormat::kStlBinary, mesh, &faces, &why);
+        const bool ok = format == MeshFormat::kObj   ? readObj(bytes, mesh, &faces, &why)
+                        : format == MeshFormat::kPly ? readPly(bytes, mesh, &faces, &why)
+                                                     : readStl(bytes, format == MeshFormat::kStlBinary, mesh, &faces, &why);
         if (!ok) return fail(why);
     } else {
         std::string why;
@@ -772,7 +680,7 @@ bool importMesh(const std::string& path, SourceMesh* mesh, std::string* error) {
             const bool log_enabled = ::omlog().is_enabled();
             ::omlog().disable();
             try {
-                ok = OpenMesh::IO::IOManager().read(in, format == MeshFormat::kOff ? "off" : "ply", importer, options);
+                ok = OpenMesh::IO::IOManager().read(in, "off", importer, options);
             } catch (const std::exception& e) {
                 ok = false;
                 messages << e.what();
@@ -793,9 +701,6 @@ bool importMesh(const std::string& path, SourceMesh* mesh, std::string* error) {
         if (!ok)
             return fail(std::string("cannot read ") + formatName(format) + " data" +
                         (detail.empty() ? std::string() : " (" + detail + ")"));
-        if (format == MeshFormat::kPly && faces.faceCount() == 0 &&
-            std::string_view(bytes.data(), std::min<size_t>(bytes.size(), 4096)).find("element tristrips") != std::string_view::npos)
-            return fail("PLY triangle strips (element tristrips) are not supported: OpenMesh 9's PLY reader reads faces only");
     }
 
     // Faces to triangles, in source order; source_face remembers each triangle's face.

@@ -28,11 +28,15 @@ struct FaceList {
     size_t faceCount() const { return offsets.size() - 1; }
 };
 
-// Readers of our own, for formats whose OpenMesh 9 readers alter the faces (see import.cpp).
+// Readers of our own, for formats whose OpenMesh 9 readers alter or miss faces (see import.cpp).
 // They fill positions (and normals/texcoords where the file has them consistently) of `mesh` and
 // the faces; lines and points go to mesh->skipped_*. `bytes` must be NUL-terminated (std::string is).
 bool readObj(const std::string& bytes, SourceMesh* mesh, FaceList* faces, std::string* error);
 bool readStl(const std::string& bytes, bool binary, SourceMesh* mesh, FaceList* faces, std::string* error);
+// PLY (ascii and both binary byte orders): vertex, face and tristrips elements (strips are expanded
+// into one 3-corner face per strip triangle). Unlike the two above it keeps every face row, 1- and
+// 2-corner ones included (importMesh counts those as skipped), so face f of the file is face f here.
+bool readPly(const std::string& bytes, SourceMesh* mesh, FaceList* faces, std::string* error);
 
 // Triangulates one polygon given by `count` vertex indices into `positions` (3 doubles per vertex),
 // appending count-2 triangles (3 indices each) to `out`. Ear clipping in the polygon's best-fit
