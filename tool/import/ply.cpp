@@ -106,6 +106,13 @@ bool nativeBigEndian() {
     return first == 0;
 }
 
+// double to float without the undefined behaviour of an out-of-range conversion (ascii "1e300").
+float toFloat(double v) {
+    if (v > std::numeric_limits<float>::max()) return std::numeric_limits<float>::infinity();
+    if (v < -std::numeric_limits<float>::max()) return -std::numeric_limits<float>::infinity();
+    return static_cast<float>(v);
+}
+
 template <typename T>
 T load(const uint8_t* p, bool swap) {
     uint8_t b[sizeof(T)];
@@ -486,10 +493,9 @@ bool readPly(const std::string& bytes, SourceMesh* mesh, FaceList* faces, std::s
             if (vertex) {
                 mesh->positions.insert(mesh->positions.end(), {value[kX], value[kY], value[kZ]});
                 if (have_normals)
-                    mesh->normals.insert(mesh->normals.end(), {static_cast<float>(value[kNx]), static_cast<float>(value[kNy]),
-                                                               static_cast<float>(value[kNz])});
+                    mesh->normals.insert(mesh->normals.end(), {toFloat(value[kNx]), toFloat(value[kNy]), toFloat(value[kNz])});
                 if (have_texcoords)
-                    mesh->texcoords.insert(mesh->texcoords.end(), {static_cast<float>(value[kU]), static_cast<float>(value[kV])});
+                    mesh->texcoords.insert(mesh->texcoords.end(), {toFloat(value[kU]), toFloat(value[kV])});
             }
         }
     }
