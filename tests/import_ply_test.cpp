@@ -262,6 +262,17 @@ TEST(Ply, TristripsRestartAndWinding) {
     ASSERT_TRUE(a.ok) << a.error;
     ASSERT_EQ(a.faces.faceCount(), 2u);
     EXPECT_EQ(face(a.faces, 1), (std::vector<uint32_t>{2, 1, 3}));
+    // Through importMesh: the degenerate strip triangle reaches the mesh (the converter flags it).
+    TempDir dir;
+    ivm::SourceMesh mesh;
+    std::string error;
+    ASSERT_TRUE(ivm::importMesh(dir.write("strip.ply",
+                                          "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                                          "property float z\nelement tristrips 1\nproperty list int int vertex_indices\n"
+                                          "end_header\n0 0 0\n1 0 0\n0 1 0\n4 0 0 1 2\n"),
+                                &mesh, &error))
+        << error;
+    EXPECT_EQ(mesh.indices, (std::vector<uint32_t>{0, 0, 1, 1, 0, 2}));
 }
 
 TEST(Ply, UnknownElementsAndListPropertiesSkipped) {

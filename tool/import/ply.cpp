@@ -381,7 +381,8 @@ bool readPly(const std::string& bytes, SourceMesh* mesh, FaceList* faces, std::s
                             break;
                         }
             }
-            if (found[kX] < 0 || found[kY] < 0 || found[kZ] < 0) return fail("vertex element lacks an x, y or z property");
+            if ((found[kX] < 0 || found[kY] < 0 || found[kZ] < 0) && el.count > 0)
+                return fail("vertex element lacks an x, y or z property");
             have_normals = found[kNx] >= 0 && found[kNy] >= 0 && found[kNz] >= 0;
             have_texcoords = found[kU] >= 0 && found[kV] >= 0;
             if (!have_normals)
