@@ -534,6 +534,26 @@ bool triangulatePolygon(const uint32_t* poly, size_t n, const double* pos, std::
     };
     size_t remaining = n;
     uint32_t cur = 0;
+    // Emits the ear at i and takes i out of the ring (its own links stay, so prev[i]/next[i] still
+    // name its old neighbours).
+    const auto clip = [&](uint32_t i) {
+        out->push_back(poly[prev[i]]);
+        out->push_back(poly[i]);
+        out->push_back(poly[next[i]]);
+        next[prev[i]] = next[i];
+        prev[next[i]] = prev[i];
+        --remaining;
+    };
+    // No ear left: a self-intersecting or numerically flat remainder. Fan what is left from `first`,
+    // so the polygon still yields exactly n - 2 triangles.
+    const auto fanRemainder = [&](uint32_t first) {
+        for (uint32_t j = next[first]; next[j] != first; j = next[j]) {
+            out->push_back(poly[first]);
+            out->push_back(poly[j]);
+            out->push_back(poly[next[j]]);
+        }
+        return false;
+    };
     // Polygons of moderate size clip the best-shaped ear each time (O(n^3) worst, fine up to a few
     // hundred corners); bigger ones take the next ear found (O(n^2) typical).
     if (n <= kBestEarLimit) {
@@ -546,58 +566,24 @@ bool triangulatePolygon(const uint32_t* poly, size_t n, const double* pos, std::
                 const double q = quality(i);
                 if (q > best_q) best_q = q, best = i;
             }
-            if (best == UINT32_MAX) break;  // no ear: fan the rest below
-            out->push_back(poly[prev[best]]);
-            out->push_back(poly[best]);
-            out->push_back(poly[next[best]]);
-            next[prev[best]] = next[best];
-            prev[next[best]] = prev[best];
+            if (best == UINT32_MAX) return fanRemainder(cur);
+            clip(best);
             cur = next[best];
-            --remaining;
         }
-        if (remaining > 3) {
-            const uint32_t first = cur;
-            for (uint32_t j = next[first]; next[j] != first; j = next[j]) {
-                out->push_back(poly[first]);
-                out->push_back(poly[j]);
-                out->push_back(poly[next[j]]);
-            }
-            return false;
-        }
-        out->push_back(poly[prev[cur]]);
-        out->push_back(poly[cur]);
-        out->push_back(poly[next[cur]]);
-        return true;
-    }
-    size_t misses = 0;
-    while (remaining > 3) {
-        if (isEar(cur)) {
-            out->push_back(poly[prev[cur]]);
-            out->push_back(poly[cur]);
-            out->push_back(poly[next[cur]]);
-            next[prev[cur]] = next[cur];
-            prev[next[cur]] = prev[cur];
-            --remaining;
-            cur = prev[cur];  // the neighbours' ear status changed; look there first
-            misses = 0;
-        } else {
-            cur = next[cur];
-            if (++misses > remaining) {
-                // No ear left: a self-intersecting or numerically flat remainder. Fan what is left,
-                // so the polygon still yields exactly n - 2 triangles.
-                const uint32_t first = cur;
-                for (uint32_t j = next[first]; next[j] != first; j = next[j]) {
-                    out->push_back(poly[first]);
-                    out->push_back(poly[j]);
-                    out->push_back(poly[next[j]]);
-                }
-                return false;
+    } else {
+        size_t misses = 0;
+        while (remaining > 3) {
+            if (isEar(cur)) {
+                clip(cur);
+                cur = prev[cur];  // the neighbours' ear status changed; look there first
+                misses = 0;
+            } else {
+                cur = next[cur];
+                if (++misses > remaining) return fanRemainder(cur);
             }
         }
     }
-    out->push_back(poly[prev[cur]]);
-    out->push_back(poly[cur]);
-    out->push_back(poly[next[cur]]);
+    clip(cur);  // the last three corners
     return true;
 }
 
