@@ -106,12 +106,25 @@ double kappa(const TriangleGeometry& g, const double* o) {
 
 // The largest kappa over the triangles, or some value >= `bound` as soon as one reaches it (the
 // caller only wants to know whether a candidate beats `bound`).
-double worstKappa(const TriangleGeometry* g, size_t count, const double* o, double bound = HUGE_VAL) {
+//
+// `hint` (optional) names the triangle to look at first and receives the one that set the result:
+// the triangle that sank the last candidate usually sinks the next one too, so losers are dropped
+// after one or two kappas instead of a scan. The order changes nothing else: the maximum is exact
+// (kappa is never NaN), and a rejected candidate's value is only ever compared against `bound`.
+double worstKappa(const TriangleGeometry* g, size_t count, const double* o, double bound = HUGE_VAL,
+                  size_t* hint = nullptr) {
+    const size_t start = hint && *hint < count ? *hint : 0;
     double worst = 0;
-    for (size_t i = 0; i < count; ++i) {
-        worst = std::max(worst, kappa(g[i], o));
-        if (worst >= bound) return worst;
+    size_t arg = start;
+    for (size_t n = 0, i = start; n < count; ++n, i = i + 1 == count ? 0 : i + 1) {
+        const double k = kappa(g[i], o);
+        if (worst < k) {
+            worst = k;
+            arg = i;
+        }
+        if (worst >= bound) break;
     }
+    if (hint) *hint = arg;
     return worst;
 }
 
@@ -172,9 +185,10 @@ double chooseOrigin(const std::vector<TriangleGeometry>& geo, std::vector<Triang
                                {1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
     const double r = std::max(edge, radius);
     std::copy(centre, centre + 3, origin);
-    double best = worstKappa(geo.data(), geo.size(), centre);
+    size_t hint = 0;
+    double best = worstKappa(geo.data(), geo.size(), centre, HUGE_VAL, &hint);
     const auto consider = [&](const double* o) {
-        const double k = worstKappa(geo.data(), geo.size(), o, best);
+        const double k = worstKappa(geo.data(), geo.size(), o, best, &hint);
         if (k < best) {
             best = k;
             std::copy(o, o + 3, origin);
@@ -202,7 +216,8 @@ double chooseOrigin(const std::vector<TriangleGeometry>& geo, std::vector<Triang
         for (size_t i = 0; i < kActiveTriangles; ++i) active->push_back(geo[order[i].second]);
     }
     double o[3] = {origin[0], origin[1], origin[2]};
-    double local_best = worstKappa(active->data(), active->size(), o);
+    size_t active_hint = 0;
+    double local_best = worstKappa(active->data(), active->size(), o, HUGE_VAL, &active_hint);
     double step = 0.25 * r;
     for (int iteration = 0; iteration < kRefineSteps; ++iteration) {
         bool improved = false;
@@ -210,7 +225,7 @@ double chooseOrigin(const std::vector<TriangleGeometry>& geo, std::vector<Triang
             for (int sgn = -1; sgn <= 1; sgn += 2) {
                 double t[3] = {o[0], o[1], o[2]};
                 t[a] += sgn * step;
-                const double k = worstKappa(active->data(), active->size(), t, local_best);
+                const double k = worstKappa(active->data(), active->size(), t, local_best, &active_hint);
                 if (k < local_best) {
                     local_best = k;
                     std::copy(t, t + 3, o);
