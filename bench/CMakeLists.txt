@@ -7,21 +7,23 @@ target_link_libraries(bench_tracer PRIVATE ivm_tracer ivm_core benchmark::benchm
 target_compile_definitions(bench_tracer PRIVATE IVM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # Conversion speed (importMesh + prepareMesh + serializeIvm by phase) against OpenMesh's reader.
-# ivm_core links OpenMesh privately, so the peer's library is linked here. The commit is recorded at
-# configure time; the binary also asks git at run time and prints both.
+# ivm_core links OpenMesh privately, so the peer's library is linked here. The commit (and any
+# uncommitted tracked files) is recorded at every build, not only at configure time; the binary also
+# asks git at run time and says when HEAD has moved since it was built.
 find_package(OpenMesh REQUIRED)
 find_package(TBB REQUIRED)
 find_package(nlohmann_json REQUIRED)
-execute_process(COMMAND git rev-parse --short HEAD WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
-  OUTPUT_VARIABLE IVM_BENCH_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT IVM_BENCH_GIT_COMMIT)
-  set(IVM_BENCH_GIT_COMMIT unknown)
-endif()
+add_custom_target(bench_convert_commit
+  COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DOUT=${CMAKE_CURRENT_BINARY_DIR}/bench_commit.h
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/bench_commit.cmake
+  BYPRODUCTS ${CMAKE_CURRENT_BINARY_DIR}/bench_commit.h
+  COMMENT "Recording the commit for bench_convert")
 add_executable(bench_convert bench_convert.cpp)
+add_dependencies(bench_convert bench_convert_commit)
+target_include_directories(bench_convert PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(bench_convert PRIVATE ivm_core OpenMeshCore TBB::tbb nlohmann_json::nlohmann_json)
 target_compile_definitions(bench_convert PRIVATE
   IVM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-  IVM_BENCH_DEFAULT_MESH="${PROJECT_SOURCE_DIR}/../shared/meshes/scan/dragon_vrip.ply"
-  IVM_BENCH_GIT_COMMIT="${IVM_BENCH_GIT_COMMIT}")
+  IVM_BENCH_DEFAULT_MESH="${PROJECT_SOURCE_DIR}/../shared/meshes/scan/dragon_vrip.ply")
 # -Wno-maybe-uninitialized: OpenMesh 9's Property.hh trips GCC 12's false positive when inlined here.
 target_compile_options(bench_convert PRIVATE -Wall -Wextra -Wno-maybe-uninitialized)

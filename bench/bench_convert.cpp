@@ -39,9 +39,7 @@
 #ifndef IVM_BENCH_DEFAULT_MESH
 #define IVM_BENCH_DEFAULT_MESH "dragon_vrip.ply"
 #endif
-#ifndef IVM_BENCH_GIT_COMMIT
-#define IVM_BENCH_GIT_COMMIT "unknown"
-#endif
+#include "bench_commit.h"  // generated at build time: IVM_BENCH_BUILD_COMMIT, IVM_BENCH_BUILD_DIRTY
 #ifndef IVM_SOURCE_DIR
 #define IVM_SOURCE_DIR "."
 #endif
@@ -112,16 +110,14 @@ std::string runCommand(const std::string& cmd) {
     return out;
 }
 
-// The commit at run time (the binary may be older than HEAD; then both are shown), and whether the
-// tracked files differ from it (a dirty tree means the binary may contain uncommitted code).
+// The commit the binary was built from and the tracked files that differed from it then (the binary
+// contains that uncommitted code), plus HEAD now, to tell when the binary is older than the tree.
 struct GitInfo {
-    std::string configured = IVM_BENCH_GIT_COMMIT, head, dirty_files;
+    std::string built = IVM_BENCH_BUILD_COMMIT, built_dirty = IVM_BENCH_BUILD_DIRTY, head;
 };
 GitInfo gitInfo() {
     GitInfo g;
-    const std::string dir = IVM_SOURCE_DIR;
-    g.head = runCommand("git -C '" + dir + "' rev-parse --short HEAD 2>/dev/null");
-    g.dirty_files = runCommand("git -C '" + dir + "' status --porcelain --untracked-files=no 2>/dev/null | awk '{print $2}' | paste -sd' '");
+    g.head = runCommand(std::string("git -C '") + IVM_SOURCE_DIR + "' rev-parse --short HEAD 2>/dev/null");
     return g;
 }
 
@@ -267,8 +263,9 @@ int main(int argc, char** argv) {
                 "assertions on"
 #endif
     );
-    std::printf("- commit: %s (configured at %s)%s%s\n", git.head.empty() ? "?" : git.head.c_str(), git.configured.c_str(),
-                git.dirty_files.empty() ? "" : ", uncommitted changes in: ", git.dirty_files.c_str());
+    std::printf("- commit: built from %s%s%s%s\n", git.built.c_str(),
+                git.built_dirty.empty() ? "" : " plus uncommitted changes in: ", git.built_dirty.c_str(),
+                git.head == git.built ? "" : (" (HEAD is now " + git.head + ": rebuild to measure it)").c_str());
     std::printf("- repetitions: %d (medians; ours and the OpenMesh read interleaved)\n\n", repetitions);
     std::fflush(stdout);
 
@@ -387,9 +384,9 @@ int main(int argc, char** argv) {
                         {"load_average_before", load_before},
                         {"load_average_after", load_after},
                         {"compiler", __VERSION__},
-                        {"commit", git.head},
-                        {"commit_configured", git.configured},
-                        {"uncommitted_changes", git.dirty_files}};
+                        {"commit", git.built},
+                        {"uncommitted_changes", git.built_dirty},
+                        {"head_at_run_time", git.head}};
     nlohmann::json jp = nlohmann::json::object();
     for (const Phase& p : phases)
         jp[p.name] = {{"median_s", median(p.seconds)}, {"seconds", p.seconds},
