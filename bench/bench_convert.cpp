@@ -203,6 +203,14 @@ void usage() {
     std::fprintf(stderr, "usage: bench_convert [MESH] [--repetitions N] [--json FILE] [--no-write]\n");
 }
 
+#if defined(__clang__)
+constexpr const char* kCompiler = "clang " __clang_version__;
+#elif defined(__GNUC__)
+constexpr const char* kCompiler = "GCC " __VERSION__;
+#else
+constexpr const char* kCompiler = __VERSION__;
+#endif
+
 std::string fmt(const char* f, double v) {
     char s[64];
     std::snprintf(s, sizeof s, f, v);
@@ -256,7 +264,7 @@ int main(int argc, char** argv) {
     std::printf("- mesh: %s\n", mesh_path.c_str());
     std::printf("- cpu: %s, %u logical cores (TBB default concurrency %d)\n", cpu.c_str(), cores, tbb_threads);
     std::printf("- load average before: %s\n", load_before.c_str());
-    std::printf("- compiler: %s, build: %s\n", __VERSION__,
+    std::printf("- compiler: %s, build: %s\n", kCompiler,
 #ifdef NDEBUG
                 "NDEBUG"
 #else
@@ -383,7 +391,7 @@ int main(int argc, char** argv) {
                         {"tbb_default_concurrency", tbb_threads},
                         {"load_average_before", load_before},
                         {"load_average_after", load_after},
-                        {"compiler", __VERSION__},
+                        {"compiler", kCompiler},
                         {"commit", git.built},
                         {"uncommitted_changes", git.built_dirty},
                         {"head_at_run_time", git.head}};
