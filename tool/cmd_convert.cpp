@@ -303,7 +303,7 @@ int runConvert(const ConvertOptions& o) {
 }  // namespace
 
 CLI::App* addConvertCommand(CLI::App& app, int* exit_code) {
-    CLI::App* cmd = app.add_subcommand("convert", "Convert meshes (OBJ, PLY, OFF, STL) to verified .ivm files.");
+    CLI::App* cmd = app.add_subcommand("convert", "Convert meshes (OBJ, PLY, OFF, STL, glTF/GLB, Draco) to verified .ivm files.");
     cmd->footer(
         "Examples:\n"
         "  ivm convert bunny.ply -o bunny.ivm\n"
