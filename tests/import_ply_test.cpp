@@ -12,6 +12,7 @@
 #include <unistd.h>
 #include <vector>
 
+#include "support/temp_dir.h"
 #include "convert.h"
 #include "import/import.h"
 
@@ -57,26 +58,7 @@ private:
     std::string s_;
 };
 
-class TempDir {
-public:
-    TempDir() {
-        path_ = fs::temp_directory_path() / ("ivm_import_ply_test_" + std::to_string(getpid()));
-        fs::create_directories(path_);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(path_, ec);
-    }
-    std::string write(const std::string& name, const std::string& bytes) const {
-        const fs::path p = path_ / name;
-        std::ofstream f(p, std::ios::binary);
-        f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-        return p.string();
-    }
-
-private:
-    fs::path path_;
-};
+using ivm::test::TempDir;
 
 const char* const kSquareAscii =
     "ply\n"
@@ -120,7 +102,7 @@ TEST(Ply, AsciiFacesNormalsTexcoords) {
 
 // The quad goes through importMesh's triangulation like an OBJ/OFF polygon: 2 triangles, face 0.
 TEST(Ply, QuadsAndPolygonsAreTriangulated) {
-    TempDir dir;
+    TempDir dir("import_ply_test");
     ivm::SourceMesh mesh;
     std::string error;
     ASSERT_TRUE(ivm::importMesh(dir.write("square.ply", kSquareAscii), &mesh, &error)) << error;
@@ -263,7 +245,7 @@ TEST(Ply, TristripsRestartAndWinding) {
     ASSERT_EQ(a.faces.faceCount(), 2u);
     EXPECT_EQ(face(a.faces, 1), (std::vector<uint32_t>{2, 1, 3}));
     // Through importMesh: the degenerate strip triangle reaches the mesh (the converter flags it).
-    TempDir dir;
+    TempDir dir("import_ply_test");
     ivm::SourceMesh mesh;
     std::string error;
     ASSERT_TRUE(ivm::importMesh(dir.write("strip.ply",

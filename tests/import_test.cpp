@@ -18,6 +18,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "support/temp_dir.h"
 #include "convert.h"
 #include "import/import.h"
 #include "writer.h"
@@ -28,26 +29,7 @@ namespace {
 
 const fs::path kShared = IVM_SHARED_MESHES_DIR;
 
-class TempDir {
-public:
-    TempDir() {
-        path_ = fs::temp_directory_path() / ("ivm_import_test_" + std::to_string(getpid()));
-        fs::create_directories(path_);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(path_, ec);
-    }
-    std::string write(const std::string& name, const std::string& bytes) const {
-        const fs::path p = path_ / name;
-        std::ofstream f(p, std::ios::binary);
-        f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-        return p.string();
-    }
-
-private:
-    fs::path path_;
-};
+using ivm::test::TempDir;
 
 struct Imported {
     bool ok;
@@ -157,7 +139,7 @@ TEST(Sniff, ExtensionOnlyBreaksTies) {
 // ---- readers -----------------------------------------------------------------------------------
 
 TEST(Import, ObjPolygonsLinesPointsAndNegativeIndices) {
-    TempDir dir;
+    TempDir dir("import_test");
     const Imported r = importText(dir, "a.obj",
                                   "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
                                   "f 1 2 3 4\n"      // quad: 2 triangles
@@ -181,7 +163,7 @@ TEST(Import, ObjPolygonsLinesPointsAndNegativeIndices) {
 }
 
 TEST(Import, ObjKeepsRepeatedCornersAndBadNumbers) {
-    TempDir dir;
+    TempDir dir("import_test");
     // A malformed coordinate becomes NaN; the vertex keeps its place, so later indices stay right.
     const Imported r = importText(dir, "b.obj", "v 0 0 0\nv 3.1+e2 0 0\nv 0 1 0\nv 1 1 0\nf 1 3 4\nf 1 1 3\n");
     ASSERT_TRUE(r.ok) << r.error;
@@ -194,7 +176,7 @@ TEST(Import, ObjKeepsRepeatedCornersAndBadNumbers) {
 }
 
 TEST(Import, ObjNormalsPerVertexWhenConsistent) {
-    TempDir dir;
+    TempDir dir("import_test");
     Imported r = importText(dir, "n.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//1\n");
     ASSERT_TRUE(r.ok) << r.error;
     ASSERT_EQ(r.mesh.normals.size(), 9u);
@@ -206,7 +188,7 @@ TEST(Import, ObjNormalsPerVertexWhenConsistent) {
 }
 
 TEST(Import, ClearErrors) {
-    TempDir dir;
+    TempDir dir("import_test");
     Imported r = importText(dir, "empty.obj", "");
     EXPECT_FALSE(r.ok);
     EXPECT_NE(r.error.find("empty"), std::string::npos) << r.error;
@@ -237,7 +219,7 @@ TEST(Import, ClearErrors) {
 }
 
 TEST(Import, StlAsciiAndBinaryKeepEveryFacet) {
-    TempDir dir;
+    TempDir dir("import_test");
     // Facet 2 collapses (two equal corners): OpenMesh's STL reader would drop it; we keep it.
     const std::string ascii =
         "solid t\n"
@@ -257,7 +239,7 @@ TEST(Import, StlAsciiAndBinaryKeepEveryFacet) {
 }
 
 TEST(Import, GltfIsRecognised) {
-    TempDir dir;
+    TempDir dir("import_test");
     const Imported r = importText(dir, "x.gltf", "{\"asset\": {\"version\": \"2.0\"}}");
     EXPECT_FALSE(r.ok);  // no meshes in it, whether or not a glTF reader is linked
     EXPECT_FALSE(r.error.empty());
@@ -418,7 +400,7 @@ TEST(RealFiles, DamagedCopiesFailCleanly) {
         "/usr/share/assimp/models/PLY/issue623.ply",    "/usr/share/assimp/models/OFF/Cube.off",
         kShared / "nonmanifold/twocubes.obj",           kShared / "robustness/triangle_with_two_solids.stl",
         kShared / "nonmanifold/overlapping_triangles.off"};
-    TempDir dir;
+    TempDir dir("import_test");
     std::mt19937 rng(5);
     size_t tried = 0;
     for (const fs::path& src : sources) {
