@@ -25,7 +25,9 @@ Finding describe(const ivm_diagnostic& diag) {
 }
 
 std::string formatFinding(const Finding& f) {
-    return f.message + " (" + f.code + ", rule " + std::to_string(f.rule) + ", at " + f.location + ")";
+    // Deep findings belong to no loader rule (rule 0); say the rule only where there is one.
+    const std::string rule = f.rule ? ", rule " + std::to_string(f.rule) : std::string();
+    return f.message + " (" + f.code + rule + ", at " + f.location + ")";
 }
 
 bool openIvm(const std::string& path, uint32_t checks, OpenedIvm* out, Finding* finding, std::string* io_error) {
