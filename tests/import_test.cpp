@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <map>
 #include <random>
 #include <set>
 #include <sstream>
@@ -366,30 +367,69 @@ TEST(RealFiles, ManifestTriangleCounts) {
     EXPECT_GE(checked, 50u);
 }
 
-// Debian's assimp-testmodels: each OBJ/OFF/PLY/STL either converts to a valid file or fails with a
-// message; nothing crashes.
-TEST(RealFiles, AssimpModelsSmoke) {
+// Debian's assimp-testmodels (valid and deliberately broken files): every file of a format we read
+// has its outcome listed in tests/data/assimp_models_expected.tsv (relative path, then "triangles N"
+// when it converts to a valid file, or "fails" when it is refused with a message). Nothing crashes,
+// and any change of outcome shows up here. After a deliberate change, rerun with
+// IVM_UPDATE_EXPECTED=1 and review the diff of that file.
+TEST(RealFiles, AssimpModelsHaveTheirListedOutcome) {
     const fs::path root = "/usr/share/assimp/models";
     if (!fs::exists(root)) GTEST_SKIP() << "no " << root;
-    size_t files = 0, converted = 0;
+    std::vector<fs::path> paths;
     for (const auto& e : fs::recursive_directory_iterator(root)) {
         if (!e.is_regular_file()) continue;
         std::string ext = e.path().extension().string();
         std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-        if (ext != ".obj" && ext != ".off" && ext != ".ply" && ext != ".stl") continue;
-        if (fs::file_size(e.path()) > (8u << 20)) continue;
-        ++files;
-        const Imported r = importPath(e.path().string());
-        if (!r.ok) {
-            EXPECT_FALSE(r.error.empty()) << e.path();
-            continue;
-        }
-        std::string error;
-        if (convertsAndValidates(r.mesh, &error)) ++converted;
-        else EXPECT_FALSE(error.empty()) << e.path();
+        const bool ours = ext == ".obj" || ext == ".off" || ext == ".ply" || ext == ".stl" || ext == ".gltf" ||
+                          ext == ".glb" || ext == ".drc";
+        if (ours && fs::file_size(e.path()) <= (8u << 20)) paths.push_back(e.path());
     }
-    EXPECT_GT(files, 20u);
-    EXPECT_GT(converted, files / 2);
+    std::sort(paths.begin(), paths.end());
+    std::string outcomes;
+    size_t converted = 0;
+    for (const fs::path& p : paths) {
+        const Imported r = importPath(p.string());
+        std::string outcome = "fails";
+        if (r.ok) {
+            std::string error;
+            if (convertsAndValidates(r.mesh, &error)) {
+                outcome = "triangles " + std::to_string(r.mesh.triangleCount());
+                ++converted;
+            } else {
+                EXPECT_FALSE(error.empty()) << p;
+            }
+        } else {
+            EXPECT_FALSE(r.error.empty()) << p;
+        }
+        outcomes += fs::relative(p, root).string() + "\t" + outcome + "\n";
+    }
+    const std::string expected_path = std::string(IVM_SOURCE_DIR) + "/tests/data/assimp_models_expected.tsv";
+    if (const char* update = std::getenv("IVM_UPDATE_EXPECTED"); update && *update == '1') {
+        std::ofstream(expected_path, std::ios::binary) << outcomes;
+        GTEST_SKIP() << "rewrote " << expected_path;
+    }
+    std::ifstream in(expected_path, std::ios::binary);
+    ASSERT_TRUE(in) << "missing " << expected_path;
+    std::map<std::string, std::string> want, got;
+    const auto parse = [](std::istream& lines, std::map<std::string, std::string>* out) {
+        std::string line;
+        while (std::getline(lines, line)) {
+            const size_t tab = line.find('\t');
+            if (tab != std::string::npos) (*out)[line.substr(0, tab)] = line.substr(tab + 1);
+        }
+    };
+    parse(in, &want);
+    std::istringstream now(outcomes);
+    parse(now, &got);
+    for (const auto& [file, outcome] : want) {
+        const auto it = got.find(file);
+        if (it == got.end()) ADD_FAILURE() << file << ": listed but not found";
+        else EXPECT_EQ(it->second, outcome) << file;
+    }
+    for (const auto& [file, outcome] : got)
+        if (!want.count(file)) ADD_FAILURE() << file << ": not listed (" << outcome << ")";
+    EXPECT_GT(paths.size(), 80u);
+    EXPECT_GT(converted, paths.size() / 2);
 }
 
 // Truncated and byte-damaged copies of small files of every format: each imports or fails with a
