@@ -5,8 +5,14 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <csignal>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include "support/run_command.h"
+
+extern char** environ;
 
 namespace fs = std::filesystem;
 using ivm::test::ivmBinary;
@@ -153,6 +159,57 @@ TEST(CliDump, SpecExampleIsTheToolsDump) {
     const std::string spec((std::istreambuf_iterator<char>(in)), {});
     EXPECT_NE(spec.find("```text\n" + r.out + "```\n"), std::string::npos)
         << "format/SPEC.md's example differs from 'ivm inspect --dump tests/data/example.ivm'";
+}
+
+}  // namespace
+
+namespace {
+
+// An interrupted conversion exits 130 and leaves no partial output: no temporary file, and any
+// output that exists is whole and valid. The signal lands wherever it lands; the test asserts what
+// must hold at every point, not when it arrives.
+TEST(CliInterrupt, LeavesNoPartialOutput) {
+    const std::string dir = scratchDirectory("interrupt");
+    const std::string mesh = dir + "/grid.obj";
+    {
+        std::ofstream obj(mesh);
+        const int n = 500;  // 500,000 triangles: a conversion that takes most of a second
+        for (int y = 0; y <= n; ++y)
+            for (int x = 0; x <= n; ++x) obj << "v " << x << ' ' << y << ' ' << ((x * 7 + y * 3) % 5) * 0.1 << '\n';
+        for (int y = 0; y < n; ++y)
+            for (int x = 0; x < n; ++x) {
+                const int a = y * (n + 1) + x + 1;
+                obj << "f " << a << ' ' << a + 1 << ' ' << a + n + 2 << ' ' << a + n + 1 << '\n';
+            }
+    }
+    int interrupted = 0;
+    for (int delay_ms : {80, 250}) {
+        const std::string out_dir = dir + "/out" + std::to_string(delay_ms);
+        fs::create_directories(out_dir);
+        const std::string out = out_dir + "/grid.ivm";
+        std::vector<std::string> args = {ivmBinary(), "convert", mesh, "-o", out};
+        std::vector<char*> argv;
+        for (std::string& a : args) argv.push_back(a.data());
+        argv.push_back(nullptr);
+        pid_t pid;
+        ASSERT_EQ(posix_spawn(&pid, argv[0], nullptr, nullptr, argv.data(), environ), 0);
+        ::usleep(delay_ms * 1000);
+        ::kill(pid, SIGINT);
+        int status = 0;
+        ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+        // A signal that arrives before main() installs the handler ends the process by the default
+        // action; nothing can have been written yet, and the checks below still hold.
+        const bool before_handler = WIFSIGNALED(status) && WTERMSIG(status) == SIGINT;
+        ASSERT_TRUE(WIFEXITED(status) || before_handler) << "ended by signal " << WTERMSIG(status);
+        const int code = before_handler ? 130 : WEXITSTATUS(status);
+        EXPECT_TRUE(code == 130 || code == 0) << code;
+        interrupted += code == 130;
+        for (const auto& e : fs::directory_iterator(out_dir))
+            EXPECT_EQ(e.path().filename().string().find(".tmp-"), std::string::npos) << e.path();
+        if (fs::exists(out)) EXPECT_EQ(runCommand({ivmBinary(), "check", "--quick", out}).exit_code, 0);
+    }
+    EXPECT_GT(interrupted, 0);
+    fs::remove_all(dir);
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 #include "commands.h"
 #include "exit_codes.h"
 #include "ivm.h"
+#include "writer.h"
 
 int main(int argc, char** argv) {
     CLI::App app{"ivm: meshes to inverse-vertex-matrix (.ivm) files for ray tracing, and tools to use them."};
@@ -16,6 +17,7 @@ int main(int argc, char** argv) {
                          std::string("ivm ") + IVM_TOOL_VERSION + " (writes .ivm format " +
                              std::to_string(IVM_FORMAT_VERSION_MAJOR) + "." +
                              std::to_string(IVM_FORMAT_VERSION_MINOR) + ")");
+    ivm::removeTemporariesOnInterrupt();  // exit 130, no partial outputs
     int exit_code = ivm::kExitOk;
     ivm::addConvertCommand(app, &exit_code);
     ivm::addInspectCommand(app, &exit_code);

@@ -1,6 +1,8 @@
 #include "writer.h"
 
+#include <atomic>
 #include <cerrno>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <fcntl.h>
@@ -18,6 +20,43 @@ SectionPayload section(uint32_t type, bool required, uint32_t stride, uint32_t f
     const uint64_t count = v.size() / elements_per_item;
     return SectionPayload{type, required ? IVM_SECTION_FLAG_REQUIRED : 0u, stride, format, count,
                           v.empty() ? nullptr : v.data(), count * stride};
+}
+
+// Temporaries in flight, for the interrupt handler. A fixed table of plain char arrays, because a
+// signal handler may only call async-signal-safe functions (unlink, write, _exit) and must not
+// allocate or lock. A slot's path is written before its flag is raised and read only after.
+constexpr int kMaxTemporaries = 256;
+constexpr size_t kMaxTemporaryPath = 4096;
+struct TemporarySlot {
+    std::atomic<bool> used{false};
+    char path[kMaxTemporaryPath];
+};
+TemporarySlot g_temporaries[kMaxTemporaries];
+
+// Registers a temporary file; returns its slot, or -1 when the table is full or the path too long
+// (the file is then simply not cleaned up by an interrupt).
+int registerTemporary(const std::string& path) {
+    if (path.size() >= kMaxTemporaryPath) return -1;
+    for (int i = 0; i < kMaxTemporaries; ++i) {
+        bool expected = false;
+        if (g_temporaries[i].used.load(std::memory_order_relaxed)) continue;
+        std::memcpy(g_temporaries[i].path, path.c_str(), path.size() + 1);
+        if (g_temporaries[i].used.compare_exchange_strong(expected, true, std::memory_order_release)) return i;
+    }
+    return -1;
+}
+
+void releaseTemporary(int slot) {
+    if (slot >= 0) g_temporaries[slot].used.store(false, std::memory_order_release);
+}
+
+extern "C" void onInterrupt(int) {
+    for (TemporarySlot& slot : g_temporaries)
+        if (slot.used.load(std::memory_order_acquire)) ::unlink(slot.path);
+    static const char message[] = "ivm: interrupted; partial outputs removed\n";
+    const ssize_t ignored = ::write(2, message, sizeof message - 1);
+    (void)ignored;
+    ::_exit(130);
 }
 
 uint64_t alignUp(uint64_t v) { return (v + IVM_PAYLOAD_ALIGNMENT - 1) / IVM_PAYLOAD_ALIGNMENT * IVM_PAYLOAD_ALIGNMENT; }
@@ -127,6 +166,12 @@ WriteStatus writeFileAtomic(const std::string& path, const std::vector<uint8_t>&
     // The temporary lives in the same directory so that rename() is atomic; its name is unique per
     // process and target, so parallel jobs never share one.
     std::string tmp = path + ".tmp-" + std::to_string(::getpid());
+    // Registered before it exists, released after it is gone (renamed or removed): an interrupt in
+    // between removes it.
+    struct Registration {
+        int slot;
+        ~Registration() { releaseTemporary(slot); }
+    } registration{registerTemporary(tmp)};
     const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
     if (fd < 0) return fail(WriteStatus::kCannotWrite, std::string("cannot create output (") + std::strerror(errno) + ")");
     size_t done = 0;
@@ -156,6 +201,14 @@ WriteStatus writeFileAtomic(const std::string& path, const std::vector<uint8_t>&
         return fail(WriteStatus::kCannotWrite, "cannot rename output into place (" + why + ")");
     }
     return WriteStatus::kOk;
+}
+
+void removeTemporariesOnInterrupt() {
+    struct sigaction action {};
+    action.sa_handler = onInterrupt;
+    sigemptyset(&action.sa_mask);
+    ::sigaction(SIGINT, &action, nullptr);
+    ::sigaction(SIGTERM, &action, nullptr);
 }
 
 }  // namespace ivm

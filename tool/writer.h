@@ -36,4 +36,9 @@ enum class WriteStatus { kOk, kExists, kCannotWrite };
 WriteStatus writeFileAtomic(const std::string& path, const std::vector<uint8_t>& bytes, bool overwrite,
                             std::string* error);
 
+// Interrupts (SIGINT, SIGTERM): after this call a signal removes every temporary that
+// writeFileAtomic has in flight, says so on stderr and exits with 130, so an interrupted batch leaves
+// no partial output. Call once, early, from the command's main.
+void removeTemporariesOnInterrupt();
+
 }  // namespace ivm
