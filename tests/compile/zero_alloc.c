@@ -15,6 +15,7 @@
 #define _GNU_SOURCE 1
 #define IVM_LOADER_IMPLEMENTATION
 #include "ivm.h"
+#include "../support/fix_checksums.h"
 
 #include <stdio.h>
 #include <stdlib.h>
@@ -82,29 +83,6 @@ static const char* counter_kind(void) { return "interposed malloc family"; }
 #endif
 
 static unsigned long calls, failures;
-
-static void fix_checksums(uint8_t* b, size_t size) {
-    uint32_t n, i, crc;
-    if (size < 64) return;
-    memcpy(&n, b + 32, 4);
-    if (n <= IVM_MAX_SECTIONS && 64u + 48u * (size_t)n <= size) {
-        crc = ivm_crc32c(0, b + 64, 48u * (size_t)n);
-        memcpy(b + 44, &crc, 4);
-        for (i = 0; i < n; ++i) {
-            uint64_t off, len;
-            memcpy(&off, b + 64 + 48u * i + 8, 8);
-            memcpy(&len, b + 64 + 48u * i + 16, 8);
-            if (off <= size && len <= size - off) {
-                crc = ivm_crc32c(0, b + off, (size_t)len);
-                memcpy(b + 64 + 48u * i + 40, &crc, 4);
-            }
-        }
-        crc = ivm_crc32c(0, b + 64, 48u * (size_t)n);
-        memcpy(b + 44, &crc, 4);
-    }
-    crc = ivm_crc32c(0, b, 60);
-    memcpy(b + 60, &crc, 4);
-}
 
 /* One parse (and validate when it succeeds) between two snapshots of the counter. */
 static ivm_result run(const uint8_t* b, size_t size) {
@@ -174,7 +152,7 @@ int main(int argc, char** argv) {
             memcpy(work, original, n);
             work[at] ^= (uint8_t)(1u << bit);
             run(work, n);
-            fix_checksums(work, n);
+            ivm_test_fix_checksums(work, n);
             run(work, n);
         }
     run(NULL, 0);

@@ -3,30 +3,10 @@
  * fuzzer reaches the structural and data checks behind them. Build: tests/fuzz/run_fuzzer.sh. */
 #define IVM_LOADER_IMPLEMENTATION
 #include "ivm.h"
+#include "../support/fix_checksums.h"
 
 #include <stdlib.h>
 #include <string.h>
-
-static void fix_checksums(uint8_t* b, size_t size) {
-    uint32_t n, i, crc;
-    if (size < 64) return;
-    memcpy(&n, b + 32, 4);
-    if (n <= IVM_MAX_SECTIONS && 64u + 48u * (size_t)n <= size) {
-        for (i = 0; i < n; ++i) {
-            uint64_t off, len;
-            memcpy(&off, b + 64 + 48u * i + 8, 8);
-            memcpy(&len, b + 64 + 48u * i + 16, 8);
-            if (off <= size && len <= size - off) {
-                crc = ivm_crc32c(0, b + off, (size_t)len);
-                memcpy(b + 64 + 48u * i + 40, &crc, 4);
-            }
-        }
-        crc = ivm_crc32c(0, b + 64, 48u * (size_t)n);
-        memcpy(b + 44, &crc, 4);
-    }
-    crc = ivm_crc32c(0, b, 60);
-    memcpy(b + 60, &crc, 4);
-}
 
 static void run(const uint8_t* b, size_t size) {
     ivm_file file;
@@ -50,7 +30,7 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     if (!copy) return 0;
     if (size) memcpy(copy, data, size);
     run(copy, size);
-    fix_checksums(copy, size);
+    ivm_test_fix_checksums(copy, size);
     run(copy, size);
     free(copy);
     return 0;
