@@ -64,7 +64,7 @@ nlohmann::json toJson(const std::vector<FileReport>& reports) {
                            {"numHints", counts[3]},
                            {"messages", messages}}}});
     }
-    return {{"generator", std::string("ivm ") + IVM_TOOL_VERSION},
+    return {{"generator", generatorName()},
             {"schema_version", 1},
             {"files", files},
             {"summary", {{"files", reports.size()}, {"valid", reports.size() - invalid}, {"invalid", invalid}}}};

@@ -285,7 +285,7 @@ int runConvert(const ConvertOptions& o) {
     }
 
     if (!o.report_path.empty()) {
-        const nlohmann::json report = {{"generator", std::string("ivm ") + IVM_TOOL_VERSION},
+        const nlohmann::json report = {{"generator", generatorName()},
                                        {"schema_version", 1},
                                        {"files", report_files},
                                        {"summary", {{"files", jobs.size()}, {"converted", ok}, {"failed", failed}}}};

@@ -81,7 +81,7 @@ nlohmann::json toJson(const std::string& path, const ivm_file& f, const Summary&
                             {"checksum", sec.checksum}});
     }
     json doc = {
-        {"generator", std::string("ivm ") + IVM_TOOL_VERSION},
+        {"generator", generatorName()},
         {"schema_version", 1},
         {"file", path},
         {"size", f.size},

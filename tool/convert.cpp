@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "convert.h"
+#include "diagnostics.h"
 #include "stages/stages.h"
 
 namespace ivm {
@@ -32,7 +33,7 @@ const char* recordName(uint32_t format) { return format == IVM_RECORD_IVM9 ? "IV
 // Everything in META is deterministic: settings and stats, never timings or dates.
 std::string metadata(const ConvertSettings& settings, uint32_t cluster_triangles, const ConvertStats& s) {
     nlohmann::json j;
-    j["generator"] = std::string("ivm ") + IVM_TOOL_VERSION;
+    j["generator"] = generatorName();
     j["source"] = settings.source_name;
     j["settings"] = {{"origin", settings.origin == OriginMode::kGlobal ? "global" : "local"},
                      {"record_format", recordName(settings.record_format)},

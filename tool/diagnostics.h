@@ -15,6 +15,9 @@ inline void reportError(const std::string& path, const std::string& what, const 
     report(Severity::kError, path, what, detail, hint);
 }
 
+// "ivm 0.1.0": the `generator` of every JSON document and of the files' metadata.
+inline std::string generatorName() { return std::string("ivm ") + IVM_TOOL_VERSION; }
+
 // Writes text to stderr whole, under the same lock (status lines, progress).
 void writeStderr(const std::string& text);
 

@@ -60,26 +60,17 @@ public:
     }
     void heading(const std::string& text) { out_ += "== " + text + " ==\n"; }
 
-    uint32_t u32(uint64_t at) const {
-        uint32_t v;
-        std::memcpy(&v, &b_[at], 4);
+    // A little-endian field of type T at byte `at` (the host is little-endian: ivm_parse checked).
+    template <typename T>
+    T read(uint64_t at) const {
+        T v;
+        std::memcpy(&v, &b_[at], sizeof v);
         return v;
     }
-    uint64_t u64(uint64_t at) const {
-        uint64_t v;
-        std::memcpy(&v, &b_[at], 8);
-        return v;
-    }
-    float f32(uint64_t at) const {
-        float v;
-        std::memcpy(&v, &b_[at], 4);
-        return v;
-    }
-    double f64(uint64_t at) const {
-        double v;
-        std::memcpy(&v, &b_[at], 8);
-        return v;
-    }
+    uint32_t u32(uint64_t at) const { return read<uint32_t>(at); }
+    uint64_t u64(uint64_t at) const { return read<uint64_t>(at); }
+    float f32(uint64_t at) const { return read<float>(at); }
+    double f64(uint64_t at) const { return read<double>(at); }
     std::string vec3(uint64_t at) const {
         return "(" + shortestFloat(f32(at)) + ", " + shortestFloat(f32(at + 4)) + ", " + shortestFloat(f32(at + 8)) + ")";
     }
