@@ -12,5 +12,6 @@ CLI::App* addConvertCommand(CLI::App& app, int* exit_code);
 CLI::App* addInspectCommand(CLI::App& app, int* exit_code);
 CLI::App* addCheckCommand(CLI::App& app, int* exit_code);
 CLI::App* addRenderCommand(CLI::App& app, int* exit_code);
+CLI::App* addTraceCommand(CLI::App& app, int* exit_code);
 
 }  // namespace ivm

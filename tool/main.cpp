@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
     ivm::addConvertCommand(app, &exit_code);
     ivm::addInspectCommand(app, &exit_code);
     ivm::addCheckCommand(app, &exit_code);
+    ivm::addTraceCommand(app, &exit_code);
     ivm::addRenderCommand(app, &exit_code);
 
     // `ivm help CMD` is the same as `ivm CMD --help`.
