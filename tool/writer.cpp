@@ -1,5 +1,6 @@
 #include "writer.h"
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <csignal>
@@ -9,7 +10,11 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include "ivm.h"
+#include "large_buffer.h"
 
 namespace ivm {
 namespace {
@@ -79,13 +84,31 @@ std::vector<uint8_t> layoutIvm(const std::vector<SectionPayload>& sections) {
         if (size) cursor = offsets[i] + size;
     }
     const uint64_t file_size = cursor;
+    std::vector<uint32_t> checksums(sections.size(), 0);
 
-    std::vector<uint8_t> b(file_size, 0);  // zero padding everywhere
+    std::vector<uint8_t> b;
+    assignLarge(&b, file_size, uint8_t{0});  // zero padding everywhere
+    // Payloads and their checksums, one section per task (disjoint bytes; each checksum is computed
+    // in order over its own section, so nothing depends on the thread count). Each piece is checksummed
+    // right after it is copied, while it is still in cache.
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, sections.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
+        constexpr uint64_t kPiece = 256 * 1024;
+        for (size_t i = r.begin(); i < r.end(); ++i) {
+            const uint8_t* from = static_cast<const uint8_t*>(sections[i].data);
+            uint8_t* to = b.data() + offsets[i];
+            uint32_t crc = 0;
+            for (uint64_t done = 0; done < sections[i].size; done += kPiece) {
+                const uint64_t n = std::min(kPiece, sections[i].size - done);
+                std::memcpy(to + done, from + done, n);
+                crc = ivm_crc32c(crc, to + done, n);
+            }
+            checksums[i] = crc;
+        }
+    });
     for (size_t i = 0; i < sections.size(); ++i) {
         const SectionPayload& s = sections[i];
         const uint64_t size = s.size;
         const size_t at = IVM_HEADER_SIZE + i * IVM_SECTION_ENTRY_SIZE;
-        if (size) std::memcpy(&b[offsets[i]], s.data, size);
         put32(b, at + 0, s.type);
         put32(b, at + 4, s.flags);
         put64(b, at + 8, offsets[i]);
@@ -93,7 +116,7 @@ std::vector<uint8_t> layoutIvm(const std::vector<SectionPayload>& sections) {
         put64(b, at + 24, s.count);
         put32(b, at + 32, s.stride);
         put32(b, at + 36, s.format);
-        put32(b, at + 40, size ? ivm_crc32c(0, &b[offsets[i]], size) : 0u);
+        put32(b, at + 40, size ? checksums[i] : 0u);
         put32(b, at + 44, 0);
     }
     static const uint8_t identifier[8] = IVM_IDENTIFIER_BYTES;

@@ -1,6 +1,6 @@
 # The sanitizer build of the tests: the loader's and the writer's GoogleTest suites compiled with
 # AddressSanitizer and UndefinedBehaviorSanitizer in a small separate build (project/), then run.
-# Only what the loader's tests need is built (no CGAL, OpenMesh or TBB), so it fits the default run;
+# Only what the loader's tests need is built (no CGAL or OpenMesh; TBB for the writer), so it fits the default run;
 # scripts/sanitize.sh --all builds the whole suite with the sanitizers.
 find_program(IVM_NINJA ninja)
 add_test(NAME sanitize_loader_tests

@@ -24,6 +24,7 @@
 #include <tbb/parallel_sort.h>
 
 #include "stages/stages.h"
+#include "large_buffer.h"
 
 namespace ivm {
 namespace {
@@ -145,7 +146,8 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
         if (hi[j] >= lo[j]) extent = std::max(extent, hi[j] - lo[j]);
     const double scale = extent > 0 && std::isfinite(extent) ? 2097151.0 / extent : 0.0;
 
-    std::vector<Key> keys(n);
+    std::vector<Key> keys;
+    resizeLarge(&keys, n);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t t = r.begin(); t < r.end(); ++t) {
             uint64_t code = 0;
@@ -213,8 +215,8 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
     // Triangle order, flags and sources.
     const size_t cluster_count = merged.size();
     out->clusters.assign(cluster_count, ivm_cluster{});
-    out->source_triangles.resize(n);
-    out->triangle_flags.resize(n);
+    resizeLarge(&out->source_triangles, n);
+    resizeLarge(&out->triangle_flags, n);
     for (size_t i = 0; i < n; ++i) {
         out->source_triangles[i] = keys[i].triangle;
         out->triangle_flags[i] = source_flags[keys[i].triangle];
@@ -235,7 +237,8 @@ bool buildClusterVertices(const SourceMesh& mesh, PreparedMesh* out, std::string
     const uint32_t* order = out->source_triangles.data();
     // Per cluster: its distinct source vertices, sorted. Pass 1 sorts each cluster's corner list in
     // place (in a buffer laid out like the triangles) and counts; pass 2 writes VSRC and TRIS.
-    std::vector<uint32_t> corners(3 * n);
+    std::vector<uint32_t> corners;
+    assignLarge(&corners, 3 * n, 0u);
     std::vector<uint32_t> distinct(cluster_count);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, cluster_count, 16), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t c = r.begin(); c < r.end(); ++c) {
@@ -264,12 +267,12 @@ bool buildClusterVertices(const SourceMesh& mesh, PreparedMesh* out, std::string
             return false;
         }
     }
-    out->source_vertices.resize(total);
-    out->indices.resize(3 * n);
+    resizeLarge(&out->source_vertices, total);
+    resizeLarge(&out->indices, 3 * n);
     const bool normals = mesh.normals.size() == 3 * vertex_count && vertex_count;
     const bool texcoords = mesh.texcoords.size() == 2 * vertex_count && vertex_count;
-    out->normals.assign(normals ? 3 * total : 0, 0.f);
-    out->texcoords.assign(texcoords ? 2 * total : 0, 0.f);
+    assignLarge(&out->normals, normals ? 3 * total : 0, 0.f);
+    assignLarge(&out->texcoords, texcoords ? 2 * total : 0, 0.f);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, cluster_count, 16), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t c = r.begin(); c < r.end(); ++c) {
             const ivm_cluster& cl = out->clusters[c];

@@ -33,6 +33,7 @@
 #include <tbb/parallel_for.h>
 
 #include "stages/stages.h"
+#include "large_buffer.h"
 
 namespace ivm {
 namespace {
@@ -112,8 +113,8 @@ bool computeRecord(const float* f0, const float* f1, const float* f2, uint32_t f
 void computeIvms(PreparedMesh* out, ConvertStats* stats) {
     const size_t n = out->triangleCount();
     const uint32_t floats = out->recordFloats();
-    out->records.assign(floats * n, 0.f);
-    out->error_bounds.assign(n, 0.f);
+    assignLarge(&out->records, floats * n, 0.f);
+    assignLarge(&out->error_bounds, n, 0.f);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t i = r.begin(); i < r.end(); ++i) {
             uint8_t& flags = out->triangle_flags[i];

@@ -2,6 +2,7 @@ cmake_minimum_required(VERSION 3.16)
 project(ivm_sanitized_tests CXX)
 set(CMAKE_CXX_STANDARD 17)
 find_package(GTest REQUIRED)
+find_package(TBB REQUIRED)  # the writer copies and checksums sections in parallel
 set(t ${IVM_ROOT}/tests)
 add_executable(ivm_loader_tests_sanitized
   ${t}/loader_parse_test.cpp ${t}/loader_rules_test.cpp ${t}/loader_validate_test.cpp ${t}/loader_mutation_test.cpp
@@ -12,4 +13,4 @@ target_compile_definitions(ivm_loader_tests_sanitized PRIVATE IVM_SOURCE_DIR="${
 target_compile_options(ivm_loader_tests_sanitized PRIVATE -fsanitize=address,undefined -fno-sanitize-recover=all
   -fno-omit-frame-pointer -ffp-contract=off)
 target_link_options(ivm_loader_tests_sanitized PRIVATE -fsanitize=address,undefined)
-target_link_libraries(ivm_loader_tests_sanitized PRIVATE GTest::gtest GTest::gtest_main)
+target_link_libraries(ivm_loader_tests_sanitized PRIVATE GTest::gtest GTest::gtest_main TBB::tbb)

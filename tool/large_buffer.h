@@ -1,0 +1,61 @@
+// Large arrays without the cost of mapping them 4 KiB at a time.
+//
+// Why: a conversion fills several arrays of tens of megabytes (the records, the output file), and on
+// the machines this runs on (VMs in particular) the first touch of every 4 KiB page is a page fault
+// that costs microseconds: for the 83 MB file of an 871k-triangle mesh that was a fifth of the time
+// after reading. Asking the kernel for transparent huge pages on such a buffer (madvise
+// MADV_HUGEPAGE; honoured when /sys/kernel/mm/transparent_hugepage/enabled is "madvise" or
+// "always") makes it one fault per 2 MiB. It is advice only: where the kernel declines, nothing
+// changes but the speed. Contents and results never depend on it.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include <sys/mman.h>
+
+namespace ivm {
+
+// Below this the page faults do not matter.
+constexpr size_t kLargeBufferBytes = size_t{4} << 20;
+
+// Advises huge pages for the whole 2 MiB-aligned pages inside [data, data + bytes).
+inline void adviseHugePages(void* data, size_t bytes) {
+#ifdef MADV_HUGEPAGE
+    constexpr uintptr_t kHuge = uintptr_t{2} << 20;
+    const uintptr_t begin = (reinterpret_cast<uintptr_t>(data) + kHuge - 1) & ~(kHuge - 1);
+    const uintptr_t end = (reinterpret_cast<uintptr_t>(data) + bytes) & ~(kHuge - 1);
+    if (end > begin) (void)::madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+#else
+    (void)data;
+    (void)bytes;
+#endif
+}
+
+// v->assign(n, value), with a fresh allocation advised for huge pages before it is first touched
+// when the array is large (a reused allocation is already mapped: nothing to gain).
+template <typename T>
+void assignLarge(std::vector<T>* v, size_t n, const T& value) {
+    if (n * sizeof(T) >= kLargeBufferBytes && v->capacity() < n) {
+        std::vector<T>().swap(*v);
+        v->reserve(n);
+        adviseHugePages(v->data(), n * sizeof(T));
+    }
+    v->assign(n, value);
+}
+
+// The same for v->resize(n) (new elements value-initialised).
+template <typename T>
+void resizeLarge(std::vector<T>* v, size_t n) {
+    if (n * sizeof(T) >= kLargeBufferBytes && v->capacity() < n) {
+        std::vector<T> fresh;
+        fresh.reserve(n);
+        adviseHugePages(fresh.data(), n * sizeof(T));
+        fresh.insert(fresh.end(), v->begin(), v->end());
+        v->swap(fresh);
+    }
+    v->resize(n);
+}
+
+}  // namespace ivm
