@@ -30,6 +30,7 @@
 #include <algorithm>
 #include <cfloat>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include <tbb/blocked_range.h>
@@ -37,6 +38,7 @@
 #include <tbb/parallel_reduce.h>
 
 #include "stages/stages.h"
+#include "large_buffer.h"
 
 namespace ivm {
 namespace {
@@ -86,41 +88,102 @@ bool triangleGeometry(const double* a, const double* b, const double* c, const d
     return true;
 }
 
-// kappa_inf of M = [v0 v1 v2] with v_k = p_k - o, as compute_ivm.cpp defines it (in double here:
-// it only steers the choice). Infinite when the plane passes through o.
-double kappa(const TriangleGeometry& g, const double* o) {
-    double v[3][3];
+// The corners of a cluster's triangles once more, laid out for evaluating kappa four triangles at a
+// time: corner k, axis j of triangle i at x[(3k + j) * stride + i]. Each lane does the operations of
+// the scalar formula in the same order, with IEEE +, -, *, / only and no contraction
+// (-ffp-contract=off), so every value is bit-identical to the scalar one whatever the vector width
+// the CPU runs (target_clones below); SIMD changes only the speed. Lanes past a range's end are masked
+// to 0, which no maximum notices (kappa >= 0).
+struct CornerLanes {
+    std::vector<double> x;
+    size_t stride = 0;
+
+    void assign(const std::vector<TriangleGeometry>& geo) {
+        // Room for a whole block of 4 past the last triangle, so a tail block is read in bounds.
+        stride = (geo.size() + 3) / 4 * 4 + 4;
+        x.assign(9 * stride, 0.0);
+        for (size_t i = 0; i < geo.size(); ++i)
+            for (int k = 0; k < 3; ++k)
+                for (int j = 0; j < 3; ++j) x[(3 * k + j) * stride + i] = geo[i].p[k][j];
+    }
+};
+
+// The helpers below are always inlined into the kernels, so how a 32-byte vector would be passed to
+// a real call (which differs with and without AVX: -Wpsabi) never matters.
+#pragma GCC diagnostic ignored "-Wpsabi"
+typedef double Lanes __attribute__((vector_size(32)));
+typedef long long LaneBits __attribute__((vector_size(32)));
+
+inline __attribute__((always_inline)) Lanes loadLanes(const double* p) {
+    Lanes v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
+}
+inline __attribute__((always_inline)) Lanes absLanes(Lanes v) {
+    const LaneBits mask = {0x7fffffffffffffffll, 0x7fffffffffffffffll, 0x7fffffffffffffffll, 0x7fffffffffffffffll};
+    return reinterpret_cast<Lanes>(reinterpret_cast<LaneBits>(v) & mask);
+}
+// std::max(a, b) lane by lane: (a < b) ? b : a, the same choice for every input, NaN included.
+inline __attribute__((always_inline)) Lanes maxLanes(Lanes a, Lanes b) { return a < b ? b : a; }
+
+// kappa_inf of M = [v0 v1 v2] with v_k = p_k - o, as compute_ivm.cpp defines it (in double here: it
+// only steers the choice), for triangles first .. first+3 of `lanes`; infinite when the plane passes
+// through o; 0 for lanes at index >= end.
+inline __attribute__((always_inline)) Lanes kappaLanes(const CornerLanes& lanes, size_t first, size_t end,
+                                                       const double* o) {
+    const double* x = lanes.x.data() + first;
+    const size_t stride = lanes.stride;
+    Lanes v[3][3];
     for (int k = 0; k < 3; ++k)
-        for (int j = 0; j < 3; ++j) v[k][j] = g.p[k][j] - o[j];
-    double c[3][3];
-    cross(v[1], v[2], c[0]);
-    cross(v[2], v[0], c[1]);
-    cross(v[0], v[1], c[2]);
-    const double det = std::fabs(v[0][0] * c[0][0] + v[0][1] * c[0][1] + v[0][2] * c[0][2]);
-    double nm = 0, ni = 0;
-    for (int j = 0; j < 3; ++j) nm = std::max(nm, std::fabs(v[0][j]) + std::fabs(v[1][j]) + std::fabs(v[2][j]));
-    for (int k = 0; k < 3; ++k) ni = std::max(ni, std::fabs(c[k][0]) + std::fabs(c[k][1]) + std::fabs(c[k][2]));
-    const double kap = nm * ni / det;
-    return std::isfinite(kap) ? kap : HUGE_VAL;
+        for (int j = 0; j < 3; ++j) v[k][j] = loadLanes(x + (3 * k + j) * stride) - o[j];
+    Lanes c[3][3];
+    for (int k = 0; k < 3; ++k) {
+        const Lanes* a = v[(k + 1) % 3];
+        const Lanes* b = v[(k + 2) % 3];
+        c[k][0] = a[1] * b[2] - a[2] * b[1];
+        c[k][1] = a[2] * b[0] - a[0] * b[2];
+        c[k][2] = a[0] * b[1] - a[1] * b[0];
+    }
+    const Lanes det = absLanes(v[0][0] * c[0][0] + v[0][1] * c[0][1] + v[0][2] * c[0][2]);
+    Lanes nm = {0, 0, 0, 0}, ni = {0, 0, 0, 0};
+    for (int j = 0; j < 3; ++j) nm = maxLanes(nm, absLanes(v[0][j]) + absLanes(v[1][j]) + absLanes(v[2][j]));
+    for (int k = 0; k < 3; ++k) ni = maxLanes(ni, absLanes(c[k][0]) + absLanes(c[k][1]) + absLanes(c[k][2]));
+    const Lanes kap = nm * ni / det;
+    const Lanes huge = {HUGE_VAL, HUGE_VAL, HUGE_VAL, HUGE_VAL};
+    // isfinite(kap) ? kap : HUGE_VAL (kap is never negative; NaN fails the comparison).
+    Lanes result = absLanes(kap) <= DBL_MAX ? kap : huge;
+    const Lanes zero = {0, 0, 0, 0};
+    const LaneBits lane = {0, 1, 2, 3};
+    const LaneBits past = static_cast<long long>(end - first) <= lane;  // all ones where past the end
+    return past ? zero : result;  // vector ?: selects per lane
 }
 
-// The largest kappa over the triangles, or some value >= `bound` as soon as one reaches it (the
-// caller only wants to know whether a candidate beats `bound`).
+inline __attribute__((always_inline)) double maxOfLanes(Lanes v) {
+    double m = v[0];
+    for (int l = 1; l < 4; ++l) m = std::max(m, v[l]);
+    return m;
+}
+
+// The largest kappa over triangles [begin, end) of `lanes`, or some value >= `bound` as soon as one
+// reaches it (the caller only wants to know whether a candidate beats `bound`).
 //
-// `hint` (optional) names the triangle to look at first and receives the one that set the result:
-// the triangle that sank the last candidate usually sinks the next one too, so losers are dropped
-// after one or two kappas instead of a scan. The order changes nothing else: the maximum is exact
-// (kappa is never NaN), and a rejected candidate's value is only ever compared against `bound`.
-double worstKappa(const TriangleGeometry* g, size_t count, const double* o, double bound = HUGE_VAL,
-                  size_t* hint = nullptr) {
-    const size_t start = hint && *hint < count ? *hint : 0;
+// `hint` (optional) names the block of four to look at first and receives the one that set the
+// result: the triangle that sank the last candidate usually sinks the next one too, so losers are
+// dropped after a block or two instead of a scan. The order changes nothing else: the maximum is
+// exact (kappa is never NaN), and a rejected candidate's value is only ever compared against `bound`.
+__attribute__((target_clones("avx2", "default"))) double worstKappa(const CornerLanes& lanes, size_t begin,
+                                                                    size_t end, const double* o,
+                                                                    double bound = HUGE_VAL,
+                                                                    size_t* hint = nullptr) {
+    const size_t blocks = (end - begin + 3) / 4;
+    const size_t start = hint && *hint < blocks ? *hint : 0;
     double worst = 0;
     size_t arg = start;
-    for (size_t n = 0, i = start; n < count; ++n, i = i + 1 == count ? 0 : i + 1) {
-        const double k = kappa(g[i], o);
+    for (size_t n = 0, b = start; n < blocks; ++n, b = b + 1 == blocks ? 0 : b + 1) {
+        const double k = maxOfLanes(kappaLanes(lanes, begin + 4 * b, end, o));
         if (worst < k) {
             worst = k;
-            arg = i;
+            arg = b;
         }
         if (worst >= bound) break;
     }
@@ -128,16 +191,28 @@ double worstKappa(const TriangleGeometry* g, size_t count, const double* o, doub
     return worst;
 }
 
-// The non-degenerate triangles of file range [begin, end), relative to T.
+// kappa of every triangle [begin, end) of `lanes`, into out[0 .. end - begin) (rounded up to 4).
+__attribute__((target_clones("avx2", "default"))) void allKappas(const CornerLanes& lanes, size_t begin, size_t end,
+                                                                 const double* o, double* out) {
+    for (size_t first = begin; first < end; first += 4) {
+        const Lanes k = kappaLanes(lanes, first, end, o);
+        std::memcpy(out + (first - begin), &k, sizeof k);
+    }
+}
+
+// The non-degenerate triangles of file range [begin, end), relative to T, with their file positions.
 void gatherRange(const SourceMesh& mesh, const PreparedMesh& out, uint32_t begin, uint32_t end, const double* T,
-                 std::vector<TriangleGeometry>* geo) {
+                 std::vector<TriangleGeometry>* geo, std::vector<uint32_t>* file_index = nullptr) {
     geo->clear();
+    if (file_index) file_index->clear();
     for (uint32_t i = begin; i < end; ++i) {
         if (out.triangle_flags[i] & IVM_TRI_DEGENERATE) continue;
         const uint32_t* v = &mesh.indices[3ull * out.source_triangles[i]];
         TriangleGeometry g;
-        if (triangleGeometry(&mesh.positions[3ull * v[0]], &mesh.positions[3ull * v[1]], &mesh.positions[3ull * v[2]], T, &g))
+        if (triangleGeometry(&mesh.positions[3ull * v[0]], &mesh.positions[3ull * v[1]], &mesh.positions[3ull * v[2]], T, &g)) {
             geo->push_back(g);
+            if (file_index) file_index->push_back(i);
+        }
     }
 }
 
@@ -159,14 +234,28 @@ void finiteMean(const SourceMesh& mesh, const PreparedMesh& out, uint32_t begin,
     if (!finite3(o)) o[0] = o[1] = o[2] = 0;
 }
 
-// Best origin for the triangles `geo` (non-empty); returns its worst kappa. `active` is scratch.
-double chooseOrigin(const std::vector<TriangleGeometry>& geo, std::vector<TriangleGeometry>* active, double* origin) {
+// A cluster's gathered triangles, in both layouts, and scratch for choosing its origins.
+struct ClusterTriangles {
+    std::vector<TriangleGeometry> geo;   // in file order
+    std::vector<uint32_t> file_index;    // file triangle index of geo[i]
+    CornerLanes lanes;                   // geo's corners, four triangles at a time
+    std::vector<TriangleGeometry> active_geo;
+    CornerLanes active;                  // the refinement's few worst triangles
+    std::vector<double> kappas;          // scratch for allKappas
+};
+
+// Best origin for the triangles [gb, ge) of `t` (non-empty); returns its worst kappa.
+double chooseOrigin(ClusterTriangles* t, size_t gb, size_t ge, double* origin) {
+    const TriangleGeometry* first = t->geo.data() + gb;
+    const size_t count = ge - gb;
+    const CornerLanes& lanes = t->lanes;
     double centre[3] = {0, 0, 0}, nsum[3] = {0, 0, 0}, edge = 0;
-    for (const TriangleGeometry& g : geo)
-        for (int j = 0; j < 3; ++j) centre[j] += g.c[j];
-    for (int j = 0; j < 3; ++j) centre[j] /= static_cast<double>(geo.size());
+    for (size_t i = 0; i < count; ++i)
+        for (int j = 0; j < 3; ++j) centre[j] += first[i].c[j];
+    for (int j = 0; j < 3; ++j) centre[j] /= static_cast<double>(count);
     double radius = 0;
-    for (const TriangleGeometry& g : geo) {
+    for (size_t i = 0; i < count; ++i) {
+        const TriangleGeometry& g = first[i];
         double area[3], e1[3], e2[3], d[3];
         for (int j = 0; j < 3; ++j) {
             e1[j] = g.p[1][j] - g.p[0][j];
@@ -178,7 +267,7 @@ double chooseOrigin(const std::vector<TriangleGeometry>& geo, std::vector<Triang
         edge += g.s;
         radius = std::max(radius, norm(d) + g.s);
     }
-    edge /= static_cast<double>(geo.size());
+    edge /= static_cast<double>(count);
     const double nlen = norm(nsum);
     const bool has_normal = nlen > 0 && std::isfinite(nlen);
     const double dirs[7][3] = {{has_normal ? nsum[0] / nlen : 0, has_normal ? nsum[1] / nlen : 0, has_normal ? nsum[2] / nlen : 0},
@@ -186,9 +275,9 @@ double chooseOrigin(const std::vector<TriangleGeometry>& geo, std::vector<Triang
     const double r = std::max(edge, radius);
     std::copy(centre, centre + 3, origin);
     size_t hint = 0;
-    double best = worstKappa(geo.data(), geo.size(), centre, HUGE_VAL, &hint);
+    double best = worstKappa(lanes, gb, ge, centre, HUGE_VAL, &hint);
     const auto consider = [&](const double* o) {
-        const double k = worstKappa(geo.data(), geo.size(), o, best, &hint);
+        const double k = worstKappa(lanes, gb, ge, o, best, &hint);
         if (k < best) {
             best = k;
             std::copy(o, o + 3, origin);
@@ -206,29 +295,33 @@ double chooseOrigin(const std::vector<TriangleGeometry>& geo, std::vector<Triang
         consider(o);
     }
     // Pattern search over the worst few triangles (they decide the maximum), then a full re-check.
-    active->clear();
-    if (geo.size() <= kActiveTriangles) {
-        active->assign(geo.begin(), geo.end());
+    std::vector<TriangleGeometry>& active = t->active_geo;
+    active.clear();
+    if (count <= kActiveTriangles) {
+        active.assign(first, first + count);
     } else {
-        std::vector<std::pair<double, size_t>> order(geo.size());
-        for (size_t i = 0; i < geo.size(); ++i) order[i] = {-kappa(geo[i], origin), i};
+        t->kappas.resize((count + 3) / 4 * 4);
+        allKappas(lanes, gb, ge, origin, t->kappas.data());
+        std::vector<std::pair<double, size_t>> order(count);
+        for (size_t i = 0; i < count; ++i) order[i] = {-t->kappas[i], i};
         std::partial_sort(order.begin(), order.begin() + kActiveTriangles, order.end());
-        for (size_t i = 0; i < kActiveTriangles; ++i) active->push_back(geo[order[i].second]);
+        for (size_t i = 0; i < kActiveTriangles; ++i) active.push_back(first[order[i].second]);
     }
+    t->active.assign(active);
     double o[3] = {origin[0], origin[1], origin[2]};
     size_t active_hint = 0;
-    double local_best = worstKappa(active->data(), active->size(), o, HUGE_VAL, &active_hint);
+    double local_best = worstKappa(t->active, 0, active.size(), o, HUGE_VAL, &active_hint);
     double step = 0.25 * r;
     for (int iteration = 0; iteration < kRefineSteps; ++iteration) {
         bool improved = false;
         for (int a = 0; a < 3; ++a)
             for (int sgn = -1; sgn <= 1; sgn += 2) {
-                double t[3] = {o[0], o[1], o[2]};
-                t[a] += sgn * step;
-                const double k = worstKappa(active->data(), active->size(), t, local_best, &active_hint);
+                double m[3] = {o[0], o[1], o[2]};
+                m[a] += sgn * step;
+                const double k = worstKappa(t->active, 0, active.size(), m, local_best, &active_hint);
                 if (k < local_best) {
                     local_best = k;
-                    std::copy(t, t + 3, o);
+                    std::copy(m, m + 3, o);
                     improved = true;
                 }
             }
@@ -304,20 +397,21 @@ struct Piece {
 };
 
 // Origins for the file range [begin, end), cutting it in halves while that helps (header comment).
-// Appends the resulting pieces, in order.
+// `t` holds the cluster's gathered triangles (a sub-range's are the slice of them in its file range:
+// gathering again would give the same ones in the same order). Appends the resulting pieces, in order.
 void placeRange(const SourceMesh& mesh, const PreparedMesh& out, uint32_t begin, uint32_t end, int depth,
-                std::vector<TriangleGeometry>* geo, std::vector<TriangleGeometry>* active, std::vector<Piece>* pieces,
-                double* worst_out) {
+                ClusterTriangles* t, std::vector<Piece>* pieces, double* worst_out) {
     const double* T = out.frame.translation;
-    gatherRange(mesh, out, begin, end, T, geo);
+    const size_t gb = std::lower_bound(t->file_index.begin(), t->file_index.end(), begin) - t->file_index.begin();
+    const size_t ge = std::lower_bound(t->file_index.begin(), t->file_index.end(), end) - t->file_index.begin();
     Piece piece{begin, end, {0, 0, 0}};
-    if (geo->empty()) {
+    if (gb == ge) {
         finiteMean(mesh, out, begin, end, T, piece.origin);
         pieces->push_back(piece);
         *worst_out = 0;
         return;
     }
-    const double worst = chooseOrigin(*geo, active, piece.origin);
+    const double worst = chooseOrigin(t, gb, ge, piece.origin);
     if (worst <= kKappaTarget || depth >= kMaxSplitDepth || end - begin < 2) {
         pieces->push_back(piece);
         *worst_out = worst;
@@ -326,8 +420,8 @@ void placeRange(const SourceMesh& mesh, const PreparedMesh& out, uint32_t begin,
     const uint32_t mid = begin + (end - begin) / 2;
     std::vector<Piece> halves;
     double left = 0, right = 0;
-    placeRange(mesh, out, begin, mid, depth + 1, geo, active, &halves, &left);
-    placeRange(mesh, out, mid, end, depth + 1, geo, active, &halves, &right);
+    placeRange(mesh, out, begin, mid, depth + 1, t, &halves, &left);
+    placeRange(mesh, out, mid, end, depth + 1, t, &halves, &right);
     if (std::max(left, right) < 0.9 * worst) {
         pieces->insert(pieces->end(), halves.begin(), halves.end());
         *worst_out = std::max(left, right);
@@ -382,7 +476,7 @@ void storeLocalPositions(const SourceMesh& mesh, uint32_t c, PreparedMesh* out) 
 }
 
 void storeAllLocalPositions(const SourceMesh& mesh, PreparedMesh* out) {
-    out->positions.assign(3 * out->source_vertices.size(), 0.f);
+    assignLarge(&out->positions, 3 * out->source_vertices.size(), 0.f);
     const size_t cluster_count = out->clusters.size();
     tbb::parallel_for(tbb::blocked_range<size_t>(0, cluster_count, 16), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t c = r.begin(); c < r.end(); ++c) storeLocalPositions(mesh, static_cast<uint32_t>(c), out);
@@ -434,13 +528,14 @@ void chooseOrigins(const SourceMesh& mesh, const ConvertSettings& settings, Prep
     const size_t cluster_count = out->clusters.size();
     std::vector<std::vector<Piece>> pieces(cluster_count);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, cluster_count, 8), [&](const tbb::blocked_range<size_t>& r) {
-        std::vector<TriangleGeometry> geo, active;  // scratch per task, reused over its clusters
-        geo.reserve(256);
+        ClusterTriangles t;  // scratch per task, reused over its clusters
         for (size_t c = r.begin(); c < r.end(); ++c) {
             const ivm_cluster& cl = out->clusters[c];
+            const uint32_t end = cl.first_triangle + cl.triangle_count;
+            gatherRange(mesh, *out, cl.first_triangle, end, out->frame.translation, &t.geo, &t.file_index);
+            t.lanes.assign(t.geo);
             double worst;
-            placeRange(mesh, *out, cl.first_triangle, cl.first_triangle + cl.triangle_count, 0, &geo, &active,
-                       &pieces[c], &worst);
+            placeRange(mesh, *out, cl.first_triangle, end, 0, &t, &pieces[c], &worst);
         }
     });
     std::vector<ivm_cluster> clusters;
