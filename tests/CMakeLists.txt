@@ -11,6 +11,9 @@ target_compile_definitions(ivm_tests PRIVATE
   IVM_SHARED_MESHES_DIR="${PROJECT_SOURCE_DIR}/../shared/meshes"
   IVM_BINARY="$<TARGET_FILE:ivm>")
 add_dependencies(ivm_tests ivm)
+if(TARGET ivm_gpu)
+  target_link_libraries(ivm_tests PRIVATE ivm_gpu)
+endif()
 gtest_discover_tests(ivm_tests DISCOVERY_TIMEOUT 60)
 
 # Further test groups (each directory owns its CMakeLists.txt).

@@ -30,7 +30,22 @@ target_include_directories(ivm_tracer PUBLIC ${PROJECT_SOURCE_DIR}/tracer)
 target_link_libraries(ivm_tracer PUBLIC ivm::loader ivm_core PRIVATE PNG::PNG)
 target_compile_options(ivm_tracer PRIVATE -Wall -Wextra)
 
+# The Vulkan compute tracer (gpu/), when glslc and the Vulkan headers are here (scripts/setup.sh
+# installs both); without them `ivm ... --backend vulkan` says the backend is not built (exit 3).
+find_program(IVM_GLSLC NAMES glslc)
+find_path(IVM_VULKAN_INCLUDE_DIR vulkan/vulkan.h)
+option(IVM_WITH_VULKAN "Build the Vulkan compute tracer (needs glslc and libvulkan-dev)" ON)
+if(IVM_WITH_VULKAN AND IVM_GLSLC AND IVM_VULKAN_INCLUDE_DIR)
+  set(Vulkan_INCLUDE_DIRS ${IVM_VULKAN_INCLUDE_DIR})
+  add_subdirectory(${PROJECT_SOURCE_DIR}/gpu ${CMAKE_BINARY_DIR}/gpu)
+elseif(IVM_WITH_VULKAN)
+  message(WARNING "glslc or vulkan/vulkan.h not found: building without the Vulkan backend (scripts/setup.sh installs them)")
+endif()
+
 file(GLOB IVM_CMD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cpp)
 add_executable(ivm ${IVM_CMD_SOURCES})
 target_link_libraries(ivm PRIVATE ivm_core ivm_tracer CLI11::CLI11)
+if(TARGET ivm_gpu)
+  target_link_libraries(ivm PRIVATE ivm_gpu)
+endif()
 target_compile_options(ivm PRIVATE -Wall -Wextra)

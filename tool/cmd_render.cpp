@@ -1,4 +1,4 @@
-// ivm render: a picture of an .ivm file traced by the reference CPU tracer, written as PNG.
+// ivm render: a picture of an .ivm file traced by the reference CPU tracer or the Vulkan one, as PNG.
 #include <CLI/CLI.hpp>
 
 #include <cerrno>
@@ -8,6 +8,7 @@
 #include <memory>
 #include <string>
 
+#include "backend.h"
 #include "commands.h"
 #include "diagnostics.h"
 #include "exit_codes.h"
@@ -15,6 +16,10 @@
 #include "render.h"
 #include "tracer.h"
 #include "writer.h"
+
+#ifdef IVM_HAVE_VULKAN
+#include "vulkan_render.h"
+#endif
 
 namespace ivm {
 namespace {
@@ -25,6 +30,7 @@ struct RenderOptions {
     std::string eye, target, up;
     double fov = 45;
     std::string shade = "headlight";
+    std::string backend = "cpu";
     uint32_t threads = 0;
     bool force = false, stats = false;
 };
@@ -72,6 +78,7 @@ int run(const RenderOptions& o) {
         reportError(o.input, io_error.empty() ? formatFinding(finding) : io_error);
         return kExitFailed;
     }
+    // The CPU tracer frames the default camera (its world bounds) for either backend.
     const Tracer tracer(opened.file);
 
     Camera camera = defaultCamera(tracer, o.width, o.height, o.fov);
@@ -92,7 +99,24 @@ int run(const RenderOptions& o) {
     settings.threads = o.threads;
     settings.shading = o.shade == "normals" ? Shading::kNormals : Shading::kHeadlight;
     RenderStats stats;
-    const Image image = render(tracer, camera, settings, &stats);
+    Image image;
+    std::string device = "cpu";
+    if (o.backend == "vulkan") {
+        VulkanTracerPtr gpu;
+        int code = kExitOk;
+        if (!openVulkanTracer(opened.file, o.input, &gpu, &code)) return code;
+#ifdef IVM_HAVE_VULKAN
+        device = "vulkan on " + gpu->device().name;
+        try {
+            image = gpu::renderVulkan(*gpu, camera, settings, &stats);
+        } catch (const gpu::GpuError& e) {
+            reportError(o.input, "the vulkan backend failed", e.what());
+            return kExitFailed;
+        }
+#endif
+    } else {
+        image = render(tracer, camera, settings, &stats);
+    }
 
     std::vector<uint8_t> png;
     if (!encodePng(image, &png, &why)) {
@@ -107,11 +131,11 @@ int run(const RenderOptions& o) {
         char line[512];
         std::snprintf(line, sizeof line,
                       "%ux%u, %u of %u triangles traceable, %llu rays (%llu hits) in %.3f s: %.3f Mrays/s; "
-                      "eye %.9g,%.9g,%.9g target %.9g,%.9g,%.9g",
+                      "eye %.9g,%.9g,%.9g target %.9g,%.9g,%.9g; %s",
                       o.width, o.height, tracer.traceableTriangles(), opened.file.triangle_count,
                       static_cast<unsigned long long>(stats.rays), static_cast<unsigned long long>(stats.hits),
                       stats.seconds, stats.seconds > 0 ? stats.rays / stats.seconds * 1e-6 : 0.0, camera.eye[0],
-                      camera.eye[1], camera.eye[2], camera.target[0], camera.target[1], camera.target[2]);
+                      camera.eye[1], camera.eye[2], camera.target[0], camera.target[1], camera.target[2], device.c_str());
         report(Severity::kInfo, o.output, line);
     }
     return kExitOk;
@@ -121,7 +145,7 @@ int run(const RenderOptions& o) {
 
 CLI::App* addRenderCommand(CLI::App& app, int* exit_code) {
     CLI::App* cmd = app.add_subcommand(
-        "render", "Render a picture of an .ivm file with the reference CPU tracer (headlight shading) as PNG.");
+        "render", "Render a picture of an .ivm file (CPU or Vulkan tracer, headlight shading) as PNG.");
     cmd->footer(
         "Example: ivm render bunny.ivm -o bunny.png --width 1024 --height 768\n"
         "The file is fully validated first (as 'ivm check' does); an invalid file is refused.\n"
@@ -140,6 +164,7 @@ CLI::App* addRenderCommand(CLI::App& app, int* exit_code) {
                     "headlight: grey by |n.d|, front faces warm, back faces blue; normals: the geometric normal "
                     "as RGB (default: headlight)")
         ->check(CLI::IsMember({"headlight", "normals"}));
+    cmd->add_option("--backend", o->backend, kBackendHelp)->check(CLI::IsMember({"cpu", "vulkan"}));
     cmd->add_option("--threads", o->threads, "Render threads; 0: all cores; the picture is the same for any (default: 0)");
     cmd->add_flag("--force", o->force, "Overwrite an existing output (default: off)");
     cmd->add_flag("--stats", o->stats, "Print size, ray count, time and rays/s on stderr (default: off)");

@@ -122,6 +122,24 @@ Ray primaryRay(const Camera& c, uint32_t width, uint32_t height, uint32_t x, uin
     return ray;
 }
 
+void shadePixel(const Ray& ray, const Hit& hit, Shading shading, uint8_t rgb[3]) {
+    if (!hit.valid()) {
+        for (int k = 0; k < 3; ++k) rgb[k] = kBackground[k];
+        return;
+    }
+    if (shading == Shading::kNormals) {
+        for (int k = 0; k < 3; ++k) rgb[k] = quantize(127.5 * (double(hit.normal[k]) + 1.0));
+        return;
+    }
+    double nd = 0;
+    for (int k = 0; k < 3; ++k) nd += double(hit.normal[k]) * ray.dir[k];
+    const double shade = kAmbient + (1 - kAmbient) * std::fabs(nd);
+    // Front faces (seen from their counter-clockwise side) warm, back faces blue.
+    static const double front[3] = {235, 225, 205}, back[3] = {120, 150, 230};
+    const double* base = nd <= 0 ? front : back;
+    for (int k = 0; k < 3; ++k) rgb[k] = quantize(base[k] * shade);
+}
+
 Image render(const Tracer& tracer, const Camera& camera, const RenderSettings& s, RenderStats* stats) {
     Image img;
     img.width = s.width;
@@ -140,23 +158,8 @@ Image render(const Tracer& tracer, const Camera& camera, const RenderSettings& s
             for (uint32_t x = x0; x < x1; ++x) {
                 const Ray ray = primaryRay(camera, s.width, s.height, x, y);
                 const Hit hit = tracer.intersect(ray);
-                uint8_t* px = &img.rgb[3 * (size_t(y) * s.width + x)];
-                if (!hit.valid()) {
-                    for (int k = 0; k < 3; ++k) px[k] = kBackground[k];
-                    continue;
-                }
-                ++hits;
-                if (s.shading == Shading::kNormals) {
-                    for (int k = 0; k < 3; ++k) px[k] = quantize(127.5 * (double(hit.normal[k]) + 1.0));
-                    continue;
-                }
-                double nd = 0;
-                for (int k = 0; k < 3; ++k) nd += double(hit.normal[k]) * ray.dir[k];
-                const double shade = kAmbient + (1 - kAmbient) * std::fabs(nd);
-                // Front faces (seen from their counter-clockwise side) warm, back faces blue.
-                static const double front[3] = {235, 225, 205}, back[3] = {120, 150, 230};
-                const double* base = nd <= 0 ? front : back;
-                for (int k = 0; k < 3; ++k) px[k] = quantize(base[k] * shade);
+                hits += hit.valid();
+                shadePixel(ray, hit, s.shading, &img.rgb[3 * (size_t(y) * s.width + x)]);
             }
         tile_hits[tile] = hits;
     };

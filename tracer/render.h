@@ -61,6 +61,9 @@ inline constexpr double kAmbient = 0.12;
 // The primary ray of pixel (x, y) (centre of the pixel), direction of unit length.
 Ray primaryRay(const Camera& camera, uint32_t width, uint32_t height, uint32_t x, uint32_t y);
 
+// The colour of a pixel whose primary ray is `ray` and whose closest hit is `hit` (invalid: a miss).
+void shadePixel(const Ray& ray, const Hit& hit, Shading shading, uint8_t rgb[3]);
+
 Image render(const Tracer& tracer, const Camera& camera, const RenderSettings& settings, RenderStats* stats = nullptr);
 
 // PNG bytes of an image (8-bit RGB, no time or text chunks: deterministic). False with `error` set

@@ -1,5 +1,7 @@
 #include "tracer.h"
 
+#include "record_intersect.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -21,12 +23,6 @@ constexpr float kGammaF3 = 3.0f * 0x1p-24f / (1.0f - 3.0f * 0x1p-24f);
 constexpr float kRobustF = 2.0f * kGammaF3;  // exit distances grow by this fraction
 constexpr double kGammaD3 = 3.0 * 0x1p-53 / (1.0 - 3.0 * 0x1p-53);
 constexpr double kRobustD = 2.0 * kGammaD3;
-
-// Written out term by term: with -ffp-contract=off this is exactly one evaluation order everywhere.
-inline float dot3(const float* a, const float* b) {
-    const float ab0 = a[0] * b[0], ab1 = a[1] * b[1], ab2 = a[2] * b[2];
-    return (ab0 + ab1) + ab2;
-}
 
 // Inverse of a direction component for slab tests. A zero component would give 0 * inf = NaN at a
 // slab plane; a huge finite inverse instead gives the same in/out answer everywhere else.
@@ -98,6 +94,40 @@ inline float roundUp(double v) {
 }
 
 }  // namespace
+
+bool toMeshFrame(const Ray& ray, const double translation[3], MeshFrameRay* out) {
+    for (int k = 0; k < 3; ++k)  // a NaN would pass every slab test and visit the whole tree
+        if (!std::isfinite(ray.origin[k]) || !std::isfinite(ray.dir[k])) return false;
+    if (std::isnan(ray.tnear) || std::isnan(ray.tfar) || !(ray.tnear < ray.tfar)) return false;
+    for (int k = 0; k < 3; ++k) {
+        out->origin[k] = ray.origin[k] - translation[k];
+        out->dir[k] = static_cast<float>(ray.dir[k]);
+    }
+    // t is computed in float32 in the clusters: tnear is rounded to nearest, tfar down so that every
+    // hit reported has t < tfar in float64 too.
+    out->tnear = static_cast<float>(ray.tnear);
+    out->tfar = static_cast<float>(ray.tfar);
+    if (double(out->tfar) > ray.tfar) out->tfar = std::nextafter(out->tfar, -std::numeric_limits<float>::infinity());
+    return true;
+}
+
+void geometricNormal(const ivm_file& file, uint32_t slot, float normal[3]) {
+    // q' is normal to the plane q'.p = 1; since q' = n / det(M) with n = (v1-v0)x(v2-v0) and
+    // det(M^-1) = 1 / det(M), q' * sign(det(M^-1)) points along n.
+    const bool ivm12 = file.record_format == IVM_RECORD_IVM12;
+    const float* rec = file.records + static_cast<uint64_t>(slot) * file.record_floats;
+    const int stride = ivm12 ? 4 : 3;
+    double r[3][3], q[3];
+    for (int j = 0; j < 3; ++j)
+        for (int k = 0; k < 3; ++k) r[j][k] = rec[j * stride + k];
+    for (int k = 0; k < 3; ++k) q[k] = ivm12 ? double(rec[4 * k + 3]) : r[0][k] + r[1][k] + r[2][k];
+    const double det = r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1]) -
+                       r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0]) +
+                       r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
+    const double len = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]);
+    const double s = (det < 0 ? -1.0 : 1.0) / len;
+    for (int k = 0; k < 3; ++k) normal[k] = static_cast<float>(q[k] * s);
+}
 
 Tracer::Tracer(const ivm_file& file, const Settings& settings) : file_(file) {
     ivm12_ = file.record_format == IVM_RECORD_IVM12;
@@ -223,41 +253,17 @@ bool Tracer::traceCluster(uint32_t cluster, const float o[3], const float d[3], 
         }
         for (uint32_t i = node.first_or_second; i < node.first_or_second + node.count; ++i) {
             const uint32_t slot = bottom_order_[i];
-            const float* rec = records + static_cast<uint64_t>(slot) * floats;
-            const float *r0, *r1, *r2;
-            float q[3];
-            if (ivm12_) {
-                r0 = rec;
-                r1 = rec + 4;
-                r2 = rec + 8;
-                q[0] = rec[3];
-                q[1] = rec[7];
-                q[2] = rec[11];
-            } else {
-                r0 = rec;
-                r1 = rec + 3;
-                r2 = rec + 6;
-                for (int k = 0; k < 3; ++k) q[k] = (r0[k] + r1[k]) + r2[k];
-            }
             if (counters) ++counters->triangle_tests;
-            const float qd = dot3(q, d);
-            if (qd == 0.0f) continue;  // parallel to the plane (or an all-zero record)
-            const float t = (1.0f - dot3(q, o)) / qd;
-            if (!(t > tnear && t < *tfar)) continue;
-            float p[3];
-            for (int k = 0; k < 3; ++k) p[k] = o[k] + t * d[k];
-            const float b0 = dot3(r0, p);
-            if (!(b0 >= 0.0f)) continue;
-            const float b1 = dot3(r1, p);
-            if (!(b1 >= 0.0f)) continue;
-            const float b2 = dot3(r2, p);
-            if (!(b2 >= 0.0f)) continue;
+            RecordHit rh;
+            if (intersectRecord(records + static_cast<uint64_t>(slot) * floats, ivm12_, o, d, tnear, *tfar, &rh) !=
+                kRecordHit)
+                continue;
             found = true;
             if (kAnyHit) return true;
-            *tfar = t;
-            hit->t = t;
-            hit->u = b1;
-            hit->v = b2;
+            *tfar = rh.t;
+            hit->t = rh.t;
+            hit->u = rh.b1;
+            hit->v = rh.b2;
             hit->triangle = slot;
             hit->cluster = cluster;
         }
@@ -268,22 +274,16 @@ bool Tracer::traceCluster(uint32_t cluster, const float o[3], const float d[3], 
 template <bool kAnyHit>
 bool Tracer::trace(const Ray& ray, Hit* hit, TraceCounters* counters) const {
     if (top_nodes_.empty()) return false;
-    for (int k = 0; k < 3; ++k)  // a NaN would pass every slab test and visit the whole tree
-        if (!std::isfinite(ray.origin[k]) || !std::isfinite(ray.dir[k])) return false;
-    if (std::isnan(ray.tnear) || std::isnan(ray.tfar) || !(ray.tnear < ray.tfar)) return false;
-    const double* T = file_.frame->translation;
+    MeshFrameRay mr;
+    if (!toMeshFrame(ray, file_.frame->translation, &mr)) return false;
     SlabRay<double> sr;  // mesh frame, float64
-    float d[3];
+    const float* d = mr.dir;
     for (int k = 0; k < 3; ++k) {
-        sr.o[k] = ray.origin[k] - T[k];
+        sr.o[k] = mr.origin[k];
         sr.inv[k] = safeInverse(ray.dir[k]);
-        d[k] = static_cast<float>(ray.dir[k]);
     }
-    // t is computed in float32 in the clusters: tnear is rounded to nearest, tfar down so that every
-    // hit reported has t < tfar in float64 too.
-    const float tnear_f = static_cast<float>(ray.tnear);
-    float tfar_f = static_cast<float>(ray.tfar);
-    if (double(tfar_f) > ray.tfar) tfar_f = std::nextafter(tfar_f, -std::numeric_limits<float>::infinity());
+    const float tnear_f = mr.tnear;
+    float tfar_f = mr.tfar;
     bool found = false;
 
     StackEntry<double> stack[kStackSize];
@@ -319,20 +319,7 @@ Hit Tracer::intersect(const Ray& ray, TraceCounters* counters) const {
     Hit hit;
     if (!trace<false>(ray, &hit, counters)) return Hit();
     hit.source_triangle = file_.source_triangles[hit.triangle];
-    // Geometric normal: q' is normal to the plane q'.p = 1; since q' = n / det(M) with
-    // n = (v1-v0)x(v2-v0) and det(M^-1) = 1 / det(M), q' * sign(det(M^-1)) points along n.
-    const float* rec = file_.records + static_cast<uint64_t>(hit.triangle) * file_.record_floats;
-    const int stride = ivm12_ ? 4 : 3;
-    double r[3][3], q[3];
-    for (int j = 0; j < 3; ++j)
-        for (int k = 0; k < 3; ++k) r[j][k] = rec[j * stride + k];
-    for (int k = 0; k < 3; ++k) q[k] = ivm12_ ? double(rec[4 * k + 3]) : r[0][k] + r[1][k] + r[2][k];
-    const double det = r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1]) -
-                       r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0]) +
-                       r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
-    const double len = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]);
-    const double s = (det < 0 ? -1.0 : 1.0) / len;
-    for (int k = 0; k < 3; ++k) hit.normal[k] = static_cast<float>(q[k] * s);
+    geometricNormal(file_, hit.triangle, hit.normal);
     return hit;
 }
 

@@ -42,6 +42,21 @@ struct Hit {
     bool valid() const { return triangle != kNoHit; }
 };
 
+// A world ray as every backend traces it: origin in the mesh frame (world minus the frame's
+// translation) in float64, direction rounded to float32, tnear rounded to nearest and tfar rounded
+// down to float32 (so a hit with t < tfar in float32 has t < tfar in float64).
+struct MeshFrameRay {
+    double origin[3];
+    float dir[3];
+    float tnear, tfar;
+};
+// False for a ray that hits nothing by definition: a non-finite origin or direction component, a NaN
+// bound, or tnear >= tfar.
+bool toMeshFrame(const Ray& ray, const double translation[3], MeshFrameRay* out);
+
+// The unit geometric normal of a non-degenerate triangle from its record: along (v1-v0)x(v2-v0).
+void geometricNormal(const ivm_file& file, uint32_t slot, float normal[3]);
+
 // Counters of one query, for statistics; optional.
 struct TraceCounters {
     uint64_t cluster_visits = 0;

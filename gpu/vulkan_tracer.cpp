@@ -1,0 +1,131 @@
+#include "vulkan_tracer.h"
+
+#include <algorithm>
+#include <chrono>
+
+#include "trace_clusters_spv.h"
+
+namespace ivm::gpu {
+namespace {
+
+constexpr uint32_t kGroupSize = 64;            // local_size_x of trace_clusters.comp
+constexpr size_t kRaysPerBatch = size_t(1) << 20;  // 64 MiB of rays, 16 MiB of hits per upload
+constexpr uint32_t kNoSlot = UINT32_MAX;
+
+// trace_clusters.comp's GpuRay and push constants.
+struct GpuRay {
+    double origin[4];
+    float dir[3];
+    float tnear, tfar;
+    uint32_t valid, pad0, pad1;
+};
+static_assert(sizeof(GpuRay) == 64, "GpuRay must match trace_clusters.comp (std430)");
+
+struct Push {
+    uint32_t base, ray_count, cluster_count, record_floats, any_hit;
+};
+
+}  // namespace
+
+VulkanTracer::VulkanTracer(const ivm_file& file) : file_(file), context_(std::make_unique<Context>()) {
+    const uint64_t record_bytes = uint64_t(file.triangle_count) * file.record_floats * 4;
+    const uint64_t cluster_bytes = uint64_t(file.cluster_count) * IVM_CLUS_STRIDE;
+    const uint64_t limit = context_->device().max_storage_buffer_range;
+    if (record_bytes > limit || cluster_bytes > limit)
+        throw GpuError("the IVMR section (" + std::to_string(record_bytes) + " bytes) is larger than one storage buffer "
+                       "binding may be on " + context_->device().name + " (" + std::to_string(limit) + " bytes)");
+    kernel_ = context_->createKernel(kTraceClustersSpirv, sizeof kTraceClustersSpirv / 4, 4, sizeof(Push));
+    // The payloads exactly as they lie in the mapped file.
+    records_ = context_->createBuffer(record_bytes);
+    records_->upload(file.records, record_bytes);
+    clusters_ = context_->createBuffer(cluster_bytes);
+    clusters_->upload(file.clusters, cluster_bytes);
+}
+
+VulkanTracer::~VulkanTracer() {
+    // Buffers and the kernel go before the device they live on.
+    kernel_.reset();
+    records_.reset();
+    clusters_.reset();
+}
+
+uint32_t VulkanTracer::clusterOf(uint32_t slot) const {
+    // The last cluster starting at or before the slot holds it (clusters tile the triangles in order).
+    uint32_t lo = 0, hi = file_.cluster_count;
+    while (hi - lo > 1) {
+        const uint32_t mid = lo + (hi - lo) / 2;
+        if (file_.clusters[mid].first_triangle <= slot)
+            lo = mid;
+        else
+            hi = mid;
+    }
+    return lo;
+}
+
+void VulkanTracer::trace(const Ray* rays, size_t count, bool any_hit, std::vector<Raw>* raw, BatchStats* stats) const {
+    const auto start = std::chrono::steady_clock::now();
+    raw->resize(count);
+    double kernel_seconds = 0;
+    const size_t batch = std::min(count, kRaysPerBatch);
+    if (count == 0) {
+        if (stats) *stats = BatchStats();
+        return;
+    }
+    auto ray_buffer = context_->createBuffer(batch * sizeof(GpuRay));
+    auto hit_buffer = context_->createBuffer(batch * sizeof(Raw));
+    std::vector<GpuRay> gpu(batch);
+    const double* T = file_.frame->translation;
+    for (size_t first = 0; first < count; first += batch) {
+        const size_t n = std::min(batch, count - first);
+        for (size_t i = 0; i < n; ++i) {
+            MeshFrameRay mr;
+            GpuRay& g = gpu[i];
+            g = GpuRay{};
+            if (!toMeshFrame(rays[first + i], T, &mr)) continue;  // valid = 0
+            for (int k = 0; k < 3; ++k) {
+                g.origin[k] = mr.origin[k];
+                g.dir[k] = mr.dir[k];
+            }
+            g.tnear = mr.tnear;
+            g.tfar = mr.tfar;
+            g.valid = 1;
+        }
+        ray_buffer->upload(gpu.data(), n * sizeof(GpuRay));
+        const Push push{0, static_cast<uint32_t>(n), file_.cluster_count, file_.record_floats, any_hit ? 1u : 0u};
+        const double s = kernel_->dispatch({records_.get(), clusters_.get(), ray_buffer.get(), hit_buffer.get()}, &push,
+                                           static_cast<uint32_t>((n + kGroupSize - 1) / kGroupSize));
+        kernel_seconds = (s < 0 || kernel_seconds < 0) ? -1 : kernel_seconds + s;
+        hit_buffer->download(raw->data() + first, n * sizeof(Raw));
+    }
+    if (stats) {
+        stats->kernel_seconds = kernel_seconds;
+        stats->total_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    }
+}
+
+void VulkanTracer::intersect(const Ray* rays, size_t count, Hit* hits, BatchStats* stats) const {
+    static_assert(kRaysPerBatch / kGroupSize <= 65535, "a batch fits the minimum maxComputeWorkGroupCount");
+    std::vector<Raw> raw;
+    trace(rays, count, false, &raw, stats);
+    for (size_t i = 0; i < count; ++i) {
+        Hit h;
+        if (raw[i].slot != kNoSlot) {
+            h.t = raw[i].t;
+            h.u = raw[i].u;
+            h.v = raw[i].v;
+            h.triangle = raw[i].slot;
+            h.source_triangle = file_.source_triangles[h.triangle];
+            h.cluster = clusterOf(h.triangle);
+            geometricNormal(file_, h.triangle, h.normal);
+        }
+        hits[i] = h;
+    }
+}
+
+void VulkanTracer::occluded(const Ray* rays, size_t count, uint8_t* occluded, BatchStats* stats) const {
+    std::vector<Raw> raw;
+    trace(rays, count, true, &raw, stats);
+    for (size_t i = 0; i < count; ++i) occluded[i] = raw[i].slot != kNoSlot;
+}
+
+}  // namespace ivm::gpu

@@ -1,0 +1,52 @@
+// The Vulkan compute tracer: closest-hit and any-hit queries over a parsed, validated .ivm file,
+// with the CPU tracer's frames, triangle test and results (docs/gpu.md).
+//
+// The file's IVMR and CLUS payloads are copied byte for byte from the mapped file into storage
+// buffers (no repacking); rays are moved into the mesh frame on the host exactly as the CPU tracer
+// does (toMeshFrame) and into each cluster's frame on the device, in float64.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "ivm.h"
+#include "tracer.h"
+#include "vulkan_context.h"
+
+namespace ivm::gpu {
+
+struct BatchStats {
+    double kernel_seconds = 0;  // device time of the trace kernels (timestamps); < 0 when unknown
+    double total_seconds = 0;   // wall time of the batch: ray setup, uploads, kernels, readback, hits
+};
+
+class VulkanTracer {
+public:
+    // Throws GpuUnavailable (no device) or GpuError. The file must outlive the tracer.
+    explicit VulkanTracer(const ivm_file& file);
+    ~VulkanTracer();
+
+    // One Hit per ray, as Tracer::intersect gives it (same t, u, v, slot, source triangle, cluster,
+    // normal), up to ties between triangles at the same t, which may resolve differently.
+    void intersect(const Ray* rays, size_t count, Hit* hits, BatchStats* stats = nullptr) const;
+    // 1 per ray that has any hit with tnear < t < tfar, as Tracer::occluded.
+    void occluded(const Ray* rays, size_t count, uint8_t* occluded, BatchStats* stats = nullptr) const;
+
+    const DeviceInfo& device() const { return context_->device(); }
+
+private:
+    struct Raw {
+        float t, u, v;
+        uint32_t slot;
+    };
+    void trace(const Ray* rays, size_t count, bool any_hit, std::vector<Raw>* raw, BatchStats* stats) const;
+    uint32_t clusterOf(uint32_t slot) const;
+
+    ivm_file file_;
+    std::unique_ptr<Context> context_;
+    std::unique_ptr<Kernel> kernel_;
+    std::unique_ptr<Buffer> records_, clusters_;
+};
+
+}  // namespace ivm::gpu

@@ -1,0 +1,600 @@
+// The Vulkan tracer (gpu/) against the CPU one, on whatever Vulkan device is here: in CI that is
+// Mesa's lavapipe (mesa-vulkan-drivers, from scripts/setup.sh).
+//
+// Without a device every test here skips with the reason, unless IVM_REQUIRE_VULKAN is set or
+// lavapipe's driver file is installed: then a missing device is a failure, so that a broken Vulkan
+// setup in CI cannot pass as a silent skip.
+#include <gtest/gtest.h>
+
+#ifdef IVM_HAVE_VULKAN
+
+#include <algorithm>
+#include <cfloat>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "convert.h"
+#include "record_intersect.h"
+#include "record_pairs.h"
+#include "render.h"
+#include "support/run_command.h"
+#include "support/temp_dir.h"
+#include "support/tracer_meshes.h"
+#include "tracer.h"
+#include "vulkan_render.h"
+#include "vulkan_tracer.h"
+
+namespace ivm {
+namespace {
+
+using test::BuildOptions;
+using test::LoadedFile;
+
+// Where lavapipe's driver manifest lies when mesa-vulkan-drivers is installed.
+bool lavapipeInstalled() {
+    std::error_code ec;
+    for (const char* dir : {"/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d"})
+        for (const auto& e : std::filesystem::directory_iterator(dir, ec))
+            if (e.path().filename().string().rfind("lvp_icd", 0) == 0) return true;
+    return false;
+}
+
+// The one context of this test binary, or null with the reason.
+const gpu::Context* sharedContext(std::string* why) {
+    static std::string reason;
+    static std::unique_ptr<gpu::Context> context = [] {
+        try {
+            auto c = std::make_unique<gpu::Context>();
+            std::printf("[ vulkan ] device: %s (%s, Vulkan %s)\n", c->device().name.c_str(), c->device().type.c_str(),
+                        c->device().api_version.c_str());
+            return c;
+        } catch (const std::exception& e) {
+            reason = e.what();
+            return std::unique_ptr<gpu::Context>();
+        }
+    }();
+    *why = reason;
+    return context.get();
+}
+
+#define IVM_NEED_VULKAN()                                                                                  \
+    do {                                                                                                   \
+        std::string why_;                                                                                  \
+        if (!sharedContext(&why_)) {                                                                       \
+            if (std::getenv("IVM_REQUIRE_VULKAN") || lavapipeInstalled())                                   \
+                FAIL() << "no Vulkan device although one is required (IVM_REQUIRE_VULKAN or lavapipe installed): " \
+                       << why_;                                                                            \
+            GTEST_SKIP() << "no Vulkan device: " << why_;                                                  \
+        }                                                                                                  \
+    } while (0)
+
+// ---- the triangle test, GLSL against C++ ----------------------------------------------------------
+
+float nextUp(float x) { return std::nextafter(x, INFINITY); }
+float nextDown(float x) { return std::nextafter(x, -INFINITY); }
+
+// Hard cases for one record, in its (single) cluster's frame: rays through its vertices and edge
+// midpoints and just inside/outside its edges, along an edge in its plane, parallel to its plane,
+// with the hit exactly at tnear or tfar or one ulp inside, starting on the triangle, along the axes
+// (zero direction components), from behind, from far away, and with denormal direction components.
+enum Category { kVertex, kEdge, kNearEdge, kInPlane, kParallel, kTightRange, kOnSurface, kAxis, kBehind, kFar, kDenormal, kCategories };
+const char* const kCategoryNames[] = {"vertex", "edge",    "near-edge", "in-plane", "parallel", "tight-range",
+                                      "on-surface", "axis", "behind",   "far",      "denormal"};
+
+struct HardRay {
+    gpu::PairRay ray;
+    Category category;
+};
+
+void addRay(std::vector<HardRay>* out, Category c, const double o[3], const double d[3], float tnear = 0,
+            float tfar = INFINITY) {
+    HardRay h;
+    for (int k = 0; k < 3; ++k) {
+        h.ray.origin[k] = static_cast<float>(o[k]);
+        h.ray.dir[k] = static_cast<float>(d[k]);
+    }
+    h.ray.tnear = tnear;
+    h.ray.tfar = tfar;
+    h.category = c;
+    out->push_back(h);
+}
+
+std::vector<HardRay> hardRays(const ivm_file& f, uint32_t slot, std::mt19937_64& rng) {
+    std::vector<HardRay> out;
+    double v[3][3], n[3], centroid[3], e1[3], e2[3], len = 0;
+    for (int j = 0; j < 3; ++j)
+        for (int k = 0; k < 3; ++k) v[j][k] = f.positions[3ull * f.indices[3ull * slot + j] + k];
+    for (int k = 0; k < 3; ++k) {
+        e1[k] = v[1][k] - v[0][k];
+        e2[k] = v[2][k] - v[0][k];
+        centroid[k] = (v[0][k] + v[1][k] + v[2][k]) / 3;
+    }
+    n[0] = e1[1] * e2[2] - e1[2] * e2[1];
+    n[1] = e1[2] * e2[0] - e1[0] * e2[2];
+    n[2] = e1[0] * e2[1] - e1[1] * e2[0];
+    double nl = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    for (int j = 0; j < 3; ++j) {
+        double l = 0;
+        for (int k = 0; k < 3; ++k) l += (v[(j + 1) % 3][k] - v[j][k]) * (v[(j + 1) % 3][k] - v[j][k]);
+        len = std::max(len, std::sqrt(l));
+    }
+    for (double& x : n) x /= nl;
+    std::uniform_real_distribution<double> uni(-1, 1);
+    auto eye = [&](double height, double* o) {  // above the plane on the normal's side or below
+        for (int k = 0; k < 3; ++k) o[k] = centroid[k] + height * len * n[k] + 0.7 * len * uni(rng);
+    };
+    auto towards = [&](Category c, const double* o, const double* target, float tnear = 0, float tfar = INFINITY) {
+        double d[3];
+        for (int k = 0; k < 3; ++k) d[k] = target[k] - o[k];
+        addRay(&out, c, o, d, tnear, tfar);
+    };
+    double o[3];
+    for (double side : {1.5, -1.5}) {
+        eye(side, o);
+        for (int j = 0; j < 3; ++j) towards(kVertex, o, v[j]);
+        for (int j = 0; j < 3; ++j) {
+            double m[3], in[3], outp[3];
+            for (int k = 0; k < 3; ++k) {
+                const double a = v[j][k], b = v[(j + 1) % 3][k], c = v[(j + 2) % 3][k];
+                m[k] = static_cast<float>(0.5 * (a + b));  // the float midpoint
+                in[k] = m[k] + 1e-7 * (c - m[k]);
+                outp[k] = m[k] - 1e-7 * (c - m[k]);
+            }
+            towards(kEdge, o, m);
+            towards(kNearEdge, o, in);
+            towards(kNearEdge, o, outp);
+        }
+    }
+    // In the plane: along each edge (from beyond its start) and across the triangle.
+    for (int j = 0; j < 3; ++j) {
+        const double* a = v[j];
+        const double* b = v[(j + 1) % 3];
+        double start[3], d[3];
+        for (int k = 0; k < 3; ++k) {
+            d[k] = b[k] - a[k];
+            start[k] = a[k] - d[k];
+        }
+        addRay(&out, kInPlane, start, d);
+        for (int k = 0; k < 3; ++k) start[k] = centroid[k] - 2 * (v[j][k] - centroid[k]);
+        towards(kInPlane, start, centroid);
+    }
+    // Parallel to the plane, just above it and exactly in it.
+    for (double h : {1e-3, 1e-6, 0.0}) {
+        double s[3], d[3];
+        for (int k = 0; k < 3; ++k) {
+            s[k] = centroid[k] + h * len * n[k] - e1[k];
+            d[k] = e1[k];
+        }
+        addRay(&out, kParallel, s, d);
+    }
+    // The hit at the ends of the range: t computed by the C++ test itself.
+    eye(2.0, o);
+    {
+        gpu::PairRay probe;
+        for (int k = 0; k < 3; ++k) {
+            probe.origin[k] = static_cast<float>(o[k]);
+            probe.dir[k] = static_cast<float>(centroid[k] - o[k]);
+        }
+        RecordHit rh;
+        if (intersectRecord(f.records + uint64_t(slot) * f.record_floats, f.record_format == IVM_RECORD_IVM12,
+                            probe.origin, probe.dir, 0, INFINITY, &rh) == kRecordHit) {
+            double d[3];
+            for (int k = 0; k < 3; ++k) d[k] = probe.dir[k];
+            const float t = rh.t;
+            addRay(&out, kTightRange, o, d, 0, t);            // t == tfar: miss
+            addRay(&out, kTightRange, o, d, t, INFINITY);     // t == tnear: miss
+            addRay(&out, kTightRange, o, d, 0, nextUp(t));    // one ulp inside: hit
+            addRay(&out, kTightRange, o, d, nextDown(t), INFINITY);
+            addRay(&out, kTightRange, o, d, nextDown(t), nextUp(t));
+        }
+    }
+    // Starting on the triangle (t = 0 up to rounding), leaving and entering.
+    for (double s : {1.0, -1.0}) {
+        double d[3];
+        for (int k = 0; k < 3; ++k) d[k] = s * n[k] + 0.3 * e1[k] / len;
+        addRay(&out, kOnSurface, centroid, d);
+        addRay(&out, kOnSurface, v[1], d);
+    }
+    // Along the axes: two zero direction components.
+    for (int axis = 0; axis < 3; ++axis)
+        for (double s : {1.0, -1.0}) {
+            double d[3] = {0, 0, 0}, s0[3];
+            d[axis] = s;
+            for (int k = 0; k < 3; ++k) s0[k] = centroid[k] - 3 * len * d[k];
+            addRay(&out, kAxis, s0, d);
+            for (int k = 0; k < 3; ++k) s0[k] = v[0][k] - 3 * len * d[k];  // through a vertex
+            addRay(&out, kAxis, s0, d);
+        }
+    // From behind: the triangle is at negative t.
+    eye(1.5, o);
+    {
+        double d[3];
+        for (int k = 0; k < 3; ++k) d[k] = o[k] - centroid[k];
+        addRay(&out, kBehind, o, d);
+    }
+    // From far away: large t, large q'.o.
+    for (double far : {1e3, 1e6}) {
+        double s[3];
+        for (int k = 0; k < 3; ++k) s[k] = centroid[k] + far * len * (n[k] + 0.1 * uni(rng));
+        towards(kFar, s, centroid);
+        towards(kFar, s, v[2]);
+    }
+    // Denormal direction components: products below FLT_MIN, which Vulkan may flush to zero.
+    for (float tiny : {1e-39f, -1e-39f, 1e-44f}) {
+        eye(1.5, o);
+        double d[3];
+        for (int k = 0; k < 3; ++k) d[k] = centroid[k] - o[k];
+        d[1] = tiny;
+        addRay(&out, kDenormal, o, d);
+    }
+    return out;
+}
+
+// A single-cluster file (so that every ray is in every record's frame) of hard triangles: a sphere,
+// an axis-aligned cube, slivers, needles, large and tiny triangles, and degenerates.
+std::vector<test::Triangle> hardTriangles() {
+    const double c1[3] = {0.3, -0.2, 0.1}, c2[3] = {2.5, 0.5, -1.0};
+    std::vector<test::Triangle> tris = test::icosphere(1, c1, 1.0);
+    const auto cube = test::tessellatedCube(2, c2, 0.75);
+    tris.insert(tris.end(), cube.begin(), cube.end());
+    tris.push_back({0, 0, 0, 1, 0, 0, 0.5, 1e-4, 0});           // sliver
+    tris.push_back({0, 0, 1, 1e-3, 0, 1, 0.5e-3, 2.0, 1});      // needle
+    tris.push_back({-1e3, -1e3, 5, 1e3, -1e3, 5, 0, 1e3, 5.5});  // large
+    tris.push_back({1, 1, 1, 1 + 1e-3, 1, 1, 1, 1 + 1e-3, 1 + 1e-3});  // tiny
+    tris.push_back({0.1, 0.2, 0.3, 0.7, -0.4, 0.9, -0.5, 0.6, 0.15});  // generic, no axis alignment
+    test::insertDegenerates(&tris, 16);
+    return tris;
+}
+
+void pairsAgree(uint32_t record_format) {
+    IVM_NEED_VULKAN();
+    std::string why;
+    const gpu::Context& context = *sharedContext(&why);
+    BuildOptions opt;
+    opt.cluster_triangles = 1u << 20;  // one cluster
+    opt.record_format = record_format;
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(hardTriangles(), opt), &lf));
+    const ivm_file& f = lf.file;
+    ASSERT_EQ(f.cluster_count, 1u);
+    std::mt19937_64 rng(7);
+    std::vector<HardRay> rays;
+    for (uint32_t s = 0; s < f.triangle_count; ++s) {
+        if (f.triangle_flags[s] & IVM_TRI_DEGENERATE) continue;
+        auto r = hardRays(f, s, rng);
+        rays.insert(rays.end(), r.begin(), r.end());
+    }
+    std::vector<gpu::PairRay> pair_rays;
+    for (const HardRay& h : rays) pair_rays.push_back(h.ray);
+    const std::vector<float> records(f.records, f.records + uint64_t(f.triangle_count) * f.record_floats);
+    const auto gpu_results = gpu::intersectPairs(context, records, f.record_floats, pair_rays);
+
+    const bool ivm12 = record_format == IVM_RECORD_IVM12;
+    size_t mismatches[kCategories] = {}, pairs[kCategories] = {}, hits[kCategories] = {};
+    std::map<uint32_t, size_t> codes;
+    for (size_t r = 0; r < rays.size(); ++r)
+        for (uint32_t s = 0; s < f.triangle_count; ++s) {
+            const gpu::PairRay& pr = rays[r].ray;
+            RecordHit rh;
+            const uint32_t code = intersectRecord(f.records + uint64_t(s) * f.record_floats, ivm12, pr.origin, pr.dir,
+                                                  pr.tnear, pr.tfar, &rh);
+            const gpu::PairResult& g = gpu_results[r * f.triangle_count + s];
+            const Category c = rays[r].category;
+            ++pairs[c];
+            ++codes[code];
+            hits[c] += code == kRecordHit;
+            bool same = g.code == code;
+            if (same && code == kRecordHit)
+                same = std::memcmp(&g.t, &rh.t, 4) == 0 && std::memcmp(&g.b1, &rh.b1, 4) == 0 &&
+                       std::memcmp(&g.b2, &rh.b2, 4) == 0;
+            if (!same && mismatches[c]++ < 3)
+                std::printf("  mismatch (%s) ray %zu record %u: cpu code %u t %a b1 %a b2 %a | gpu code %u t %a b1 %a b2 %a\n",
+                            kCategoryNames[c], r, s, code, rh.t, rh.b1, rh.b2, g.code, g.t, g.b1, g.b2);
+        }
+    size_t total = 0, total_mismatches = 0;
+    for (int c = 0; c < kCategories; ++c) {
+        std::printf("[ pairs %s ] %-12s %8zu pairs, %6zu hits, %zu differ\n", ivm12 ? "ivm12" : "ivm9", kCategoryNames[c],
+                    pairs[c], hits[c], mismatches[c]);
+        total += pairs[c];
+        total_mismatches += mismatches[c];
+    }
+    std::printf("[ pairs %s ] %zu rays x %u records; codes:", ivm12 ? "ivm12" : "ivm9", rays.size(), f.triangle_count);
+    for (const auto& [code, n] : codes) std::printf(" %u:%zu", code, n);
+    std::printf("\n");
+    // Bit-identical everywhere: both sides do the same correctly rounded float32 operations in the
+    // same order (the division through float64, innocuous double rounding). The one exception
+    // Vulkan allows is a denormal result flushed to zero; none of these pairs produce a denormal b_k
+    // or t that decides the answer (see the denormal category, which is reported but held to the same 0).
+    EXPECT_EQ(total_mismatches, 0u);
+    // The test means something: every kind of answer occurs.
+    for (uint32_t code = kRecordHit; code <= kRecordOutside2; ++code) EXPECT_GT(codes[code], 0u) << "code " << code;
+    for (int c : {kVertex, kEdge, kNearEdge, kTightRange, kAxis, kFar, kDenormal}) EXPECT_GT(hits[c], 0u) << kCategoryNames[c];
+    EXPECT_GT(total, 100000u);
+}
+
+TEST(GpuRecordTest, Ivm12IsBitIdenticalToCpuOnHardCases) { pairsAgree(IVM_RECORD_IVM12); }
+TEST(GpuRecordTest, Ivm9IsBitIdenticalToCpuOnHardCases) { pairsAgree(IVM_RECORD_IVM9); }
+
+// ---- whole traversals, GPU tracer against CPU tracer ------------------------------------------------
+
+// Rays from a sphere of `spread` x radius around `center`: half of them at points on random
+// non-degenerate triangles (nearly all hit), half at random points of a box around the mesh.
+std::vector<Ray> testRays(const ivm_file& f, const double center[3], double radius, size_t count, uint32_t seed) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> uni(-1, 1), unit(0, 1);
+    std::vector<uint32_t> slots, clusters;
+    for (uint32_t c = 0; c < f.cluster_count; ++c)
+        for (uint32_t s = f.clusters[c].first_triangle; s < f.clusters[c].first_triangle + f.clusters[c].triangle_count; ++s)
+            if (!(f.triangle_flags[s] & IVM_TRI_DEGENERATE)) {
+                slots.push_back(s);
+                clusters.push_back(c);
+            }
+    std::vector<Ray> rays(count);
+    for (size_t i = 0; i < count; ++i) {
+        Ray& r = rays[i];
+        double o[3], l2;
+        do {
+            for (double& x : o) x = uni(rng);
+            l2 = o[0] * o[0] + o[1] * o[1] + o[2] * o[2];
+        } while (l2 > 1 || l2 < 1e-3);
+        double target[3];
+        if (i % 2 == 0 && !slots.empty()) {
+            const size_t j = std::min(slots.size() - 1, static_cast<size_t>(unit(rng) * slots.size()));
+            double p[3][3], a = unit(rng), b = unit(rng);
+            if (a + b > 1) {
+                a = 1 - a;
+                b = 1 - b;
+            }
+            for (int v = 0; v < 3; ++v) test::worldVertex(f, clusters[j], f.indices[3ull * slots[j] + v], p[v]);
+            for (int k = 0; k < 3; ++k) target[k] = (1 - a - b) * p[0][k] + a * p[1][k] + b * p[2][k];
+        } else {
+            for (int k = 0; k < 3; ++k) target[k] = center[k] + 1.3 * radius * uni(rng);
+        }
+        double dl = 0;
+        for (int k = 0; k < 3; ++k) {
+            r.origin[k] = center[k] + 3 * radius * o[k] / std::sqrt(l2);
+            r.dir[k] = target[k] - r.origin[k];
+            dl += r.dir[k] * r.dir[k];
+        }
+        for (double& x : r.dir) x /= std::sqrt(dl);
+    }
+    return rays;
+}
+
+struct Agreement {
+    size_t rays = 0, same = 0, hits = 0, ties = 0, bit_differences = 0, occlusion_differences = 0;
+    size_t different_triangle = 0;  // one hits, the other misses, or they hit different triangles
+    double fraction() const { return rays ? double(same) / rays : 0; }
+};
+
+// Same answer: both miss, or both hit the same triangle with the same t, u, v bits. A different
+// triangle at the same t is a tie (two triangles sharing the hit point, e.g. at an edge), which the
+// two traversal orders may break differently; it is counted, and it is not agreement.
+Agreement compareTracers(const Tracer& cpu, const gpu::VulkanTracer& gpu, const std::vector<Ray>& rays) {
+    Agreement a;
+    a.rays = rays.size();
+    std::vector<Hit> g(rays.size());
+    gpu.intersect(rays.data(), rays.size(), g.data());
+    std::vector<uint8_t> occ(rays.size());
+    gpu.occluded(rays.data(), rays.size(), occ.data());
+    for (size_t i = 0; i < rays.size(); ++i) {
+        const Hit c = cpu.intersect(rays[i]);
+        a.hits += c.valid();
+        a.occlusion_differences += (occ[i] != 0) != cpu.occluded(rays[i]);
+        if (!c.valid() && !g[i].valid()) {
+            ++a.same;
+            continue;
+        }
+        if (c.valid() && g[i].valid() && c.triangle == g[i].triangle) {
+            const bool bits = c.t == g[i].t && std::memcmp(&c.u, &g[i].u, 4) == 0 && std::memcmp(&c.v, &g[i].v, 4) == 0 &&
+                              c.source_triangle == g[i].source_triangle && c.cluster == g[i].cluster &&
+                              std::memcmp(c.normal, g[i].normal, sizeof c.normal) == 0;
+            if (bits)
+                ++a.same;
+            else
+                ++a.bit_differences;
+            continue;
+        }
+        if (c.valid() && g[i].valid() && c.t == g[i].t) ++a.ties;
+        if (++a.different_triangle <= 4)
+            std::printf("  differ: ray %zu cpu %s slot %u t %.9g u %.3g v %.3g | gpu %s slot %u t %.9g u %.3g v %.3g\n", i,
+                        c.valid() ? "hit" : "miss", c.triangle, c.t, c.u, c.v, g[i].valid() ? "hit" : "miss",
+                        g[i].triangle, g[i].t, g[i].u, g[i].v);
+        if (std::getenv("IVM_GPU_DEBUG")) {
+            const test::RefHit ref = test::referenceIntersect(cpu.file(), rays[i].origin, rays[i].dir, rays[i].tnear, rays[i].tfar);
+            double tt, tu, tv;
+            const bool on = g[i].valid() && test::referenceTriangle(cpu.file(), g[i].triangle, rays[i].origin, rays[i].dir, &tt, &tu, &tv);
+            std::printf("    float64 reference: %s slot %u t %.9g; on the gpu's triangle: %d t %.9g u %.3g v %.3g\n", ref.hit ? "hit" : "miss",
+                        ref.triangle, ref.t, on, tt, tu, tv);
+        }
+    }
+    return a;
+}
+
+void expectAgreement(const char* name, const Agreement& a) {
+    std::printf("[ %s ] %zu rays, %zu hits: %.4f%% identical, %zu ties, %zu bit differences, %zu occlusion differences\n",
+                name, a.rays, a.hits, 100.0 * a.fraction(), a.ties, a.bit_differences, a.occlusion_differences);
+    EXPECT_GE(a.fraction(), 0.9999);      // the bound; measured: 100% on every mesh here
+    EXPECT_EQ(a.bit_differences, 0u);     // same triangle: same operations, same bits
+    EXPECT_EQ(a.occlusion_differences, 0u);  // any hit is any hit, whatever the order
+    EXPECT_GT(a.hits, a.rays / 3);        // the test means something
+}
+
+void boundsOf(const Tracer& t, double c[3], double* radius) {
+    double lo[3], hi[3];
+    ASSERT_TRUE(t.worldBounds(lo, hi));
+    *radius = 0;
+    for (int k = 0; k < 3; ++k) {
+        c[k] = 0.5 * (lo[k] + hi[k]);
+        *radius += (hi[k] - lo[k]) * (hi[k] - lo[k]);
+    }
+    *radius = 0.5 * std::sqrt(*radius);
+}
+
+void generatedMeshAgrees(const char* name, std::vector<test::Triangle> tris, const BuildOptions& opt, size_t ray_count) {
+    IVM_NEED_VULKAN();
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(tris, opt), &lf));
+    const Tracer cpu(lf.file);
+    const gpu::VulkanTracer gpu(lf.file);
+    double c[3], radius;
+    boundsOf(cpu, c, &radius);
+    expectAgreement(name, compareTracers(cpu, gpu, testRays(lf.file, c, radius, ray_count, 11)));
+}
+
+const double kZero[3] = {0, 0, 0};
+
+TEST(GpuTracer, SphereAgreesWithCpu) {
+    generatedMeshAgrees("sphere ivm12", test::icosphere(4, kZero, 1.0), BuildOptions(), 20000);
+}
+
+TEST(GpuTracer, Ivm9CubeWithDegeneratesAgreesWithCpu) {
+    const double c[3] = {0.2, -0.3, 0.4};
+    auto tris = test::tessellatedCube(12, c, 1.0);
+    test::insertDegenerates(&tris, 7);
+    BuildOptions opt;
+    opt.record_format = IVM_RECORD_IVM9;
+    opt.cluster_triangles = 50;
+    generatedMeshAgrees("cube+degenerates ivm9", tris, opt, 20000);
+}
+
+TEST(GpuTracer, FarFromOriginAgreesWithCpu) {
+    BuildOptions opt;
+    opt.translation[0] = 1.2e5;
+    opt.translation[1] = -6.5e5;
+    opt.translation[2] = 9.9e5;
+    const double far[3] = {1e6, 1e6, -1e6};  // and cluster origins at 1e6 in the mesh frame
+    generatedMeshAgrees("far sphere ivm12", test::icosphere(3, far, 2.0), opt, 20000);
+}
+
+TEST(GpuTracer, EmptyBatchesAndInvalidRays) {
+    IVM_NEED_VULKAN();
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(test::icosphere(1, kZero, 1.0), BuildOptions()), &lf));
+    const gpu::VulkanTracer gpu(lf.file);
+    gpu.intersect(nullptr, 0, nullptr);
+    std::vector<Ray> rays(5);
+    for (Ray& r : rays) {
+        r.origin[2] = 3;
+        r.dir[2] = -1;  // would hit the sphere at t = 2
+    }
+    rays[0].origin[0] = NAN;
+    rays[1].dir[1] = INFINITY;
+    rays[2].tnear = 5;
+    rays[2].tfar = 1;
+    rays[3].tfar = NAN;
+    std::vector<Hit> hits(rays.size());
+    gpu.intersect(rays.data(), rays.size(), hits.data());
+    for (int i = 0; i < 4; ++i) EXPECT_FALSE(hits[i].valid()) << i;
+    ASSERT_TRUE(hits[4].valid());
+    EXPECT_NEAR(hits[4].t, 2.0, 0.02);  // the icosphere's faces lie a little inside the unit sphere
+}
+
+// The converted bunny (69 451 triangles), when the shared meshes are here.
+TEST(GpuTracer, BunnyAgreesWithCpu) {
+    IVM_NEED_VULKAN();
+    const std::string path = std::string(IVM_SHARED_MESHES_DIR) + "/scan/bun_zipper.ply";
+    if (!std::ifstream(path)) GTEST_SKIP() << "no " << path;
+    SourceMesh source;
+    std::string error;
+    ASSERT_TRUE(importMesh(path, &source, &error)) << error;
+    PreparedMesh prepared;
+    ConvertStats stats;
+    ASSERT_TRUE(prepareMesh(source, ConvertSettings(), &prepared, &stats, &error)) << error;
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(prepared, &lf));
+    const Tracer cpu(lf.file);
+    const gpu::VulkanTracer gpu(lf.file);
+    double c[3], radius;
+    boundsOf(cpu, c, &radius);
+    expectAgreement("bunny ivm12", compareTracers(cpu, gpu, testRays(lf.file, c, radius, 20000, 5)));
+}
+
+// ---- pictures ---------------------------------------------------------------------------------------
+
+TEST(GpuRender, PictureMatchesCpu) {
+    IVM_NEED_VULKAN();
+    auto tris = test::icosphere(3, kZero, 1.0);
+    const double c[3] = {1.1, 0.2, -0.5};
+    const auto cube = test::tessellatedCube(6, c, 0.6);
+    tris.insert(tris.end(), cube.begin(), cube.end());
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(tris, BuildOptions()), &lf));
+    const Tracer cpu(lf.file);
+    const gpu::VulkanTracer gpu(lf.file);
+    RenderSettings s;
+    s.width = 160;
+    s.height = 120;
+    const Camera camera = defaultCamera(cpu, s.width, s.height);
+    for (Shading shading : {Shading::kHeadlight, Shading::kNormals}) {
+        s.shading = shading;
+        const Image a = render(cpu, camera, s), b = gpu::renderVulkan(gpu, camera, s);
+        ASSERT_EQ(a.rgb.size(), b.rgb.size());
+        size_t differ = 0, background = 0;
+        for (size_t i = 0; i < size_t(s.width) * s.height; ++i) {
+            differ += std::memcmp(&a.rgb[3 * i], &b.rgb[3 * i], 3) != 0;
+            background += std::memcmp(&a.rgb[3 * i], kBackground, 3) == 0;
+        }
+        std::printf("[ render ] %ux%u: %zu pixels differ, %zu background\n", s.width, s.height, differ, background);
+        // A pixel can differ only where its ray's closest hit does (same rays, same shading code):
+        // at most 0.01% of rays by the tracer bound, so at most 1 of these 19 200 pixels. Measured: 0.
+        EXPECT_LE(differ, 1u);
+        EXPECT_GT(background, 1000u);                               // the mesh is framed,
+        EXPECT_LT(background, size_t(s.width) * s.height - 1000u);  // not filling the picture
+    }
+}
+
+// ---- the command --------------------------------------------------------------------------------------
+
+TEST(GpuCommand, RenderBackendVulkanWritesTheCpuPicture) {
+    IVM_NEED_VULKAN();
+    test::TempDir dir("gpu_render");
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(test::icosphere(2, kZero, 1.0), BuildOptions()), &lf));
+    const std::string input = dir.write("sphere.ivm", std::string(lf.bytes.begin(), lf.bytes.end()));
+    const std::string cpu_png = (dir.path() / "cpu.png").string(), gpu_png = (dir.path() / "gpu.png").string();
+    const auto a = test::runCommand({test::ivmBinary(), "render", input, "-o", cpu_png, "--width", "64", "--height", "48"});
+    ASSERT_EQ(a.exit_code, 0) << a.err;
+    const auto b = test::runCommand({test::ivmBinary(), "render", input, "-o", gpu_png, "--width", "64", "--height", "48",
+                                     "--backend", "vulkan", "--stats"});
+    ASSERT_EQ(b.exit_code, 0) << b.err;
+    EXPECT_NE(b.err.find("vulkan on "), std::string::npos) << b.err;
+    std::ifstream fa(cpu_png, std::ios::binary), fb(gpu_png, std::ios::binary);
+    const std::string pa((std::istreambuf_iterator<char>(fa)), {}), pb((std::istreambuf_iterator<char>(fb)), {});
+    EXPECT_GT(pa.size(), 100u);
+    EXPECT_EQ(pa, pb);  // measured identical on this sphere (no ties among its 3072 rays)
+}
+
+// Without any Vulkan driver (VK_ICD_FILENAMES names a file that does not exist) the command says so
+// and exits 3, writing nothing. Runs without a device too: this is the path for machines with none.
+TEST(GpuCommand, NoVulkanDeviceIsExitCodeThree) {
+    test::TempDir dir("gpu_nodevice");
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(test::icosphere(1, kZero, 1.0), BuildOptions()), &lf));
+    const std::string input = dir.write("sphere.ivm", std::string(lf.bytes.begin(), lf.bytes.end()));
+    const std::string out = (dir.path() / "out.png").string();
+    const std::string missing = (dir.path() / "no_such_icd.json").string();
+    const auto r = test::runCommand({"/usr/bin/env", "VK_ICD_FILENAMES=" + missing, "VK_DRIVER_FILES=" + missing,
+                                     test::ivmBinary(), "render", input, "-o", out, "--backend", "vulkan"});
+    EXPECT_EQ(r.exit_code, 3) << r.err;
+    EXPECT_NE(r.err.find("the vulkan backend is unavailable"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("--backend cpu"), std::string::npos) << r.err;
+    EXPECT_FALSE(std::filesystem::exists(out));
+}
+
+}  // namespace
+}  // namespace ivm
+
+#else  // no Vulkan backend in this build
+
+TEST(GpuTracer, NotBuilt) { GTEST_SKIP() << "built without the Vulkan backend (needs glslc and libvulkan-dev)"; }
+
+#endif
