@@ -5,7 +5,7 @@
 namespace ivm::gpu {
 
 Image renderVulkan(const VulkanTracer& tracer, const Camera& camera, const RenderSettings& s, RenderStats* stats,
-                   BatchStats* batch) {
+                   BatchTiming* batch) {
     Image img;
     img.width = s.width;
     img.height = s.height;
@@ -15,7 +15,7 @@ Image renderVulkan(const VulkanTracer& tracer, const Camera& camera, const Rende
     for (uint32_t y = 0; y < s.height; ++y)
         for (uint32_t x = 0; x < s.width; ++x) rays[size_t(y) * s.width + x] = primaryRay(camera, s.width, s.height, x, y);
     std::vector<Hit> hits(n);
-    BatchStats b;
+    BatchTiming b;
     tracer.intersect(rays.data(), n, hits.data(), &b);
     uint64_t hit_count = 0;
     for (size_t i = 0; i < n; ++i) {

@@ -9,6 +9,6 @@ namespace ivm::gpu {
 
 // stats->seconds is the wall time of the whole batch (ray setup, uploads, kernel, readback).
 Image renderVulkan(const VulkanTracer& tracer, const Camera& camera, const RenderSettings& settings,
-                   RenderStats* stats = nullptr, BatchStats* batch = nullptr);
+                   RenderStats* stats = nullptr, BatchTiming* batch = nullptr);
 
 }  // namespace ivm::gpu

@@ -62,13 +62,13 @@ uint32_t VulkanTracer::clusterOf(uint32_t slot) const {
     return lo;
 }
 
-void VulkanTracer::trace(const Ray* rays, size_t count, bool any_hit, std::vector<Raw>* raw, BatchStats* stats) const {
+void VulkanTracer::trace(const Ray* rays, size_t count, bool any_hit, std::vector<Raw>* raw, BatchTiming* stats) const {
     const auto start = std::chrono::steady_clock::now();
     raw->resize(count);
     double kernel_seconds = 0;
     const size_t batch = std::min(count, kRaysPerBatch);
     if (count == 0) {
-        if (stats) *stats = BatchStats();
+        if (stats) *stats = BatchTiming();
         return;
     }
     auto ray_buffer = context_->createBuffer(batch * sizeof(GpuRay));
@@ -103,7 +103,7 @@ void VulkanTracer::trace(const Ray* rays, size_t count, bool any_hit, std::vecto
     }
 }
 
-void VulkanTracer::intersect(const Ray* rays, size_t count, Hit* hits, BatchStats* stats) const {
+void VulkanTracer::intersect(const Ray* rays, size_t count, Hit* hits, BatchTiming* stats) const {
     static_assert(kRaysPerBatch / kGroupSize <= 65535, "a batch fits the minimum maxComputeWorkGroupCount");
     std::vector<Raw> raw;
     trace(rays, count, false, &raw, stats);
@@ -122,7 +122,7 @@ void VulkanTracer::intersect(const Ray* rays, size_t count, Hit* hits, BatchStat
     }
 }
 
-void VulkanTracer::occluded(const Ray* rays, size_t count, uint8_t* occluded, BatchStats* stats) const {
+void VulkanTracer::occluded(const Ray* rays, size_t count, uint8_t* occluded, BatchTiming* stats) const {
     std::vector<Raw> raw;
     trace(rays, count, true, &raw, stats);
     for (size_t i = 0; i < count; ++i) occluded[i] = raw[i].slot != kNoSlot;

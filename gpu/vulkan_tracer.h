@@ -16,7 +16,7 @@
 
 namespace ivm::gpu {
 
-struct BatchStats {
+struct BatchTiming {
     double kernel_seconds = 0;  // device time of the trace kernels (timestamps); < 0 when unknown
     double total_seconds = 0;   // wall time of the batch: ray setup, uploads, kernels, readback, hits
 };
@@ -29,9 +29,9 @@ public:
 
     // One Hit per ray, as Tracer::intersect gives it (same t, u, v, slot, source triangle, cluster,
     // normal), up to ties between triangles at the same t, which may resolve differently.
-    void intersect(const Ray* rays, size_t count, Hit* hits, BatchStats* stats = nullptr) const;
+    void intersect(const Ray* rays, size_t count, Hit* hits, BatchTiming* stats = nullptr) const;
     // 1 per ray that has any hit with tnear < t < tfar, as Tracer::occluded.
-    void occluded(const Ray* rays, size_t count, uint8_t* occluded, BatchStats* stats = nullptr) const;
+    void occluded(const Ray* rays, size_t count, uint8_t* occluded, BatchTiming* stats = nullptr) const;
 
     const DeviceInfo& device() const { return context_->device(); }
 
@@ -40,7 +40,7 @@ private:
         float t, u, v;
         uint32_t slot;
     };
-    void trace(const Ray* rays, size_t count, bool any_hit, std::vector<Raw>* raw, BatchStats* stats) const;
+    void trace(const Ray* rays, size_t count, bool any_hit, std::vector<Raw>* raw, BatchTiming* stats) const;
     uint32_t clusterOf(uint32_t slot) const;
 
     ivm_file file_;

@@ -25,6 +25,7 @@
 #include "record_intersect.h"
 #include "record_pairs.h"
 #include "render.h"
+#include "support/ray_records.h"
 #include "support/run_command.h"
 #include "support/temp_dir.h"
 #include "support/tracer_meshes.h"
@@ -573,6 +574,48 @@ TEST(GpuCommand, RenderBackendVulkanWritesTheCpuPicture) {
     EXPECT_EQ(pa, pb);  // measured identical on this sphere (no ties among its 3072 rays)
 }
 
+// `ivm trace --backend vulkan` writes the CPU backend's HITS bytes, closest and any hit, with a few
+// invalid rays among them, far from the origin.
+TEST(GpuCommand, TraceBackendVulkanWritesTheCpuHits) {
+    IVM_NEED_VULKAN();
+    test::TempDir dir("gpu_trace");
+    const double center[3] = {0.1, 0.2, -0.3}, translation[3] = {-3.0e5, 2.5e4, 7.0e5};
+    BuildOptions opt;
+    double world[3];
+    for (int k = 0; k < 3; ++k) {
+        opt.translation[k] = translation[k];
+        world[k] = translation[k] + center[k];
+    }
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(test::icosphere(3, center, 1.0), opt), &lf));
+    const std::string input = dir.write("sphere.ivm", std::string(lf.bytes.begin(), lf.bytes.end()));
+    std::vector<RayRecord> rays = test::randomRayRecords(world, 1.0, 6000, 3);
+    rays[10].origin[0] = NAN;
+    rays[11].dir[2] = INFINITY;
+    rays[12].tmax = NAN;
+    const std::string rays_path =
+        dir.write("rays.bin", std::string(reinterpret_cast<const char*>(rays.data()), rays.size() * sizeof(RayRecord)));
+    for (const char* query : {"closest", "occlusion"}) {
+        std::string bytes[2];
+        for (int b = 0; b < 2; ++b) {
+            const std::string backend = b ? "vulkan" : "cpu";
+            const std::string hits = (dir.path() / (backend + "_" + query + ".bin")).string();
+            std::vector<std::string> args = {test::ivmBinary(), "trace", input, "--rays", rays_path, "--hits", hits,
+                                             "--backend", backend, "--json"};
+            if (std::string(query) == "occlusion") args.push_back("--occlusion");
+            const auto r = test::runCommand(args);
+            ASSERT_EQ(r.exit_code, 0) << r.err;
+            EXPECT_NE(r.out.find("\"backend\":\"" + backend + "\""), std::string::npos) << r.out;
+            EXPECT_NE(r.out.find("\"invalid_rays\":3"), std::string::npos) << r.out;
+            std::ifstream in(hits, std::ios::binary);
+            bytes[b].assign(std::istreambuf_iterator<char>(in), {});
+        }
+        ASSERT_EQ(bytes[0].size(), rays.size() * sizeof(HitRecord));
+        // Measured identical for these rays (no ties); the tracer bound would allow 0 of 6000 anyway.
+        EXPECT_EQ(bytes[0], bytes[1]) << query;
+    }
+}
+
 // Without any Vulkan driver (VK_ICD_FILENAMES names a file that does not exist) the command says so
 // and exits 3, writing nothing. Runs without a device too: this is the path for machines with none.
 TEST(GpuCommand, NoVulkanDeviceIsExitCodeThree) {
@@ -582,12 +625,29 @@ TEST(GpuCommand, NoVulkanDeviceIsExitCodeThree) {
     const std::string input = dir.write("sphere.ivm", std::string(lf.bytes.begin(), lf.bytes.end()));
     const std::string out = (dir.path() / "out.png").string();
     const std::string missing = (dir.path() / "no_such_icd.json").string();
-    const auto r = test::runCommand({"/usr/bin/env", "VK_ICD_FILENAMES=" + missing, "VK_DRIVER_FILES=" + missing,
-                                     test::ivmBinary(), "render", input, "-o", out, "--backend", "vulkan"});
+    const std::vector<std::string> no_driver = {"/usr/bin/env", "VK_ICD_FILENAMES=" + missing, "VK_DRIVER_FILES=" + missing,
+                                                test::ivmBinary()};
+    auto with = [&](std::vector<std::string> args) {
+        args.insert(args.begin(), no_driver.begin(), no_driver.end());
+        return args;
+    };
+    const auto r = test::runCommand(with({"render", input, "-o", out, "--backend", "vulkan"}));
     EXPECT_EQ(r.exit_code, 3) << r.err;
     EXPECT_NE(r.err.find("the vulkan backend is unavailable"), std::string::npos) << r.err;
     EXPECT_NE(r.err.find("--backend cpu"), std::string::npos) << r.err;
     EXPECT_FALSE(std::filesystem::exists(out));
+
+    const std::vector<RayRecord> rays = test::randomRayRecords(kZero, 1.0, 10, 1);
+    const std::string rays_path =
+        dir.write("rays.bin", std::string(reinterpret_cast<const char*>(rays.data()), rays.size() * sizeof(RayRecord)));
+    const std::string hits = (dir.path() / "hits.bin").string();
+    const auto t = test::runCommand(with({"trace", input, "--rays", rays_path, "--hits", hits, "--backend", "vulkan"}));
+    EXPECT_EQ(t.exit_code, 3) << t.err;
+    EXPECT_NE(t.err.find("the vulkan backend is unavailable"), std::string::npos) << t.err;
+    EXPECT_FALSE(std::filesystem::exists(hits));
+    // The CPU backend is unaffected by the missing driver.
+    const auto c = test::runCommand(with({"trace", input, "--rays", rays_path, "--hits", hits}));
+    EXPECT_EQ(c.exit_code, 0) << c.err;
 }
 
 }  // namespace

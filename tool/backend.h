@@ -5,11 +5,13 @@
 #include <memory>
 #include <string>
 
+#include "batch.h"
 #include "diagnostics.h"
 #include "exit_codes.h"
 #include "ivm.h"
 
 #ifdef IVM_HAVE_VULKAN
+#include "vulkan_backend.h"
 #include "vulkan_tracer.h"
 #endif
 
@@ -49,6 +51,31 @@ inline bool openVulkanTracer(const ivm_file& file, const std::string& path, Vulk
                 "use --backend cpu");
     *exit_code = kExitUnavailable;
     return false;
+#endif
+}
+
+// The RayQueryBackend named `backend` ("cpu" or "vulkan") for `file`; on failure as openVulkanTracer.
+inline bool makeRayQueryBackend(const std::string& backend, const ivm_file& file, const BackendOptions& options,
+                                const std::string& path, std::unique_ptr<RayQueryBackend>* out, int* exit_code) {
+    if (backend != "vulkan") {
+        *out = makeCpuBackend(file, options);
+        return true;
+    }
+#ifdef IVM_HAVE_VULKAN
+    try {
+        *out = gpu::makeVulkanBackend(file, options);
+        return true;
+    } catch (const gpu::GpuUnavailable& e) {
+        reportError("", "the vulkan backend is unavailable", e.what(), "use --backend cpu");
+        *exit_code = kExitUnavailable;
+    } catch (const gpu::GpuError& e) {
+        reportError(path, "the vulkan backend failed", e.what());
+        *exit_code = kExitFailed;
+    }
+    return false;
+#else
+    VulkanTracerPtr unused;
+    return openVulkanTracer(file, path, &unused, exit_code);
 #endif
 }
 

@@ -8,9 +8,11 @@
 #include <cstring>
 #include <filesystem>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "backend.h"
 #include "batch.h"
 #include "commands.h"
 #include "diagnostics.h"
@@ -72,17 +74,25 @@ int run(const TraceOptions& o) {
     }
     BackendOptions backend_options;
     backend_options.threads = o.threads;
-    std::unique_ptr<RayQueryBackend> backend = makeCpuBackend(opened.file, backend_options);
+    std::unique_ptr<RayQueryBackend> backend;
+    int backend_exit = kExitOk;
+    if (!makeRayQueryBackend(o.backend, opened.file, backend_options, o.input, &backend, &backend_exit))
+        return backend_exit;
     const double load_s = secondsSince(load_start);
 
     std::vector<uint8_t> out(count * sizeof(HitRecord));
     auto* hits = reinterpret_cast<HitRecord*>(out.data());
     BatchStats stats;
     const auto trace_start = std::chrono::steady_clock::now();
-    if (o.occlusion)
-        backend->occluded(rays, count, hits, &stats);
-    else
-        backend->intersect(rays, count, hits, &stats);
+    try {
+        if (o.occlusion)
+            backend->occluded(rays, count, hits, &stats);
+        else
+            backend->intersect(rays, count, hits, &stats);
+    } catch (const std::runtime_error& e) {  // a GPU backend's device failing mid-way
+        reportError(o.input, std::string("the ") + backend->name() + " backend failed", e.what());
+        return kExitFailed;
+    }
     const double trace_s = secondsSince(trace_start);
 
     const auto write_start = std::chrono::steady_clock::now();
@@ -120,7 +130,7 @@ int run(const TraceOptions& o) {
 
 CLI::App* addTraceCommand(CLI::App& app, int* exit_code) {
     CLI::App* cmd = app.add_subcommand(
-        "trace", "Trace a file of rays against an .ivm file with the reference CPU tracer and write one hit record per ray.");
+        "trace", "Trace a file of rays against an .ivm file (CPU or Vulkan tracer) and write one hit record per ray.");
     cmd->footer(
         "Example: ivm trace bunny.ivm --rays rays.bin --hits hits.bin --json\n"
         "RAYS: records of 8 float32 little-endian values, ox oy oz dx dy dz tmin tmax (32 bytes), in the\n"
@@ -142,8 +152,7 @@ CLI::App* addTraceCommand(CLI::App& app, int* exit_code) {
     cmd->add_option("--rays", o->rays, "The ray records to read (required)")->required();
     cmd->add_option("--hits", o->hits, "The hit records to write (required)")->required();
     cmd->add_option("--threads", o->threads, "Tracing threads; 0: all cores; the output is the same for any (default: 0)");
-    cmd->add_option("--backend", o->backend, "Which tracer answers the queries: cpu (default: cpu)")
-        ->check(CLI::IsMember({"cpu"}));
+    cmd->add_option("--backend", o->backend, kBackendHelp)->check(CLI::IsMember({"cpu", "vulkan"}));
     cmd->add_flag("--occlusion", o->occlusion, "Any-hit (shadow) queries instead of closest hits (default: off)");
     cmd->add_flag("--json", o->json, "Print one JSON line with counts and timings on stdout (default: off)");
     cmd->add_flag("--force", o->force, "Overwrite an existing HITS file (default: off)");

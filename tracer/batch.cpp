@@ -87,6 +87,8 @@ HitRecord toHitRecord(const Hit& hit) {
     return {static_cast<float>(hit.t), hit.u, hit.v, hit.source_triangle};
 }
 
+HitRecord toOcclusionRecord(bool occluded) { return {occluded ? -kInf : kInf, 0, 0, kNoHit}; }
+
 void intersectBatch(const Tracer& tracer, const RayRecord* rays, size_t count, HitRecord* hits,
                     const BatchSettings& settings, BatchStats* stats) {
     forEachRay(rays, count, settings, stats, [&](size_t i) {
@@ -100,7 +102,7 @@ void occludedBatch(const Tracer& tracer, const RayRecord* rays, size_t count, Hi
                    const BatchSettings& settings, BatchStats* stats) {
     forEachRay(rays, count, settings, stats, [&](size_t i) {
         const bool occluded = tracer.occluded(toRay(rays[i]));
-        hits[i] = {occluded ? -kInf : kInf, 0, 0, kNoHit};
+        hits[i] = toOcclusionRecord(occluded);
         return occluded;
     });
 }

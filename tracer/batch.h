@@ -66,6 +66,8 @@ void occludedBatch(const Tracer& tracer, const RayRecord* rays, size_t count, Hi
 
 // The record of one closest-hit result (what intersectBatch writes for a ray).
 HitRecord toHitRecord(const Hit& hit);
+// The record of one any-hit result (what occludedBatch writes for a ray).
+HitRecord toOcclusionRecord(bool occluded);
 
 // Something that answers batches of ray queries over one validated file.
 class RayQueryBackend {
