@@ -27,3 +27,20 @@ target_compile_definitions(bench_convert PRIVATE
   IVM_BENCH_DEFAULT_MESH="${PROJECT_SOURCE_DIR}/../shared/meshes/scan/dragon_vrip.ply")
 # -Wno-maybe-uninitialized: OpenMesh 9's Property.hh trips GCC 12's false positive when inlined here.
 target_compile_options(bench_convert PRIVATE -Wall -Wextra -Wno-maybe-uninitialized)
+
+# The reference tracer against Embree 3 in the same process (docs/BENCHMARKS.md, "Tracer vs Embree").
+# Built only where Embree 3 is installed (libembree-dev). A smoke run on a tiny generated terrain is a
+# CTest test, so that the program cannot rot; the real runs are never part of the test suite.
+find_package(embree 3 QUIET)
+if(embree_FOUND)
+  add_executable(bench_embree bench_embree.cpp)
+  add_dependencies(bench_embree bench_convert_commit)
+  target_include_directories(bench_embree PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
+  target_link_libraries(bench_embree PRIVATE ivm_tracer ivm_core embree TBB::tbb nlohmann_json::nlohmann_json)
+  target_compile_definitions(bench_embree PRIVATE IVM_SHARED_MESHES_DIR="${PROJECT_SOURCE_DIR}/../shared/meshes")
+  target_compile_options(bench_embree PRIVATE -Wall -Wextra)
+  if(IVM_BUILD_TESTS)
+    add_test(NAME bench_embree_smoke COMMAND bench_embree --smoke)
+    set_tests_properties(bench_embree_smoke PROPERTIES TIMEOUT 60 LABELS bench)
+  endif()
+endif()
