@@ -3,7 +3,7 @@
  *
  * This header is the one place where the bytes of an .ivm file are declared. The converter's writer,
  * this loader, the CPU tracer and the GLSL compute kernels all include it; format/SPEC.md is the
- * normative prose for the same layout and refers back here. Format version 1.0.
+ * normative prose for the same layout and refers back here. Format version 1.1.
  *
  * USING IT
  *   In exactly one C or C++ translation unit:
@@ -41,7 +41,7 @@
 /* ============================================================================================= */
 
 #define IVM_FORMAT_VERSION_MAJOR 1u
-#define IVM_FORMAT_VERSION_MINOR 0u
+#define IVM_FORMAT_VERSION_MINOR 1u
 
 #define IVM_HEADER_SIZE 64u        /* bytes; the section table follows at this offset */
 #define IVM_SECTION_ENTRY_SIZE 48u /* bytes per section table entry */
@@ -60,7 +60,7 @@
 #define IVM_SECTION_VNRM 0x4D524E56u /* "VNRM" vertex normals, 3 x float32 (optional)           */
 #define IVM_SECTION_VUV0 0x30565556u /* "VUV0" texture coordinates, 2 x float32 (optional)      */
 #define IVM_SECTION_TERR 0x52524554u /* "TERR" per-triangle error bound estimate, float32        */
-#define IVM_SECTION_BVHN 0x4E485642u /* "BVHN" acceleration structure nodes (reserved for 1.x)   */
+#define IVM_SECTION_BVHN 0x4E485642u /* "BVHN" acceleration structure: 8-wide two-level BVH (1.1) */
 #define IVM_SECTION_META 0x4154454Du /* "META" UTF-8 JSON metadata (optional)                    */
 
 /* Section entry flags. */
@@ -95,6 +95,51 @@
 #define IVM_CLUS_VERTEX_COUNT_OFFSET 36u   /* uint32 */
 #define IVM_CLUS_BOUNDS_MIN_OFFSET 40u     /* 3 x float32 */
 #define IVM_CLUS_BOUNDS_MAX_OFFSET 52u     /* 3 x float32 */
+
+/* BVHN: the acceleration structure (format/SPEC.md section 6.9). Element 0 of the section is the
+ * header (ivm_bvh_header); elements 1 .. count-1 are 8-wide nodes (ivm_bvh_node). A node index is an
+ * element index, so 0 is never a node and the top-level root is element 1. Top-level nodes come first
+ * (1 .. top_node_count), then one bottom-level tree per cluster reference, each in breadth-first order.
+ * Child slot i of a node: box = (bounds_lo[k][i], bounds_hi[k][i]) for axis k; link = child[i];
+ * kind from meta[i]:
+ *   child == IVM_BVH_EMPTY                  empty slot (meta 0, box all zero bits); empty slots
+ *                                           come after every used slot
+ *   meta == IVM_BVH_META_INNER (0)          inner: child is a node of the same level
+ *   meta &  IVM_BVH_META_CLUSTER (top only) cluster reference: cluster = meta & IVM_BVH_META_INDEX_MASK,
+ *                                           child = root node of that cluster's bottom-level tree
+ *   1 <= meta <= IVM_BVH_MAX_LEAF_TRIANGLES (bottom only) leaf: meta triangles, file slots
+ *                                           child .. child + meta - 1, contiguous IVMR records
+ * Top-level boxes are float32 in the mesh frame (world - ORIG translation); bottom-level boxes are
+ * float32 in their cluster's local frame (the frame of VPOS). */
+#define IVM_BVH_FORMAT_WIDE8 1u           /* the section's format field */
+#define IVM_BVH_STRIDE 256u                /* bytes per element: header and nodes alike */
+#define IVM_BVH_WIDTH 8u                   /* child slots per node */
+#define IVM_BVH_EMPTY 0xFFFFFFFFu          /* child link of an empty slot */
+#define IVM_BVH_META_INNER 0u              /* meta of an inner child (and of an empty slot) */
+#define IVM_BVH_META_CLUSTER 0x80000000u   /* meta bit of a cluster reference (top level) */
+#define IVM_BVH_META_INDEX_MASK 0x7FFFFFFFu
+#define IVM_BVH_MAX_LEAF_TRIANGLES 16u     /* largest leaf the format allows */
+#define IVM_BVH_MAX_DEPTH 64u              /* most levels of the top tree, and of each bottom tree */
+
+/* ivm_bvh_node field offsets in bytes; each array has IVM_BVH_WIDTH entries, one per slot. */
+#define IVM_BVH_NODE_LO_X_OFFSET 0u        /* float32[8] */
+#define IVM_BVH_NODE_LO_Y_OFFSET 32u       /* float32[8] */
+#define IVM_BVH_NODE_LO_Z_OFFSET 64u       /* float32[8] */
+#define IVM_BVH_NODE_HI_X_OFFSET 96u       /* float32[8] */
+#define IVM_BVH_NODE_HI_Y_OFFSET 128u      /* float32[8] */
+#define IVM_BVH_NODE_HI_Z_OFFSET 160u      /* float32[8] */
+#define IVM_BVH_NODE_CHILD_OFFSET 192u     /* uint32[8] */
+#define IVM_BVH_NODE_META_OFFSET 224u      /* uint32[8] */
+
+/* ivm_bvh_header field offsets in bytes (element 0 of BVHN). */
+#define IVM_BVH_HEADER_WIDTH_OFFSET 0u              /* uint32: IVM_BVH_WIDTH */
+#define IVM_BVH_HEADER_TOP_NODE_COUNT_OFFSET 4u     /* uint32: top-level nodes, elements 1 .. n */
+#define IVM_BVH_HEADER_CLUSTER_REFS_OFFSET 8u       /* uint32: cluster references = bottom trees */
+#define IVM_BVH_HEADER_MAX_LEAF_OFFSET 12u          /* uint32: largest leaf, in triangles */
+#define IVM_BVH_HEADER_TOP_DEPTH_OFFSET 16u         /* uint32: levels of the top tree */
+#define IVM_BVH_HEADER_BOTTOM_DEPTH_OFFSET 20u      /* uint32: levels of the deepest bottom tree */
+#define IVM_BVH_HEADER_BOUNDS_LO_OFFSET 32u         /* float32[3]: mesh frame box of everything */
+#define IVM_BVH_HEADER_BOUNDS_HI_OFFSET 44u         /* float32[3] */
 
 /* Origin modes (ivm_frame.origin_mode). */
 #define IVM_ORIGIN_LOCAL 0u  /* each cluster has an origin of its own (the default) */
@@ -182,6 +227,29 @@ typedef struct ivm_record12 {
     float r[3][4]; /* r[k] = (row k of M^-1, q'_k): q' rounded once from the exact inverse */
 } ivm_record12;    /* total: 48 bytes */
 
+/* BVHN element 0, 256 bytes. */
+typedef struct ivm_bvh_header {
+    uint32_t width;              /*  0: IVM_BVH_WIDTH                                            */
+    uint32_t top_node_count;     /*  4: top-level nodes are elements 1 .. top_node_count; 0: empty  */
+    uint32_t cluster_refs;       /*  8: cluster references in the top level = bottom-level trees */
+    uint32_t max_leaf_triangles; /* 12: largest leaf (1 .. IVM_BVH_MAX_LEAF_TRIANGLES), 0 if empty */
+    uint32_t top_depth;          /* 16: levels of the top tree (1 for a lone root), 0 if empty   */
+    uint32_t bottom_depth;       /* 20: levels of the deepest bottom tree                        */
+    uint32_t reserved0[2];       /* 24: 0                                                         */
+    float bounds_lo[3];          /* 32: mesh-frame box holding every top-level root slot box     */
+    float bounds_hi[3];          /* 44                                                            */
+    uint32_t reserved1[50];      /* 56: 0                                                         */
+} ivm_bvh_header;                /* total: 256 bytes */
+
+/* BVHN elements 1 .. count-1: one 8-wide node, child boxes stored structure-of-arrays so that one
+ * 32-byte load gives one plane of all eight boxes. */
+typedef struct ivm_bvh_node {
+    float bounds_lo[3][8];  /*   0: bounds_lo[axis][slot]                                         */
+    float bounds_hi[3][8];  /*  96: bounds_hi[axis][slot]                                         */
+    uint32_t child[8];      /* 192: node index, first triangle, or IVM_BVH_EMPTY                  */
+    uint32_t meta[8];       /* 224: 0 inner/empty, IVM_BVH_META_CLUSTER | cluster, or leaf count  */
+} ivm_bvh_node;             /* total: 256 bytes */
+
 /* Results. One list; the enum, the names, the sentences and the rule numbers all come from it.
  * X(name, rule in format/SPEC.md (0: not a file error), sentence) */
 #define IVM_RESULT_LIST(X)                                                                            \
@@ -214,7 +282,10 @@ typedef struct ivm_record12 {
     X(IVM_ERROR_NON_FINITE, 23, "a position, record or bound is NaN or infinite")                   \
     X(IVM_ERROR_CLUSTER_BOUNDS, 24, "a vertex lies outside its cluster's bounds")                   \
     X(IVM_ERROR_BAD_TRIANGLE_FLAGS, 25, "triangle flags are unknown or disagree with each other")   \
-    X(IVM_ERROR_DEGENERATE_RECORD, 26, "a degenerate triangle's record is not all zero")
+    X(IVM_ERROR_DEGENERATE_RECORD, 26, "a degenerate triangle's record is not all zero")             \
+    X(IVM_ERROR_BVH_STRUCTURE, 27, "the acceleration structure's header or node links are malformed") \
+    X(IVM_ERROR_BVH_LEAVES, 28, "the acceleration structure's leaves do not tile the triangles")    \
+    X(IVM_ERROR_BVH_BOUNDS, 29, "an acceleration structure box is not finite or misses its content")
 
 typedef enum ivm_result {
 #define IVM_X_ENUM(name, rule, text) name,
@@ -264,8 +335,13 @@ typedef struct ivm_file {
     const float* normals;             /* VNRM, optional                         */
     const float* texcoords;           /* VUV0, optional                         */
     const float* error_bounds;        /* TERR, optional                         */
-    const uint8_t* bvh_nodes;         /* BVHN, optional, reserved               */
+    const uint8_t* bvh_nodes;         /* BVHN payload, optional (any format)    */
     uint64_t bvh_nodes_size;
+    /* BVHN of format IVM_BVH_FORMAT_WIDE8 (NULL otherwise: another format is ignored). nodes points at
+     * element 0, so nodes[i] is node i for 1 <= i < bvh_element_count. */
+    const ivm_bvh_header* bvh;
+    const ivm_bvh_node* bvh_elements;
+    uint32_t bvh_element_count;
     const char* metadata;             /* META, optional, not NUL-terminated     */
     uint64_t metadata_size;
 } ivm_file;
@@ -278,7 +354,8 @@ enum {
     IVM_CHECK_CLUSTERS = 1u << 3,  /* ranges, indices in range, bounds */
     IVM_CHECK_VALUES = 1u << 4,    /* finite positions, records, normals, bounds */
     IVM_CHECK_FLAGS = 1u << 5,     /* flags known and consistent; degenerate records zero */
-    IVM_CHECK_ALL = 0x3Fu
+    IVM_CHECK_BVH = 1u << 6,       /* BVHN links, leaves and boxes (when the file has one) */
+    IVM_CHECK_ALL = 0x7Fu
 };
 
 /* Parses the structure of size bytes at data into *file. Reads the header and the section table only;
@@ -333,6 +410,22 @@ IVM_STATIC_ASSERT(offsetof(ivm_cluster, bounds_max) == IVM_CLUS_BOUNDS_MAX_OFFSE
 IVM_STATIC_ASSERT(sizeof(ivm_frame) == IVM_ORIG_STRIDE, frame_size);
 IVM_STATIC_ASSERT(sizeof(ivm_record9) == IVM_RECORD_IVM9_STRIDE, record9_size);
 IVM_STATIC_ASSERT(sizeof(ivm_record12) == IVM_RECORD_IVM12_STRIDE, record12_size);
+IVM_STATIC_ASSERT(sizeof(ivm_bvh_header) == IVM_BVH_STRIDE, bvh_header_size);
+IVM_STATIC_ASSERT(offsetof(ivm_bvh_header, top_node_count) == IVM_BVH_HEADER_TOP_NODE_COUNT_OFFSET, bvh_header_top);
+IVM_STATIC_ASSERT(offsetof(ivm_bvh_header, cluster_refs) == IVM_BVH_HEADER_CLUSTER_REFS_OFFSET, bvh_header_refs);
+IVM_STATIC_ASSERT(offsetof(ivm_bvh_header, max_leaf_triangles) == IVM_BVH_HEADER_MAX_LEAF_OFFSET, bvh_header_leaf);
+IVM_STATIC_ASSERT(offsetof(ivm_bvh_header, top_depth) == IVM_BVH_HEADER_TOP_DEPTH_OFFSET, bvh_header_top_depth);
+IVM_STATIC_ASSERT(offsetof(ivm_bvh_header, bottom_depth) == IVM_BVH_HEADER_BOTTOM_DEPTH_OFFSET, bvh_header_depth);
+IVM_STATIC_ASSERT(offsetof(ivm_bvh_header, bounds_lo) == IVM_BVH_HEADER_BOUNDS_LO_OFFSET, bvh_header_lo);
+IVM_STATIC_ASSERT(offsetof(ivm_bvh_header, bounds_hi) == IVM_BVH_HEADER_BOUNDS_HI_OFFSET, bvh_header_hi);
+IVM_STATIC_ASSERT(sizeof(ivm_bvh_node) == IVM_BVH_STRIDE, bvh_node_size);
+IVM_STATIC_ASSERT(offsetof(ivm_bvh_node, bounds_lo[1]) == IVM_BVH_NODE_LO_Y_OFFSET, bvh_node_lo_y);
+IVM_STATIC_ASSERT(offsetof(ivm_bvh_node, bounds_lo[2]) == IVM_BVH_NODE_LO_Z_OFFSET, bvh_node_lo_z);
+IVM_STATIC_ASSERT(offsetof(ivm_bvh_node, bounds_hi) == IVM_BVH_NODE_HI_X_OFFSET, bvh_node_hi_x);
+IVM_STATIC_ASSERT(offsetof(ivm_bvh_node, bounds_hi[1]) == IVM_BVH_NODE_HI_Y_OFFSET, bvh_node_hi_y);
+IVM_STATIC_ASSERT(offsetof(ivm_bvh_node, bounds_hi[2]) == IVM_BVH_NODE_HI_Z_OFFSET, bvh_node_hi_z);
+IVM_STATIC_ASSERT(offsetof(ivm_bvh_node, child) == IVM_BVH_NODE_CHILD_OFFSET, bvh_node_child);
+IVM_STATIC_ASSERT(offsetof(ivm_bvh_node, meta) == IVM_BVH_NODE_META_OFFSET, bvh_node_meta);
 IVM_STATIC_ASSERT(sizeof(float) == 4 && sizeof(double) == 8, ieee_sizes);
 
 #endif /* IVM_GLSL */
@@ -660,7 +753,10 @@ ivm_result ivm_parse(const void* data, size_t size, ivm_file* file, ivm_diagnost
                   (e.format == IVM_RECORD_IVM12 && e.stride == IVM_RECORD_IVM12_STRIDE)))
                 return ivm__fail(diag, IVM_ERROR_SECTION_LAYOUT, e.type, at + 32, i);
         } else if (e.type == IVM_SECTION_BVHN) {
-            /* reserved: any stride and format, skipped by 1.0 readers except for its bounds */
+            /* Format IVM_BVH_FORMAT_WIDE8 is defined (1.1): a header element and 256-byte nodes. Any
+             * other format is ignored, as 1.0 readers ignore every BVHN, so 1.x can add variants. */
+            if (e.format == IVM_BVH_FORMAT_WIDE8 && (e.stride != IVM_BVH_STRIDE || e.count < 1 || e.count > UINT32_MAX))
+                return ivm__fail(diag, IVM_ERROR_SECTION_LAYOUT, e.type, at + 32, i);
         } else if (e.stride != ivm__known[known].stride || e.format != 0) {
             return ivm__fail(diag, IVM_ERROR_SECTION_LAYOUT, e.type, at + 32, i);
         }
@@ -729,6 +825,11 @@ ivm_result ivm_parse(const void* data, size_t size, ivm_file* file, ivm_diagnost
     {
         int bvh = ivm__known_index(IVM_SECTION_BVHN), meta = ivm__known_index(IVM_SECTION_META);
         if (present[bvh]) file->bvh_nodes_size = found[bvh].size;
+        if (present[bvh] && found[bvh].format == IVM_BVH_FORMAT_WIDE8) {
+            file->bvh = (const ivm_bvh_header*)(const void*)(b + found[bvh].offset);
+            file->bvh_elements = (const ivm_bvh_node*)(const void*)(b + found[bvh].offset);
+            file->bvh_element_count = (uint32_t)found[bvh].count;
+        }
         if (present[meta]) file->metadata_size = found[meta].size;
     }
     return IVM_OK;
@@ -786,6 +887,238 @@ static int ivm__finite_double(double d) {
     uint64_t bits;
     memcpy(&bits, &d, 8);
     return (bits & 0x7FF0000000000000ull) != 0x7FF0000000000000ull;
+}
+
+/* ---- BVHN validation (rules 27 to 29) ------------------------------------------------------ */
+
+static int ivm__f32_bits_zero(const float* v) {
+    uint32_t bits;
+    memcpy(&bits, v, 4);
+    return bits == 0;
+}
+
+/* Common checks of one node's slots: used slots first, empty slots all zero, boxes finite and
+ * ordered. Returns the number of used slots (0 is an error for the caller) or -1 and sets *r. */
+static int ivm__bvh_slots(const ivm_bvh_node* n, ivm_result* r) {
+    int used = 0, seen_empty = 0;
+    uint32_t s, k;
+    for (s = 0; s < IVM_BVH_WIDTH; ++s) {
+        if (n->child[s] == IVM_BVH_EMPTY) {
+            seen_empty = 1;
+            if (n->meta[s] != 0) break;
+            for (k = 0; k < 3; ++k)
+                if (!ivm__f32_bits_zero(&n->bounds_lo[k][s]) || !ivm__f32_bits_zero(&n->bounds_hi[k][s])) break;
+            if (k < 3) break;
+            continue;
+        }
+        if (seen_empty) break;
+        for (k = 0; k < 3; ++k) {
+            uint32_t lo, hi;
+            memcpy(&lo, &n->bounds_lo[k][s], 4);
+            memcpy(&hi, &n->bounds_hi[k][s], 4);
+            if (!ivm__finite_bits(lo) || !ivm__finite_bits(hi) || !(n->bounds_lo[k][s] <= n->bounds_hi[k][s])) {
+                *r = IVM_ERROR_BVH_BOUNDS;
+                return -1;
+            }
+        }
+        ++used;
+    }
+    if (s < IVM_BVH_WIDTH || used == 0) {
+        *r = IVM_ERROR_BVH_STRUCTURE;
+        return -1;
+    }
+    return used;
+}
+
+/* Whether every used slot box of node `inner` lies in slot `s` of `parent`, both in one frame. A NaN
+ * fails every comparison, so an unchecked child box cannot pass. */
+static int ivm__bvh_contains(const ivm_bvh_node* parent, uint32_t s, const ivm_bvh_node* inner) {
+    uint32_t c, k;
+    for (c = 0; c < IVM_BVH_WIDTH && inner->child[c] != IVM_BVH_EMPTY; ++c)
+        for (k = 0; k < 3; ++k)
+            if (!(inner->bounds_lo[k][c] >= parent->bounds_lo[k][s] && inner->bounds_hi[k][c] <= parent->bounds_hi[k][s]))
+                return 0;
+    return 1;
+}
+
+/* Triangles [from, to) are all degenerate (they need no leaf). */
+static int ivm__all_degenerate(const ivm_file* f, uint64_t from, uint64_t to, uint64_t* bad) {
+    uint64_t t;
+    for (t = from; t < to; ++t)
+        if (!(f->triangle_flags[t] & IVM_TRI_DEGENERATE)) {
+            *bad = t;
+            return 0;
+        }
+    return 1;
+}
+
+/* One bottom-level tree rooted at `root` for cluster `c`: breadth-first links, leaves that tile the
+ * cluster's triangles from its first one on, boxes that hold the leaves' vertices. *end gets the
+ * element after the tree's last node, *depth its number of levels. */
+static ivm_result ivm__bvh_bottom(const ivm_file* f, uint32_t root, uint32_t c, uint32_t* end, uint32_t* depth,
+                                  uint32_t* max_leaf, uint64_t* where) {
+    const ivm_bvh_node* nodes = f->bvh_elements;
+    const uint32_t count = f->bvh_element_count;
+    const ivm_cluster* cl = &f->clusters[c];
+    const uint64_t last = (uint64_t)cl->first_triangle + cl->triangle_count;
+    uint64_t next_triangle = cl->first_triangle;
+    uint32_t next_node = root + 1, level_end = root, levels = 1, i;
+    ivm_result r = IVM_OK;
+    if (last > f->triangle_count) { /* clusters unchecked by the caller: stay inside the arrays */
+        *where = root;
+        return IVM_ERROR_BVH_LEAVES;
+    }
+    for (i = root; i < next_node; ++i) {
+        const ivm_bvh_node* n = &nodes[i];
+        int used, s;
+        *where = i;
+        if (i > level_end) {
+            ++levels;
+            level_end = next_node - 1;
+        }
+        if (levels > IVM_BVH_MAX_DEPTH) return IVM_ERROR_BVH_STRUCTURE;
+        used = ivm__bvh_slots(n, &r);
+        if (used < 0) return r;
+        for (s = 0; s < used; ++s) {
+            const uint32_t child = n->child[s], meta = n->meta[s];
+            if (meta == IVM_BVH_META_INNER) {
+                if (child != next_node || child >= count) return IVM_ERROR_BVH_STRUCTURE;
+                ++next_node;
+                if (!ivm__bvh_contains(n, (uint32_t)s, &nodes[child])) return IVM_ERROR_BVH_BOUNDS;
+            } else if (meta & IVM_BVH_META_CLUSTER || meta > f->bvh->max_leaf_triangles) {
+                return IVM_ERROR_BVH_STRUCTURE;
+            } else {
+                uint64_t t;
+                if (child != next_triangle || meta > last - next_triangle) return IVM_ERROR_BVH_LEAVES;
+                next_triangle += meta;
+                if (meta > *max_leaf) *max_leaf = meta;
+                for (t = child; t < next_triangle; ++t) {
+                    uint32_t j, k;
+                    if (f->triangle_flags[t] & IVM_TRI_DEGENERATE) continue; /* never hit, never boxed */
+                    for (j = 0; j < 3; ++j) {
+                        const uint32_t v = f->indices[3ull * t + j];
+                        if (v >= f->vertex_count) {
+                            *where = t;
+                            return IVM_ERROR_INDEX_OUT_OF_RANGE;
+                        }
+                        for (k = 0; k < 3; ++k) {
+                            const float p = f->positions[3ull * v + k];
+                            if (!(p >= n->bounds_lo[k][s] && p <= n->bounds_hi[k][s])) return IVM_ERROR_BVH_BOUNDS;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    if (!ivm__all_degenerate(f, next_triangle, last, where)) return IVM_ERROR_BVH_LEAVES;
+    *end = next_node;
+    *depth = levels;
+    return IVM_OK;
+}
+
+static ivm_result ivm__validate_bvh(const ivm_file* f, ivm_diagnostic* diag) {
+    const ivm_bvh_header* h = f->bvh;
+    const ivm_bvh_node* nodes = f->bvh_elements;
+    const uint32_t count = f->bvh_element_count;
+    uint32_t k, i, next_node = 2, level_end = 1, levels = 1, next_root, refs = 0, next_cluster = 0;
+    uint32_t bottom_depth = 0, max_leaf = 0;
+    uint64_t where = 0;
+    ivm_result r = IVM_OK;
+#define IVM__BVH_FAIL(code, element) return ivm__fail(diag, code, IVM_SECTION_BVHN, IVM_NO_LOCATION, element)
+    if (h->width != IVM_BVH_WIDTH || h->reserved0[0] || h->reserved0[1] || h->top_node_count > count - 1 ||
+        h->max_leaf_triangles > IVM_BVH_MAX_LEAF_TRIANGLES || h->top_depth > IVM_BVH_MAX_DEPTH ||
+        h->bottom_depth > IVM_BVH_MAX_DEPTH)
+        IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, 0);
+    for (k = 0; k < 50; ++k)
+        if (h->reserved1[k]) IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, 0);
+    if (h->top_node_count == 0) {
+        /* Nothing traceable: no nodes, a zero header, and every triangle degenerate. */
+        if (count != 1 || h->cluster_refs || h->max_leaf_triangles || h->top_depth || h->bottom_depth)
+            IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, 0);
+        for (k = 0; k < 3; ++k)
+            if (!ivm__f32_bits_zero(&h->bounds_lo[k]) || !ivm__f32_bits_zero(&h->bounds_hi[k]))
+                IVM__BVH_FAIL(IVM_ERROR_BVH_BOUNDS, 0);
+        if (!ivm__all_degenerate(f, 0, f->triangle_count, &where))
+            return ivm__fail(diag, IVM_ERROR_BVH_LEAVES, IVM_SECTION_TFLG, IVM_NO_LOCATION, where);
+        return IVM_OK;
+    }
+    for (k = 0; k < 3; ++k) {
+        uint32_t lo, hi;
+        memcpy(&lo, &h->bounds_lo[k], 4);
+        memcpy(&hi, &h->bounds_hi[k], 4);
+        if (!ivm__finite_bits(lo) || !ivm__finite_bits(hi)) IVM__BVH_FAIL(IVM_ERROR_BVH_BOUNDS, 0);
+    }
+    next_root = h->top_node_count + 1;
+    /* The top level, breadth-first from element 1: the k-th inner link met in element and slot order is
+     * element k + 2, so every node is reached exactly once and only from an earlier one. */
+    for (i = 1; i < next_node; ++i) {
+        const ivm_bvh_node* n = &nodes[i];
+        int used, s;
+        if (i > level_end) {
+            ++levels;
+            level_end = next_node - 1;
+        }
+        if (levels > h->top_depth) IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, i);
+        used = ivm__bvh_slots(n, &r);
+        if (used < 0) IVM__BVH_FAIL(r, i);
+        if (i == 1)
+            for (s = 0; s < used; ++s)
+                for (k = 0; k < 3; ++k)
+                    if (!(n->bounds_lo[k][s] >= h->bounds_lo[k] && n->bounds_hi[k][s] <= h->bounds_hi[k]))
+                        IVM__BVH_FAIL(IVM_ERROR_BVH_BOUNDS, 0);
+        for (s = 0; s < used; ++s) {
+            const uint32_t child = n->child[s], meta = n->meta[s];
+            if (meta == IVM_BVH_META_INNER) {
+                if (child != next_node || child > h->top_node_count) IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, i);
+                ++next_node;
+                if (!ivm__bvh_contains(n, (uint32_t)s, &nodes[child])) IVM__BVH_FAIL(IVM_ERROR_BVH_BOUNDS, i);
+            } else if (meta & IVM_BVH_META_CLUSTER) {
+                /* Cluster references in increasing cluster order, each with the next bottom tree; a
+                 * cluster left out has nothing to hit. */
+                const uint32_t c = meta & IVM_BVH_META_INDEX_MASK;
+                uint32_t end = 0, depth = 0, j, q;
+                const ivm_bvh_node* root;
+                if (c >= f->cluster_count || c < next_cluster || child != next_root || child >= count)
+                    IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, i);
+                for (j = next_cluster; j < c; ++j) {
+                    const ivm_cluster* skipped = &f->clusters[j];
+                    const uint64_t last = (uint64_t)skipped->first_triangle + skipped->triangle_count;
+                    if (last > f->triangle_count || !ivm__all_degenerate(f, skipped->first_triangle, last, &where))
+                        IVM__BVH_FAIL(IVM_ERROR_BVH_LEAVES, j);
+                }
+                next_cluster = c + 1;
+                ++refs;
+                r = ivm__bvh_bottom(f, child, c, &end, &depth, &max_leaf, &where);
+                if (r == IVM_ERROR_INDEX_OUT_OF_RANGE)
+                    return ivm__fail(diag, r, IVM_SECTION_TRIS, IVM_NO_LOCATION, where);
+                if (r != IVM_OK) IVM__BVH_FAIL(r, where);
+                if (depth > bottom_depth) bottom_depth = depth;
+                next_root = end;
+                /* The reference's mesh-frame box holds the root's local boxes moved by the origin. */
+                root = &nodes[child];
+                for (j = 0; j < IVM_BVH_WIDTH && root->child[j] != IVM_BVH_EMPTY; ++j)
+                    for (q = 0; q < 3; ++q) {
+                        const double o = f->clusters[c].origin[q];
+                        if (!((double)n->bounds_lo[q][s] <= o + (double)root->bounds_lo[q][j] &&
+                              (double)n->bounds_hi[q][s] >= o + (double)root->bounds_hi[q][j]))
+                            IVM__BVH_FAIL(IVM_ERROR_BVH_BOUNDS, i);
+                    }
+            } else {
+                IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, i); /* a leaf in the top level */
+            }
+        }
+    }
+    if (next_node != h->top_node_count + 1 || levels != h->top_depth || refs != h->cluster_refs ||
+        next_root != count || bottom_depth != h->bottom_depth || max_leaf != h->max_leaf_triangles)
+        IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, 0);
+    for (k = next_cluster; k < f->cluster_count; ++k) {
+        const ivm_cluster* skipped = &f->clusters[k];
+        const uint64_t last = (uint64_t)skipped->first_triangle + skipped->triangle_count;
+        if (last > f->triangle_count || !ivm__all_degenerate(f, skipped->first_triangle, last, &where))
+            IVM__BVH_FAIL(IVM_ERROR_BVH_LEAVES, k);
+    }
+#undef IVM__BVH_FAIL
+    return IVM_OK;
 }
 
 ivm_result ivm_validate(const ivm_file* file, uint32_t checks, ivm_diagnostic* diag) {
@@ -896,6 +1229,12 @@ ivm_result ivm_validate(const ivm_file* file, uint32_t checks, ivm_diagnostic* d
                     if (rec[k]) return ivm__fail(diag, IVM_ERROR_DEGENERATE_RECORD, IVM_SECTION_IVMR, IVM_NO_LOCATION, i);
             }
         }
+    }
+
+    /* Rules 27 to 29: the acceleration structure, when the file has one of a known format. */
+    if ((checks & IVM_CHECK_BVH) && file->bvh) {
+        const ivm_result r = ivm__validate_bvh(file, diag);
+        if (r != IVM_OK) return r;
     }
     return IVM_OK;
 }

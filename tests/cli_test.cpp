@@ -49,7 +49,7 @@ TEST_F(Cli, VersionNamesToolAndFormat) {
     const auto r = runCommand({ivmBinary(), "--version"});
     EXPECT_EQ(r.exit_code, 0);
     EXPECT_NE(r.out.find("ivm 0.1.0"), std::string::npos) << r.out;
-    EXPECT_NE(r.out.find("format 1.0"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("format 1.1"), std::string::npos) << r.out;
 }
 
 TEST_F(Cli, UsageErrorsExitTwo) {
@@ -82,7 +82,7 @@ TEST_F(Cli, InspectJsonHasTheDocumentedKeys) {
     const auto doc = nlohmann::json::parse(r.out);
     for (const char* key : {"format_version", "triangles", "vertices", "clusters", "sections", "generator"})
         EXPECT_TRUE(doc.contains(key)) << key;
-    EXPECT_EQ(doc["format_version"], "1.0");
+    EXPECT_EQ(doc["format_version"], "1.1");
     EXPECT_EQ(doc["triangles"], 9600);  // 4,800 quads
     EXPECT_GT(doc["clusters"].get<int>(), 1);
     EXPECT_EQ(doc["frame"]["origin_mode"], "local");

@@ -46,7 +46,7 @@ TEST(LoaderResults, ListIsInRuleOrder) {
         EXPECT_EQ(rule, last + 1) << ivm_result_name(static_cast<ivm_result>(r));
         last = rule;
     }
-    EXPECT_EQ(last, 26u);
+    EXPECT_EQ(last, 29u);
 }
 
 // ---- section type names ---------------------------------------------------------------------------

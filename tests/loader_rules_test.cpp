@@ -78,7 +78,7 @@ std::vector<RuleCase> cases() {
         {"major version 2", IVM_ERROR_UNSUPPORTED_VERSION, Fix::kHeader, [](Bytes& b) { put16(b, 8, 2); }},
         {"major version 0, checksum not fixed", IVM_ERROR_UNSUPPORTED_VERSION, Fix::kNone, [](Bytes& b) { put16(b, 8, 0); }},
         {"header bit flip", IVM_ERROR_HEADER_CHECKSUM, Fix::kNone, [](Bytes& b) { b[17] ^= 0x10; }},
-        {"minor version changed, checksum not fixed", IVM_ERROR_HEADER_CHECKSUM, Fix::kNone, [](Bytes& b) { put16(b, 10, 1); }},
+        {"minor version changed, checksum not fixed", IVM_ERROR_HEADER_CHECKSUM, Fix::kNone, [](Bytes& b) { put16(b, 10, 2); }},
         {"header checksum itself changed", IVM_ERROR_HEADER_CHECKSUM, Fix::kNone, [](Bytes& b) { b[63] ^= 1; }},
         {"header_size 65", IVM_ERROR_BAD_HEADER, Fix::kHeader, [](Bytes& b) { put32(b, 12, 65); }},
         {"section_table_offset 128", IVM_ERROR_BAD_HEADER, Fix::kHeader, [](Bytes& b) { put64(b, 24, 128); }},

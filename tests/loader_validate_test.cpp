@@ -44,7 +44,7 @@ std::vector<Broken> brokenFiles() {
 }
 
 const uint32_t kChecks[] = {IVM_CHECK_CHECKSUMS, IVM_CHECK_PADDING, IVM_CHECK_FRAME,
-                            IVM_CHECK_CLUSTERS,  IVM_CHECK_VALUES,  IVM_CHECK_FLAGS};
+                            IVM_CHECK_CLUSTERS,  IVM_CHECK_VALUES,  IVM_CHECK_FLAGS, IVM_CHECK_BVH};
 
 TEST(LoaderValidate, AllIsEveryCheck) {
     uint32_t all = 0;

@@ -107,14 +107,14 @@ TEST(SpecRules, EveryResultCodeIsInTheSpecWithItsRule) {
     }
 }
 
-TEST(SpecRules, RuleNumbersAreOneToTwentySixEachOnce) {
-    std::vector<int> seen(27, 0);
+TEST(SpecRules, RuleNumbersAreOneToTwentyNineEachOnce) {
+    std::vector<int> seen(30, 0);
     for (int r = 0; r < IVM_RESULT_COUNT; ++r) {
         const uint32_t rule = ivm_result_rule(static_cast<ivm_result>(r));
-        ASSERT_LE(rule, 26u);
+        ASSERT_LE(rule, 29u);
         if (rule) ++seen[rule];
     }
-    for (int k = 1; k <= 26; ++k) EXPECT_EQ(seen[k], 1) << "rule " << k;
+    for (int k = 1; k <= 29; ++k) EXPECT_EQ(seen[k], 1) << "rule " << k;
 }
 
 // The catalogue's rows carry the header's type codes and strides.
@@ -126,7 +126,7 @@ TEST(SpecTables, SectionCatalogueMatchesTheHeader) {
     } rows[] = {{IVM_SECTION_ORIG, "32"}, {IVM_SECTION_CLUS, "64"}, {IVM_SECTION_IVMR, "36 or 48"},
                 {IVM_SECTION_TRIS, "12"}, {IVM_SECTION_VPOS, "12"}, {IVM_SECTION_TFLG, "1"},
                 {IVM_SECTION_TSRC, "4"},  {IVM_SECTION_VSRC, "4"},  {IVM_SECTION_VNRM, "12"},
-                {IVM_SECTION_VUV0, "8"},  {IVM_SECTION_TERR, "4"},  {IVM_SECTION_BVHN, "any"},
+                {IVM_SECTION_VUV0, "8"},  {IVM_SECTION_TERR, "4"},  {IVM_SECTION_BVHN, "256"},
                 {IVM_SECTION_META, "1"}};
     for (const auto& r : rows) {
         char name[5], code[16];
@@ -194,7 +194,7 @@ TEST(GoldenFile, ParsesAndValidates) {
     ASSERT_EQ(ivm_parse(golden.data(), golden.size(), &file, &diag), IVM_OK) << ivm_result_name(diag.result);
     ASSERT_EQ(ivm_validate(&file, IVM_CHECK_ALL, &diag), IVM_OK) << ivm_result_name(diag.result);
     EXPECT_EQ(file.version_major, 1u);
-    EXPECT_EQ(file.version_minor, 0u);
+    EXPECT_EQ(file.version_minor, 1u);
     EXPECT_EQ(file.triangle_count, 3u);
     EXPECT_EQ(file.vertex_count, 6u);
     EXPECT_EQ(file.cluster_count, 2u);
