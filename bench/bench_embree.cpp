@@ -862,7 +862,7 @@ int run(int argc, char** argv) {
     std::printf("| mesh | rays | 1T ours | 1T Embree | 1T ratio | 2T ours | 2T Embree | 2T ratio | Embree x16 1T / 2T | "
                 "agreement | disagreements: ours / Embree confirmed; same triangle, t nearer: ours / Embree |\n");
     std::printf("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
-    std::vector<std::string> low;
+    std::vector<std::string> low, favours_embree;
     for (const MeshResult& m : results)
         for (const SetResult& s : m.sets) {
             const Agreement& a = s.agreement;
@@ -873,6 +873,7 @@ int run(int argc, char** argv) {
                         (unsigned long long)a.embree_confirmed, (unsigned long long)a.ours_nearer,
                         (unsigned long long)a.embree_nearer);
             if (a.fraction() < opt.min_agreement) low.push_back(m.name + " / " + s.name);
+            if (a.embree_confirmed > a.ours_confirmed) favours_embree.push_back(m.name + " / " + s.name);
         }
     nlohmann::json geo = nlohmann::json::object();
     if (!results.empty()) {
@@ -959,6 +960,11 @@ int run(int argc, char** argv) {
             std::fprintf(stderr, "bench_embree: %s: %s\n", opt.json_path.c_str(), error.c_str());
             return 1;
         }
+    }
+    if (!favours_embree.empty()) {
+        std::printf("\nThe long-double re-check confirms Embree more often than ours on:");
+        for (const std::string& s : favours_embree) std::printf(" %s;", s.c_str());
+        std::printf("\n");
     }
     if (!low.empty()) {
         std::fprintf(stderr, "\nbench_embree: FAILED: agreement with Embree below %.4f %% on:\n", 100 * opt.min_agreement);

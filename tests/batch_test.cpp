@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <thread>
 
 #include <gtest/gtest.h>
 
@@ -105,6 +106,19 @@ TEST_F(Batch, SameBytesForAnyThreadCount) {
     occludedBatch(*tracer_, in.data(), in.size(), two.data(), {2}, &s2);
     EXPECT_EQ(0, std::memcmp(one.data(), two.data(), one.size() * sizeof(HitRecord)));
     EXPECT_EQ(s1.hits, s2.hits);
+}
+
+TEST_F(Batch, ConcurrentBatchesOnOneTracerAgree) {
+    // Two callers share one Tracer, each running its own multithreaded batch at the same time.
+    const std::vector<RayRecord> in = rays(20000, 46);
+    std::vector<HitRecord> alone(in.size()), a(in.size()), b(in.size());
+    intersectBatch(*tracer_, in.data(), in.size(), alone.data(), {1});
+    std::thread first([&] { intersectBatch(*tracer_, in.data(), in.size(), a.data(), {2}); });
+    std::thread second([&] { intersectBatch(*tracer_, in.data(), in.size(), b.data(), {2}); });
+    first.join();
+    second.join();
+    EXPECT_EQ(0, std::memcmp(alone.data(), a.data(), a.size() * sizeof(HitRecord)));
+    EXPECT_EQ(0, std::memcmp(alone.data(), b.data(), b.size() * sizeof(HitRecord)));
 }
 
 TEST_F(Batch, OcclusionRecordsFollowTheAnyHitQuery) {
