@@ -1,14 +1,16 @@
 // importMesh(): the format is sniffed from the bytes, the faces are read exactly as the file gives
 // them, and polygons are triangulated here (ear clipping), into a SourceMesh in source order.
 //
-// OFF goes through OpenMesh's reader module with a custom importer. Why a custom importer:
-// OpenMesh's own ImporterT feeds a half-edge mesh, whose add_face refuses non-manifold faces
+// Binary OFF ("OFF BINARY") goes through OpenMesh's reader module with a custom importer; its
+// values are float32 by definition, so OpenMesh's float32 positions lose nothing there. Why a custom
+// importer: OpenMesh's own ImporterT feeds a half-edge mesh, whose add_face refuses non-manifold faces
 // ("complex edge") and so silently drops triangles of perfectly traceable meshes (twocubes.obj: 22 of
 // 23). A ray tracer needs no topology, so CaptureImporter below subclasses BaseImporter and records
 // every face as the reader hands it over: vertex handle lists in file order.
 //
-// OBJ, STL and PLY use readers of our own (obj.cpp, stl.cpp, ply.cpp), because OpenMesh 9's readers
-// for those change or miss the faces before any importer sees them: the OBJ reader removes repeated
+// OBJ, STL, PLY and ascii OFF use readers of our own (obj.cpp, stl.cpp, ply.cpp, off.cpp), because
+// OpenMesh 9's readers for those change or miss data before any importer sees them: the OFF reader
+// rounds positions to float32 (add_vertex(Vec3f)), so float64 digits were lost; the OBJ reader removes repeated
 // corners of a face and skips vertices that do not parse (shifting later indices); the STL reader
 // welds corners and drops facets that collapse (Spider_binary.stl: 1312 of 1368 arrive); the PLY
 // reader knows the "face" element only (a "tristrips" element, e.g. cow.ply, is not read), rounds
@@ -19,8 +21,6 @@
 // at the content; the extension only breaks ties. OpenMesh is then driven through IOManager's stream
 // interface with the sniffed extension, so it never second-guesses the choice.
 //
-// Known limit of OpenMesh 9's OFF reader (documented, not patched around): positions arrive as
-// float32 (add_vertex(Vec3f)), so float64 digits in text files are rounded.
 #include "import/import.h"
 
 #include <algorithm>
@@ -309,93 +309,6 @@ inline bool inTriangle(const double* a, const double* b, const double* c, const 
     return cross2(a, b, p) >= 0 && cross2(b, c, p) >= 0 && cross2(c, a, p) >= 0;
 }
 
-// Counts the whitespace-separated tokens of bytes[begin..] ('#' comments skipped where `comments`);
-// false (error set) at the first that is not a plain decimal number. OpenMesh's ascii readers loop
-// forever on a token they cannot parse or on an early end of file, so both are refused before them.
-bool numericTokens(const std::string& bytes, size_t begin, bool comments, const char* format, uint64_t* count,
-                   std::string* error) {
-    const char* p = bytes.data() + begin;
-    const char* end = bytes.data() + bytes.size();
-    *count = 0;
-    while (p < end) {
-        while (p < end && isSpace(static_cast<uint8_t>(*p))) ++p;
-        if (p >= end) break;
-        if (comments && *p == '#') {
-            while (p < end && *p != '\n') ++p;
-            continue;
-        }
-        const char* b = p;
-        while (p < end && !isSpace(static_cast<uint8_t>(*p))) ++p;
-        const char* t = b;
-        if (*t == '+' || *t == '-') ++t;
-        double value;
-        const auto r = std::from_chars(t, p, value);
-        const bool digit_first = t < p && (std::isdigit(static_cast<unsigned char>(*t)) || *t == '.');
-        if (!digit_first || r.ptr != p) {
-            *error = std::string(format) + " data holds a token that is not a number: '" +
-                     std::string(b, std::min<size_t>(p - b, 40)) + "'";
-            return false;
-        }
-        ++*count;
-    }
-    return true;
-}
-
-// OpenMesh's OFF reader trusts the counts in the header and calls add_vertex that many times even
-// past the end of the data (assimp's OutOfMemory.off claims 3.5e9 vertices). So the counts are
-// checked against the file size first: every vertex takes at least six bytes in ascii, every face two.
-bool plausibleHeader(MeshFormat format, const std::string& bytes, std::string* error) {
-    const uint64_t size = bytes.size();
-    const auto tooMany = [&](const char* what, uint64_t count) {
-        *error = std::string(formatName(format)) + " header claims " + std::to_string(count) + " " + what +
-                 ", more than the " + std::to_string(size) + "-byte file can hold";
-        return false;
-    };
-    std::istringstream in(bytes.substr(0, std::min<size_t>(bytes.size(), 1 << 16)));
-    if (format == MeshFormat::kOff) {
-        std::string token;
-        std::vector<std::string> tokens;
-        std::string line;
-        // Keyword, optional BINARY, optional dimension (nOFF), then the three counts.
-        while (tokens.size() < 6 && std::getline(in, line)) {
-            const size_t hash = line.find('#');
-            if (hash != std::string::npos) line.resize(hash);
-            std::istringstream words(line);
-            while (words >> token) tokens.push_back(token);
-        }
-        if (tokens.empty()) return true;
-        size_t i = 1;
-        const bool binary = tokens.size() > 1 && tokens[1] == "BINARY";
-        if (binary) ++i;
-        if (tokens[0].find('n') != std::string::npos) ++i;  // nOFF: a dimension comes first
-        if (binary) return true;  // binary counts are not text; OpenMesh reads them itself
-        uint64_t counts[3] = {0, 0, 0};
-        for (int k = 0; k < 3; ++k) {
-            const char* b = i + k < tokens.size() ? tokens[i + k].data() : nullptr;
-            const auto r = b ? std::from_chars(b, b + tokens[i + k].size(), counts[k]) : std::from_chars_result{};
-            if (!b || r.ec != std::errc() || r.ptr != b + tokens[i + k].size()) {
-                *error = "OFF header lacks its vertex, face and edge counts";
-                return false;
-            }
-        }
-        if (counts[0] > size / 6) return tooMany("vertices", counts[0]);
-        if (counts[1] > size / 2) return tooMany("faces", counts[1]);
-        // Everything after the keyword is numbers: the counts, 3+ per vertex, 1+ per face.
-        size_t body = bytes.find(tokens[0]);
-        body = body == std::string::npos ? bytes.size() : body + tokens[0].size();
-        uint64_t numbers;
-        if (!numericTokens(bytes, body, true, "OFF", &numbers, error)) return false;
-        const uint64_t needed = (i - 1) + 3 + 3 * counts[0] + counts[1];
-        if (numbers < needed) {
-            *error = "OFF data ends early: " + std::to_string(numbers) + " numbers where the header needs at least " +
-                     std::to_string(needed);
-            return false;
-        }
-        return true;
-    }
-    return true;
-}
-
 }  // namespace
 
 const char* formatName(MeshFormat f) {
@@ -642,16 +555,14 @@ bool importMesh(const std::string& path, SourceMesh* mesh, std::string* error) {
         bytes.erase(0, 3);  // the sniffer skipped the byte order mark; so must the readers
 
     CapturedFaces faces;
-    if (format == MeshFormat::kObj || format == MeshFormat::kStlAscii || format == MeshFormat::kStlBinary ||
-        format == MeshFormat::kPly) {
+    if (format != MeshFormat::kOff || !offIsBinary(bytes)) {
         std::string why;
         const bool ok = format == MeshFormat::kObj   ? readObj(bytes, mesh, &faces, &why)
                         : format == MeshFormat::kPly ? readPly(bytes, mesh, &faces, &why)
+                        : format == MeshFormat::kOff ? readOff(bytes, mesh, &faces, &why)
                                                      : readStl(bytes, format == MeshFormat::kStlBinary, mesh, &faces, &why);
         if (!ok) return fail(why);
     } else {
-        std::string why;
-        if (!plausibleHeader(format, bytes, &why)) return fail(why);
         bool ok;
         std::ostringstream messages;
         {

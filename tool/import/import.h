@@ -38,6 +38,12 @@ bool readStl(const std::string& bytes, bool binary, SourceMesh* mesh, FaceList* 
 // 2-corner ones included (importMesh counts those as skipped), so face f of the file is face f here.
 bool readPly(const std::string& bytes, SourceMesh* mesh, FaceList* faces, std::string* error);
 
+// OFF, ascii (every [ST][C][N][4][n]OFF variant): positions as float64, normals and texture
+// coordinates where the keyword announces them, faces as written. offIsBinary tells the binary
+// variant ("OFF BINARY"), which this reader does not take.
+bool readOff(const std::string& bytes, SourceMesh* mesh, FaceList* faces, std::string* error);
+bool offIsBinary(const std::string& bytes);
+
 // Triangulates one polygon given by `count` vertex indices into `positions` (3 doubles per vertex),
 // appending count-2 triangles (3 indices each) to `out`. Ear clipping in the polygon's best-fit
 // (Newell) plane, so concave polygons (and weakly simple ones, with a slit to a hole) come out right;
