@@ -4,6 +4,8 @@
 #include <nlohmann/json.hpp>
 
 #include <cstdio>
+#include <memory>
+#include <string>
 #include <vector>
 
 #include "commands.h"
@@ -25,7 +27,7 @@ struct FileReport {
     }
 };
 
-FileReport checkFile(const std::string& path, bool deep) {
+FileReport checkFile(const std::string& path, bool deep, size_t max_findings) {
     FileReport report{path, {}};
     OpenedIvm opened;
     Finding finding;
@@ -37,7 +39,7 @@ FileReport checkFile(const std::string& path, bool deep) {
         report.findings.push_back(finding);
         return report;
     }
-    if (deep) report.findings = deepCheck(opened.file);
+    if (deep) report.findings = deepCheck(opened.file, max_findings);
     return report;
 }
 
@@ -86,10 +88,14 @@ CLI::App* addCheckCommand(CLI::App& app, int* exit_code) {
                   "Only the loader's rules (structure, checksums, ranges); skip the exact plane test, the\n"
                   "inverse-accuracy test and the flag test (default: all checks)");
     cmd->add_flag("--json", *json_out, "Print one JSON report on stdout (default: off)");
+    auto max_findings = std::make_shared<size_t>(kDefaultFindingsPerCode);
+    cmd->add_option("--max-findings", *max_findings,
+                    "Deep-check findings listed per code and file; the rest are counted in one info\n"
+                    "finding. 0 lists all (default: " + std::to_string(kDefaultFindingsPerCode) + ")");
     cmd->callback([=]() {
         std::vector<FileReport> reports;
         for (const std::string& p : *paths) {
-            reports.push_back(checkFile(p, !*quick));
+            reports.push_back(checkFile(p, !*quick, *max_findings));
             for (const Finding& f : reports.back().findings)
                 report(f.severity == "error" ? Severity::kError : Severity::kWarning, p, formatFinding(f));
         }

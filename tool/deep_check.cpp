@@ -3,6 +3,7 @@
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 
 #include <cmath>
+#include <cstdint>
 #include <map>
 #include <string>
 
@@ -14,7 +15,7 @@ using Point = Kernel::Point_3;
 
 class FindingSink {
 public:
-    FindingSink(std::vector<Finding>* out, size_t limit) : out_(out), limit_(limit) {}
+    FindingSink(std::vector<Finding>* out, size_t limit) : out_(out), limit_(limit ? limit : SIZE_MAX) {}
     void add(const char* code, const char* severity, const std::string& message, uint32_t triangle) {
         if (count_[code]++ >= limit_) return;
         out_->push_back(Finding{code, severity, message, "/triangles/" + std::to_string(triangle), 0});
