@@ -87,6 +87,22 @@ struct Agreement {
     double hitFraction() const { return rays ? double(agree_hit) / rays : 0; }
 };
 
+// The smallest altitude of triangle `slot` (its stored cluster-local corners, in double): twice its
+// area over its longest edge.
+double smallestAltitude(const ivm_file& f, uint32_t slot) {
+    double p[3][3];
+    for (int k = 0; k < 3; ++k)
+        for (int j = 0; j < 3; ++j) p[k][j] = f.positions[3ull * f.indices[3ull * slot + k] + j];
+    double e[3][3], longest = 0;
+    for (int k = 0; k < 3; ++k) {
+        for (int j = 0; j < 3; ++j) e[k][j] = p[(k + 1) % 3][j] - p[k][j];
+        longest = std::max(longest, std::sqrt(e[k][0] * e[k][0] + e[k][1] * e[k][1] + e[k][2] * e[k][2]));
+    }
+    const double n[3] = {e[0][1] * e[2][2] - e[0][2] * e[2][1], e[0][2] * e[2][0] - e[0][0] * e[2][2],
+                         e[0][0] * e[2][1] - e[0][1] * e[2][0]};
+    return std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]) / longest;
+}
+
 // Compares tracer and reference on the same rays. A different triangle counts as an edge case when
 // the ray passes within `edge` (in barycentric units) of the reference triangle's border.
 Agreement compare(const Tracer& tracer, const ivm_file& f, const std::vector<Ray>& rays, double edge = 1e-4) {
@@ -124,7 +140,13 @@ Agreement compare(const Tracer& tracer, const ivm_file& f, const std::vector<Ray
         test::referenceTriangle(f, h.triangle, r.origin, r.dir, &tt, &tu, &tv);
         const double m_ref = std::min({ref.u, ref.v, 1 - ref.u - ref.v});
         const double m_ours = std::min({tu, tv, 1 - tu - tv});
-        if (std::fabs(m_ref) < tolerance(ref.triangle) || std::fabs(m_ours) < tolerance(h.triangle)) {
+        // The tracer takes its barycentrics at o + t d, so its own error in t moves that point along
+        // the ray by |t - tt| |d|, which shifts a barycentric by at most that over the triangle's
+        // smallest altitude: at grazing incidence this exceeds the fixed tolerance (one ray of
+        // far_origin/v405.off: 1.3e-4 from the edge with t off by 4e-5 relative).
+        const double shift = std::fabs(h.t - tt) * std::sqrt(r.dir[0] * r.dir[0] + r.dir[1] * r.dir[1] + r.dir[2] * r.dir[2]) /
+                             smallestAltitude(f, h.triangle);
+        if (std::fabs(m_ref) < tolerance(ref.triangle) || std::fabs(m_ours) < tolerance(h.triangle) + shift) {
             ++a.edge_differences;
             continue;
         }
