@@ -187,12 +187,19 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
             if (bh[j] >= bl[j]) d += (bh[j] - bl[j]) * (bh[j] - bl[j]);
         return std::sqrt(d);
     };
+    // The leaves' boxes first, in parallel (each is an exact min/max, the same however computed);
+    // the merge decisions then run in order over them.
+    std::vector<double> leaf_boxes(6 * leaves.size());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i < r.end(); ++i) box(leaves[i], &leaf_boxes[6 * i], &leaf_boxes[6 * i + 3]);
+    });
     std::vector<Range> merged;
     merged.reserve(leaves.size());
     double cur_lo[3] = {0, 0, 0}, cur_hi[3] = {0, 0, 0};
-    for (const Range& leaf : leaves) {
-        double l_lo[3], l_hi[3];
-        box(leaf, l_lo, l_hi);
+    for (size_t li = 0; li < leaves.size(); ++li) {
+        const Range& leaf = leaves[li];
+        const double* l_lo = &leaf_boxes[6 * li];
+        const double* l_hi = &leaf_boxes[6 * li + 3];
         if (!merged.empty() && merged.back().end - merged.back().begin + (leaf.end - leaf.begin) <= max) {
             double u_lo[3], u_hi[3];
             for (int j = 0; j < 3; ++j) {
@@ -217,10 +224,12 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
     out->clusters.assign(cluster_count, ivm_cluster{});
     resizeLarge(&out->source_triangles, n);
     resizeLarge(&out->triangle_flags, n);
-    for (size_t i = 0; i < n; ++i) {
-        out->source_triangles[i] = keys[i].triangle;
-        out->triangle_flags[i] = source_flags[keys[i].triangle];
-    }
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16384), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i < r.end(); ++i) {
+            out->source_triangles[i] = keys[i].triangle;
+            out->triangle_flags[i] = source_flags[keys[i].triangle];
+        }
+    });
 
     for (size_t c = 0; c < cluster_count; ++c) {
         out->clusters[c].first_triangle = merged[c].begin;
