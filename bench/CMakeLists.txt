@@ -44,3 +44,12 @@ if(embree_FOUND)
     set_tests_properties(bench_embree_smoke PROPERTIES TIMEOUT 60 LABELS bench)
   endif()
 endif()
+
+# The Vulkan tracer against the CPU tracer on the same rays (scripts/gpu_bench.sh runs it on a GPU).
+if(TARGET ivm_gpu)
+  add_executable(bench_gpu bench_gpu.cpp)
+  target_link_libraries(bench_gpu PRIVATE ivm_gpu ivm_tracer ivm_core TBB::tbb nlohmann_json::nlohmann_json)
+  target_compile_definitions(bench_gpu PRIVATE
+    IVM_BENCH_DEFAULT_MESH="${PROJECT_SOURCE_DIR}/../shared/meshes/scan/dragon_vrip.ply")
+  target_compile_options(bench_gpu PRIVATE -Wall -Wextra)
+endif()

@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
 
@@ -22,7 +23,11 @@ std::string slurp(const std::string& path) {
 }
 }  // namespace
 
-std::string ivmBinary() { return IVM_BINARY; }
+std::string ivmBinary() {
+    // IVM_BINARY in the environment: the tests run from a copy of the build elsewhere (scripts/gpu_bench.sh).
+    const char* moved = std::getenv("IVM_BINARY");
+    return moved && *moved ? moved : IVM_BINARY;
+}
 
 std::string scratchDirectory(const std::string& name) {
     namespace fs = std::filesystem;

@@ -15,7 +15,7 @@ struct CommandResult {
 // Runs `args` (args[0] is the program path) with no shell, stdin from /dev/null.
 CommandResult runCommand(const std::vector<std::string>& args);
 
-// The ivm binary under test (IVM_BINARY from the build).
+// The ivm binary under test: $IVM_BINARY when set, else the one of this build.
 std::string ivmBinary();
 
 // A fresh scratch directory under the system temp dir, unique to this process and name.
