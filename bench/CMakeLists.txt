@@ -53,3 +53,9 @@ if(TARGET ivm_gpu)
     IVM_BENCH_DEFAULT_MESH="${PROJECT_SOURCE_DIR}/../shared/meshes/scan/dragon_vrip.ply")
   target_compile_options(bench_gpu PRIVATE -Wall -Wextra)
 endif()
+if(TARGET bench_gpu AND IVM_BUILD_TESTS)
+  # A smoke run on the sample, so that the program cannot rot (exit 3, no Vulkan device: skipped).
+  add_test(NAME bench_gpu_smoke
+    COMMAND bench_gpu --mesh ${PROJECT_SOURCE_DIR}/samples/knot.obj --width 16 --height 12 --rays 256 --runs 1)
+  set_tests_properties(bench_gpu_smoke PROPERTIES TIMEOUT 120 LABELS bench SKIP_RETURN_CODE 3)
+endif()
