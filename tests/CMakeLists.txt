@@ -7,7 +7,7 @@ file(GLOB IVM_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.
 list(FILTER IVM_TEST_SOURCES EXCLUDE REGEX "/gpu_test\\.cpp$")
 add_executable(ivm_tests ${IVM_TEST_SOURCES})
 target_include_directories(ivm_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(ivm_tests PRIVATE ivm_core ivm_tracer GTest::gtest GTest::gtest_main)
+target_link_libraries(ivm_tests PRIVATE ivm_core ivm_tracer ivm_accuracy GTest::gtest GTest::gtest_main)
 target_compile_definitions(ivm_tests PRIVATE
   IVM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   IVM_SHARED_MESHES_DIR="${PROJECT_SOURCE_DIR}/../shared/meshes"

@@ -44,7 +44,7 @@ endif()
 
 file(GLOB IVM_CMD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cpp)
 add_executable(ivm ${IVM_CMD_SOURCES})
-target_link_libraries(ivm PRIVATE ivm_core ivm_tracer CLI11::CLI11)
+target_link_libraries(ivm PRIVATE ivm_core ivm_tracer ivm_accuracy CLI11::CLI11)
 if(TARGET ivm_gpu)
   target_link_libraries(ivm PRIVATE ivm_gpu)
 endif()

@@ -1,0 +1,132 @@
+// The IVM variants: the tracer's own triangle test (tracer.cpp) on each origin mode and record form,
+// the same in float64, and the watertight test (tracer/watertight_ivm.h). All written with every dot
+// product in one fixed order (the build has -ffp-contract=off).
+#include <cmath>
+
+#include "variants.h"
+#include "watertight_ivm.h"
+
+namespace ivm::accuracy {
+namespace {
+
+template <typename T>
+inline T dot3(const T* a, const T* b) {
+    const T ab0 = a[0] * b[0], ab1 = a[1] * b[1], ab2 = a[2] * b[2];
+    return (ab0 + ab1) + ab2;
+}
+
+// t = (1 - q.o) / (q.d), b_k = r_k . (o + t d): the plain test of tracer.cpp, in T.
+template <typename T>
+inline VariantHit ivmTest(const T* r0, const T* r1, const T* r2, const T* q, const T* o, const T* d) {
+    VariantHit h;
+    const T qd = dot3(q, d);
+    if (qd == T(0)) return h;
+    const T t = (T(1) - dot3(q, o)) / qd;
+    if (!(t > T(0))) return h;
+    T p[3];
+    for (int k = 0; k < 3; ++k) p[k] = o[k] + t * d[k];
+    const T b0 = dot3(r0, p), b1 = dot3(r1, p), b2 = dot3(r2, p);
+    if (!(b0 >= T(0) && b1 >= T(0) && b2 >= T(0))) return h;
+    h.hit = true;
+    h.t = t;
+    h.u = b1;
+    h.v = b2;
+    return h;
+}
+
+// The tracer's move into a cluster frame: float32((o - T) - C), the subtraction in float64.
+inline void localRay(const TriangleInputs& tri, const StudyRay& ray, float o[3], float d[3]) {
+    for (int k = 0; k < 3; ++k) {
+        o[k] = static_cast<float>((ray.o[k] - tri.T[k]) - tri.C[k]);
+        d[k] = static_cast<float>(ray.d[k]);
+    }
+}
+
+}  // namespace
+
+VariantHit ivmLocal12(const TriangleInputs& tri, const StudyRay& ray) {
+    float o[3], d[3];
+    localRay(tri, ray, o, d);
+    const float* r = tri.rec12;
+    const float q[3] = {r[3], r[7], r[11]};
+    return ivmTest<float>(r, r + 4, r + 8, q, o, d);
+}
+
+VariantHit ivmLocal12Reorigin(const TriangleInputs& tri, const StudyRay& ray) {
+    // Per cluster (once per visit in a tracer): the ray's closest approach to the cluster origin,
+    // t0 = (T + C - o) . d / d . d in float64, becomes the local origin; t = t0 + t'.
+    double t0 = 0, dd = 0;
+    for (int k = 0; k < 3; ++k) {
+        t0 += ((tri.T[k] + tri.C[k]) - ray.o[k]) * ray.d[k];
+        dd += ray.d[k] * ray.d[k];
+    }
+    t0 /= dd;
+    float o[3], d[3];
+    for (int k = 0; k < 3; ++k) {
+        o[k] = static_cast<float>(((ray.o[k] + t0 * ray.d[k]) - tri.T[k]) - tri.C[k]);
+        d[k] = static_cast<float>(ray.d[k]);
+    }
+    const float* r = tri.rec12;
+    const float q[3] = {r[3], r[7], r[11]};
+    // The plain test with t' allowed to be negative (the hit may lie before the closest approach).
+    VariantHit h;
+    const float qd = dot3(q, d);
+    if (qd == 0.0f) return h;
+    const float t = (1.0f - dot3(q, o)) / qd;
+    const double tw = t0 + double(t);
+    if (!(tw > 0.0)) return h;
+    float p[3];
+    for (int k = 0; k < 3; ++k) p[k] = o[k] + t * d[k];
+    const float b0 = dot3(r, p), b1 = dot3(r + 4, p), b2 = dot3(r + 8, p);
+    if (!(b0 >= 0.0f && b1 >= 0.0f && b2 >= 0.0f)) return h;
+    h.hit = true;
+    h.t = tw;
+    h.u = b1;
+    h.v = b2;
+    return h;
+}
+
+VariantHit ivmLocal9(const TriangleInputs& tri, const StudyRay& ray) {
+    float o[3], d[3];
+    localRay(tri, ray, o, d);
+    const float* r = tri.rec9;
+    float q[3];
+    for (int k = 0; k < 3; ++k) q[k] = (r[k] + r[3 + k]) + r[6 + k];
+    return ivmTest<float>(r, r + 3, r + 6, q, o, d);
+}
+
+VariantHit ivmGlobal12(const TriangleInputs& tri, const StudyRay& ray) {
+    float o[3], d[3];
+    for (int k = 0; k < 3; ++k) {
+        o[k] = static_cast<float>(ray.o[k]);
+        d[k] = static_cast<float>(ray.d[k]);
+    }
+    const float* r = tri.grec12;
+    const float q[3] = {r[3], r[7], r[11]};
+    return ivmTest<float>(r, r + 4, r + 8, q, o, d);
+}
+
+VariantHit ivmDouble(const TriangleInputs& tri, const StudyRay& ray) {
+    double o[3], d[3];
+    for (int k = 0; k < 3; ++k) {
+        o[k] = (ray.o[k] - tri.T[k]) - tri.C[k];
+        d[k] = ray.d[k];
+    }
+    const double* r = tri.rec64;
+    const double q[3] = {r[3], r[7], r[11]};
+    return ivmTest<double>(r, r + 4, r + 8, q, o, d);
+}
+
+VariantHit ivmWatertight12(const TriangleInputs& tri, const StudyRay& ray) {
+    const WatertightRay wr = watertightRay(ray.o, ray.d, tri.T, tri.C, tri.cluster_extent);
+    WatertightHit wh;
+    VariantHit h;
+    if (!intersectWatertight(tri.rec12, true, wr, 0.0f, INFINITY, &wh)) return h;
+    h.hit = true;
+    h.t = wh.t;
+    h.u = wh.b[1];
+    h.v = wh.b[2];
+    return h;
+}
+
+}  // namespace ivm::accuracy

@@ -1,0 +1,48 @@
+// Timing kernels: the same tests as variants.h, over a batch of (ray, triangle) pairs laid out as
+// structure-of-arrays, scalar and AVX2 (8 pairs per instruction). Used only by the speed part of
+// `ivm bench accuracy`; the tests check that every kernel gives the scalar variants' answers.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "triangle_set.h"
+#include "variants.h"
+#include "watertight_ivm.h"
+
+namespace ivm::accuracy {
+
+struct PairBatch {
+    size_t n = 0;  // a multiple of 8
+    // Per pair, the triangle's stored data (one array per float) ...
+    std::vector<float> ivm12[12], ivm9[9], corners[9], bw[12];
+    std::vector<double> ivm64[12];
+    // ... and the ray, as each variant receives it: cluster-local and world, float32; local float64.
+    std::vector<float> lo[3], ld[3], wo[3], wd[3];
+    std::vector<double> lo64[3], ld64[3];
+    std::vector<WatertightRay> wray;     // watertight: local ray with its error bounds
+    std::vector<float> ivm12_aos;        // watertight: records, 12 floats per pair
+};
+
+// Pairs (rays[i], tris[targets[i]]).
+PairBatch makePairBatch(const TriangleSet& set, const std::vector<StudyRay>& rays, const std::vector<uint32_t>& targets);
+
+// What a kernel returns: hits and a checksum of their t, so that nothing is optimised away and the
+// kernels can be compared with each other.
+struct KernelResult {
+    uint64_t hits = 0;
+    double t_sum = 0;
+};
+
+struct Kernel {
+    std::string variant;  // the variants.h name it implements
+    std::string width;    // "scalar" or "avx2x8"
+    KernelResult (*run)(const PairBatch&);
+};
+// Every kernel; AVX2 ones only when the CPU has AVX2.
+std::vector<Kernel> allKernels();
+bool cpuHasAvx2();
+
+}  // namespace ivm::accuracy

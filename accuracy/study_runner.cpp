@@ -1,0 +1,141 @@
+#include "study_runner.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <random>
+
+#include "simd_kernels.h"
+#include "study.h"
+
+namespace ivm::accuracy {
+namespace {
+
+using nlohmann::json;
+
+json toJson(const ErrorStats& s) { return {{"count", s.count}, {"max", s.max}, {"p999", s.p999}, {"median", s.median}}; }
+
+json toJson(const SetResult& r) {
+    return {{"rays", r.rays},
+            {"expected_hits", r.expected_hits},
+            {"false_misses", r.false_misses},
+            {"false_hits", r.false_hits},
+            {"cracks", r.cracks},
+            {"multiple_hits", r.multiple_hits},
+            {"non_finite", r.non_finite},
+            {"t_rel", toJson(r.t_rel)},
+            {"bary", toJson(r.bary)},
+            {"t_rel_cos", toJson(r.t_rel_cos)},
+            {"t_rel_own", toJson(r.t_rel_own)},
+            {"bary_own", toJson(r.bary_own)}};
+}
+
+// All variants over one ray set; the exact references are computed once for all of them.
+json runSet(const std::vector<Variant>& variants, const TriangleSet& set, const RaySet& rays, bool exact) {
+    std::vector<ExactRefs> refs;
+    if (exact) refs = exactReferences(set, rays);
+    json out = json::object();
+    for (const Variant& v : variants) out[v.name] = toJson(evaluate(v, set, rays, exact ? &refs : nullptr));
+    return out;
+}
+
+double medianOf(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+}
+
+json timing(const StudyOptions& o, const Progress& progress) {
+    // Pairs from a terrain at R/s = 1e3: generic rays hit their own triangle; a miss pairs the ray with
+    // the triangle half the terrain away.
+    const TriangleSet set = terrainAt({1e3, 1.0}, 64);
+    const RaySet gen = genericRays(set, o.timing_pairs, 99);
+    json out = json::object();
+    std::mt19937_64 rng(5);
+    for (const double rate : {0.0, 0.5, 1.0}) {
+        std::vector<StudyRay> rays;
+        std::vector<uint32_t> targets;
+        std::uniform_real_distribution<double> u01(0, 1);
+        for (size_t i = 0; i < gen.queries.size(); ++i) {
+            rays.push_back(gen.queries[i].ray);
+            const uint32_t t = gen.candidates[gen.queries[i].first];
+            targets.push_back(u01(rng) < rate ? t : static_cast<uint32_t>((t + set.tris.size() / 2) % set.tris.size()));
+        }
+        const PairBatch batch = makePairBatch(set, rays, targets);
+        const std::string key = rate == 0.0 ? "0" : rate == 0.5 ? "0.5" : "1";
+        progress("timing at hit rate " + key);
+        for (const Kernel& k : allKernels()) {
+            std::vector<double> ns;
+            KernelResult res;
+            k.run(batch);  // warm-up
+            for (int r = 0; r < o.repeats; ++r) {
+                const auto t0 = std::chrono::steady_clock::now();
+                res = k.run(batch);
+                const auto t1 = std::chrono::steady_clock::now();
+                ns.push_back(std::chrono::duration<double, std::nano>(t1 - t0).count() / double(batch.n));
+            }
+            json& e = out[k.variant][k.width][key];
+            e = {{"ns_per_test", medianOf(ns)}, {"measured_hit_rate", double(res.hits) / double(batch.n)},
+                 {"pairs", batch.n}};
+        }
+    }
+    return out;
+}
+
+}  // namespace
+
+json runAccuracyStudy(const StudyOptions& o, const Progress& progress) {
+    const std::vector<Variant> variants = allVariants();
+    json doc;
+    doc["schema"] = "ivm-accuracy/1";
+    doc["variants"] = json::array();
+    for (const Variant& v : variants)
+        doc["variants"].push_back({{"name", v.name},
+                                   {"label", v.label},
+                                   {"bytes_per_triangle", v.bytes_per_triangle},
+                                   {"storage", v.storage},
+                                   {"stored", v.stored == Stored::kWorld32 ? "world32"
+                                              : v.stored == Stored::kLocal ? "local32"
+                                                                           : "local64"}});
+    doc["options"] = {{"ratios", o.ratios},        {"generic", o.generic},
+                      {"grazing", o.grazing},      {"parallel", o.parallel},
+                      {"terrain_cells", o.terrain_cells}, {"sphere_subdivisions", o.sphere_subdivisions},
+                      {"edge_rays", o.edge_rays},  {"far_subdivisions", o.far_subdivisions},
+                      {"far_edge_rays", o.far_edge_rays}};
+    doc["scales"] = json::array();
+    for (size_t i = 0; i < o.ratios.size(); ++i) {
+        const Scale scale{o.ratios[i], 1.0};
+        char label[32];
+        std::snprintf(label, sizeof label, "%g", scale.ratio);
+        progress(std::string("R/s = ") + label);
+        const TriangleSet terrain = terrainAt(scale, o.terrain_cells);
+        const TriangleSet sphere = sphereAt(scale, o.sphere_subdivisions);
+        json s;
+        s["ratio"] = scale.ratio;
+        s["terrain_triangles"] = terrain.tris.size();
+        s["sphere_triangles"] = sphere.tris.size();
+        s["sets"]["generic"] = runSet(variants, terrain, genericRays(terrain, o.generic, 1000 + i), true);
+        s["sets"]["grazing"] = runSet(variants, terrain, grazingRays(terrain, o.grazing, 2000 + i, 1e-4, 1e-1), true);
+        s["sets"]["near_parallel"] =
+            runSet(variants, terrain, grazingRays(terrain, o.grazing, 5000 + i, 1e-7, 1e-4), true);
+        s["sets"]["parallel"] = runSet(variants, terrain, parallelRays(terrain, o.parallel, 3000 + i), true);
+        const double R = scale.ratio * scale.size;
+        const double centre[3] = {R * 0.48, R * 0.6, R * -0.64};  // sphereAt's centre
+        s["sets"]["edges"] = runSet(variants, sphere, edgeRays(sphere, centre, o.edge_rays, 4000 + i), false);
+        s["sets"]["vertices"] = runSet(variants, sphere, vertexRays(sphere, centre), false);
+        doc["scales"].push_back(s);
+    }
+    {
+        progress("far sphere");
+        const TriangleSet far = farSphere(o.far_subdivisions);
+        const double c[3] = {148376, 1234, -223423};
+        json f;
+        f["triangles"] = far.tris.size();
+        f["sets"]["edges"] = runSet(variants, far, edgeRays(far, c, o.far_edge_rays, 77), false);
+        f["sets"]["vertices"] = runSet(variants, far, vertexRays(far, c), false);
+        doc["far_sphere"] = f;
+    }
+    if (o.timing) doc["timing"] = timing(o, progress);
+    return doc;
+}
+
+}  // namespace ivm::accuracy

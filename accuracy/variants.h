@@ -1,0 +1,77 @@
+// The intersection variants of the accuracy study, all behind one batch interface so that the harness
+// (study.cpp) runs each on exactly the same rays and triangles.
+//
+// A Query is one world ray (float64) and a list of candidate triangles of a TriangleSet; a variant
+// answers, for every candidate, whether the ray hits it and where (t, and the weights u, v of corners 1
+// and 2). Scalar variants test the candidates one by one; Embree traces its own BVH over the whole set
+// and reports every hit it finds (through a filter callback), of which the candidates' are kept.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "triangle_set.h"
+
+namespace ivm::accuracy {
+
+struct StudyRay {
+    double o[3], d[3];  // world
+};
+
+struct Query {
+    StudyRay ray;
+    uint32_t first = 0, count = 0;  // candidates[first .. first + count)
+};
+
+struct VariantHit {
+    bool hit = false;
+    double t = 0, u = 0, v = 0;
+};
+
+// Which stored values a variant computes from, so that its arithmetic error can be measured against
+// the exact result on those very values (as well as its end-to-end error against the float64 truth).
+enum class Stored {
+    kWorld32,  // float32 world corners; ray rounded to float32
+    kLocal,    // T + C + float32 local corners; ray origin float32((o - T) - C), direction float32
+    kLocal64,  // the same corners; ray origin (o - T) - C and direction in float64
+};
+
+struct Variant {
+    std::string name;        // stable id (JSON key)
+    std::string label;       // for tables
+    uint32_t bytes_per_triangle;  // what the test reads per triangle (records or corners, not indices)
+    std::string storage;     // what those bytes are
+    Stored stored;
+    void (*run)(const TriangleSet& set, const std::vector<Query>& queries, const std::vector<uint32_t>& candidates,
+                std::vector<VariantHit>* out);  // out: one per candidate entry
+};
+
+// Every variant available in this build (Embree's two only when linked).
+std::vector<Variant> allVariants();
+const Variant* findVariant(const std::vector<Variant>& variants, const std::string& name);
+
+// Scalar single tests, shared with the SIMD benchmark's checks and the tests.
+VariantHit ivmLocal12(const TriangleInputs& tri, const StudyRay& ray);
+// The same record, the ray moved first (in float64) to its closest approach to the cluster origin.
+VariantHit ivmLocal12Reorigin(const TriangleInputs& tri, const StudyRay& ray);
+VariantHit ivmLocal9(const TriangleInputs& tri, const StudyRay& ray);
+VariantHit ivmGlobal12(const TriangleInputs& tri, const StudyRay& ray);
+VariantHit ivmDouble(const TriangleInputs& tri, const StudyRay& ray);
+VariantHit ivmWatertight12(const TriangleInputs& tri, const StudyRay& ray);
+VariantHit mollerTrumbore(const TriangleInputs& tri, const StudyRay& ray);
+VariantHit woopBenthinWald(const TriangleInputs& tri, const StudyRay& ray);
+VariantHit baldwinWeber(const TriangleInputs& tri, const StudyRay& ray);
+
+// Baldwin-Weber's 12 floats for a triangle: rows (m_k, c_k) of the affine map taking world points to
+// (b1, b2, signed normal distance), computed in long double from the float32 corners, rounded once.
+void baldwinWeberTransform(const float* world32, float out[12]);
+
+// Embree 3 on the float32 world corners; `robust` sets RTC_SCENE_FLAG_ROBUST. False without Embree.
+bool haveEmbree();
+void runEmbreeDefault(const TriangleSet& set, const std::vector<Query>& queries, const std::vector<uint32_t>& candidates,
+                      std::vector<VariantHit>* out);
+void runEmbreeRobust(const TriangleSet& set, const std::vector<Query>& queries, const std::vector<uint32_t>& candidates,
+                     std::vector<VariantHit>* out);
+
+}  // namespace ivm::accuracy
