@@ -750,7 +750,7 @@ bool runMesh(const MeshSource& src, const Options& opt, RTCDevice device, MeshRe
 int usage(const char* why) {
     std::fprintf(stderr,
                  "bench_embree: %s\n"
-                 "usage: bench_embree [--repetitions N (5)] [--rays N (262144)] [--json FILE] [--meshes DIR]\n"
+                 "usage: bench_embree [--repetitions N (5)] [--rays N (262144)] [--json FILE|-] [--meshes DIR]\n"
                  "                    [--only NAME,...] [--terrain-cells N (512)] [--min-agreement F (0.9999)] [--smoke]\n"
                  "  meshes: bunny dragon 2CylinderEngine (from DIR, skipped when absent) terrain (generated)\n"
                  "  --smoke: a 48x48-cell terrain, 3000 rays, 1 repetition, agreement >= 99.9 %% (the CTest smoke test)\n",
@@ -837,36 +837,37 @@ int run(int argc, char** argv) {
     rtcReleaseDevice(device);
     const std::string load_after = loadAverage();
 
-    // ---- Report ----
+    // ---- Report ---- (Markdown on stdout, or on stderr when the JSON goes to stdout)
+    FILE* md = opt.json_path == "-" ? stderr : stdout;
     const std::string commit = IVM_BENCH_BUILD_COMMIT;
     const std::string dirty = IVM_BENCH_BUILD_DIRTY;
     const unsigned cores = std::thread::hardware_concurrency();
-    std::printf("## Tracer vs Embree %s (bench_embree)\n\n", RTC_VERSION_STRING);
-    std::printf("- CPU: %s, %u logical cores; load average %s before, %s after\n", cpuModel().c_str(), cores,
+    std::fprintf(md, "## Tracer vs Embree %s (bench_embree)\n\n", RTC_VERSION_STRING);
+    std::fprintf(md, "- CPU: %s, %u logical cores; load average %s before, %s after\n", cpuModel().c_str(), cores,
                 load_before.c_str(), load_after.c_str());
-    std::printf("- compiler: %s; commit %s%s%s\n", compilerName().c_str(), commit.c_str(), dirty.empty() ? "" : " + uncommitted: ",
+    std::fprintf(md, "- compiler: %s; commit %s%s%s\n", compilerName().c_str(), commit.c_str(), dirty.empty() ? "" : " + uncommitted: ",
                 dirty.c_str());
-    std::printf("- our tracer: %s; Embree %s, rtcIntersect1 / rtcOccluded1, RTC_BUILD_QUALITY_HIGH, default scene flags\n",
+    std::fprintf(md, "- our tracer: %s; Embree %s, rtcIntersect1 / rtcOccluded1, RTC_BUILD_QUALITY_HIGH, default scene flags\n",
                 kTracerIsaPath, RTC_VERSION_STRING);
-    std::printf("- %d timed runs after one warm-up, medians; runs of ours, Embree x1 and x16 interleaved; %zu rays a set\n\n",
+    std::fprintf(md, "- %d timed runs after one warm-up, medians; runs of ours, Embree x1 and x16 interleaved; %zu rays a set\n\n",
                 opt.repetitions, opt.rays);
 
-    std::printf("| mesh | triangles | ours: load + build ms | Embree commit ms | ratio | ours B/tri | Embree B/tri | ratio |\n");
-    std::printf("|---|---:|---:|---:|---:|---:|---:|---:|\n");
+    std::fprintf(md, "| mesh | triangles | ours: load + build ms | Embree commit ms | ratio | ours B/tri | Embree B/tri | ratio |\n");
+    std::fprintf(md, "|---|---:|---:|---:|---:|---:|---:|---:|\n");
     for (const MeshResult& m : results)
-        std::printf("| %s | %llu | %.1f + %.1f | %.1f | %.3f | %.1f | %.1f | %.2f |\n", m.name.c_str(),
+        std::fprintf(md, "| %s | %llu | %.1f + %.1f | %.1f | %.3f | %.1f | %.1f | %.2f |\n", m.name.c_str(),
                     (unsigned long long)m.triangles, 1e3 * m.load_s, 1e3 * m.build_s, 1e3 * m.embree_commit_s,
                     (m.load_s + m.build_s) / m.embree_commit_s, m.oursBytesPerTriangle(), m.embreeBytesPerTriangle(),
                     m.oursBytesPerTriangle() / m.embreeBytesPerTriangle());
-    std::printf("\nMrays/s (ratio = ours / Embree rtcIntersect1 or rtcOccluded1, same run):\n\n");
-    std::printf("| mesh | rays | 1T ours | 1T Embree | 1T ratio | 2T ours | 2T Embree | 2T ratio | Embree x16 1T / 2T | "
+    std::fprintf(md, "\nMrays/s (ratio = ours / Embree rtcIntersect1 or rtcOccluded1, same run):\n\n");
+    std::fprintf(md, "| mesh | rays | 1T ours | 1T Embree | 1T ratio | 2T ours | 2T Embree | 2T ratio | Embree x16 1T / 2T | "
                 "agreement | disagreements: ours / Embree confirmed; same triangle, t nearer: ours / Embree |\n");
-    std::printf("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    std::fprintf(md, "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
     std::vector<std::string> low, favours_embree;
     for (const MeshResult& m : results)
         for (const SetResult& s : m.sets) {
             const Agreement& a = s.agreement;
-            std::printf("| %s | %s | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f / %.2f | %.4f %% | %llu: %llu / %llu; %llu / %llu |\n",
+            std::fprintf(md, "| %s | %s | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f / %.2f | %.4f %% | %llu: %llu / %llu; %llu / %llu |\n",
                         m.name.c_str(), s.name.c_str(), s.t1.ours, s.t1.embree1, s.t1.ours / s.t1.embree1, s.t2.ours,
                         s.t2.embree1, s.t2.ours / s.t2.embree1, s.t1.embree16, s.t2.embree16, 100 * a.fraction(),
                         (unsigned long long)a.disagree, (unsigned long long)a.ours_confirmed,
@@ -877,22 +878,22 @@ int run(int argc, char** argv) {
         }
     nlohmann::json geo = nlohmann::json::object();
     if (!results.empty()) {
-        std::printf("\nGeometric means over the meshes of ours / Embree:\n\n| rays | 1 thread | 2 threads |\n|---|---:|---:|\n");
+        std::fprintf(md, "\nGeometric means over the meshes of ours / Embree:\n\n| rays | 1 thread | 2 threads |\n|---|---:|---:|\n");
         for (size_t k = 0; k < results[0].sets.size(); ++k) {
             std::vector<double> r1, r2;
             for (const MeshResult& m : results) {
                 r1.push_back(m.sets[k].t1.ours / m.sets[k].t1.embree1);
                 r2.push_back(m.sets[k].t2.ours / m.sets[k].t2.embree1);
             }
-            std::printf("| %s | %.3f | %.3f |\n", results[0].sets[k].name.c_str(), geomean(r1), geomean(r2));
+            std::fprintf(md, "| %s | %.3f | %.3f |\n", results[0].sets[k].name.c_str(), geomean(r1), geomean(r2));
             geo[results[0].sets[k].name] = {{"threads_1", geomean(r1)}, {"threads_2", geomean(r2)}};
         }
         std::vector<double> bpt;
         for (const MeshResult& m : results) bpt.push_back(m.oursBytesPerTriangle() / m.embreeBytesPerTriangle());
-        std::printf("| bytes per triangle | %.3f | |\n", geomean(bpt));
+        std::fprintf(md, "| bytes per triangle | %.3f | |\n", geomean(bpt));
         geo["bytes_per_triangle"] = geomean(bpt);
     }
-    for (const std::string& s : skipped) std::printf("\nskipped %s: mesh not found under %s\n", s.c_str(), opt.meshes_dir.c_str());
+    for (const std::string& s : skipped) std::fprintf(md, "\nskipped %s: mesh not found under %s\n", s.c_str(), opt.meshes_dir.c_str());
 
     if (!opt.json_path.empty()) {
         nlohmann::json doc = {{"generator", "bench_embree"},
@@ -955,21 +956,23 @@ int run(int argc, char** argv) {
         doc["meshes"] = meshes;
         const std::string text = doc.dump(2) + "\n";
         std::string error;
-        if (writeFileAtomic(opt.json_path, std::vector<uint8_t>(text.begin(), text.end()), true, &error) !=
+        if (opt.json_path == "-") {
+            std::fwrite(text.data(), 1, text.size(), stdout);
+        } else if (writeFileAtomic(opt.json_path, std::vector<uint8_t>(text.begin(), text.end()), true, &error) !=
             WriteStatus::kOk) {
             std::fprintf(stderr, "bench_embree: %s: %s\n", opt.json_path.c_str(), error.c_str());
             return 1;
         }
     }
     if (!favours_embree.empty()) {
-        std::printf("\nThe long-double re-check confirms Embree more often than ours on:");
-        for (const std::string& s : favours_embree) std::printf(" %s;", s.c_str());
-        std::printf("\n");
+        std::fprintf(md, "\nThe long-double re-check confirms Embree more often than ours on:");
+        for (const std::string& s : favours_embree) std::fprintf(md, " %s;", s.c_str());
+        std::fprintf(md, "\n");
     }
     if (!low.empty()) {
         std::fprintf(stderr, "\nbench_embree: FAILED: agreement with Embree below %.4f %% on:\n", 100 * opt.min_agreement);
         for (const std::string& s : low) std::fprintf(stderr, "  %s\n", s.c_str());
-        std::printf("\n**FAILED: agreement below %.4f %% on %zu ray set(s)**\n", 100 * opt.min_agreement, low.size());
+        std::fprintf(md, "\n**FAILED: agreement below %.4f %% on %zu ray set(s)**\n", 100 * opt.min_agreement, low.size());
         return 1;
     }
     if (failed) return 1;
