@@ -12,7 +12,7 @@ packages=(
   libopenmesh-dev libcgal-dev libgmp-dev libmpfr-dev libboost-dev
   libdraco-dev draco libtinygltf-dev nlohmann-json3-dev libstb-dev
   # volumes, threads, command line, images
-  libopenvdb-dev libtbb-dev libcli11-dev libpng-dev
+  libopenvdb-dev libimath-dev libtbb-dev libcli11-dev libpng-dev
   # tests and benchmarks
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   # the peer tracer and the GPU backend (lavapipe runs Vulkan on the CPU)

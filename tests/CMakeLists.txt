@@ -30,6 +30,9 @@ target_compile_definitions(ivm_gpu_tests PRIVATE
   IVM_BINARY="$<TARGET_FILE:ivm>")
 add_dependencies(ivm_gpu_tests ivm)
 gtest_discover_tests(ivm_gpu_tests DISCOVERY_TIMEOUT 60)
+# tests/scene_test.cpp writes OpenVDB volumes of its own.
+find_package(Imath CONFIG REQUIRED)
+target_link_libraries(ivm_tests PRIVATE ivm_scene ${IVM_OPENVDB_LIBRARY} Imath::Imath)
 gtest_discover_tests(ivm_tests DISCOVERY_TIMEOUT 60)
 
 # Further test groups (each directory owns its CMakeLists.txt).

@@ -42,9 +42,20 @@ elseif(IVM_WITH_VULKAN)
   message(WARNING "glslc or vulkan/vulkan.h not found: building without the Vulkan backend (scripts/setup.sh installs them)")
 endif()
 
+# ivm_scene: the scene renderer (scene/): glTF + JSON scenes, effects, the combined estimator.
+# OpenVDB is linked here only; scene/volume.cpp is the one file that includes it.
+find_package(Imath CONFIG REQUIRED)
+find_library(IVM_OPENVDB_LIBRARY openvdb REQUIRED)
+file(GLOB IVM_SCENE_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/scene/*.cpp)
+add_library(ivm_scene STATIC ${IVM_SCENE_SOURCES})
+target_include_directories(ivm_scene PUBLIC ${PROJECT_SOURCE_DIR}/scene)
+target_link_libraries(ivm_scene PUBLIC ivm_tracer ivm_core TBB::tbb nlohmann_json::nlohmann_json
+  PRIVATE ${IVM_OPENVDB_LIBRARY} Imath::Imath)
+target_compile_options(ivm_scene PRIVATE -Wall -Wextra)
+
 file(GLOB IVM_CMD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/main.cpp ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cpp)
 add_executable(ivm ${IVM_CMD_SOURCES})
-target_link_libraries(ivm PRIVATE ivm_core ivm_tracer ivm_accuracy CLI11::CLI11)
+target_link_libraries(ivm PRIVATE ivm_core ivm_tracer ivm_accuracy ivm_scene CLI11::CLI11)
 if(TARGET ivm_gpu)
   target_link_libraries(ivm PRIVATE ivm_gpu)
 endif()

@@ -1,0 +1,175 @@
+// Environment map lookup, importance sampling and the spherical-harmonic approximation (see .h).
+#include "environment.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <iterator>
+
+#define STB_IMAGE_STATIC
+#define STB_IMAGE_IMPLEMENTATION
+#define STBI_ONLY_HDR
+#define STBI_NO_STDIO
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wunused-function"
+#include <stb/stb_image.h>
+#pragma GCC diagnostic pop
+
+namespace ivm::scene {
+
+std::array<double, 9> shBasis(Vec3 d) {
+    return {0.282094791773878,
+            0.488602511902920 * d.y,
+            0.488602511902920 * d.z,
+            0.488602511902920 * d.x,
+            1.092548430592079 * d.x * d.y,
+            1.092548430592079 * d.y * d.z,
+            0.315391565252520 * (3 * d.z * d.z - 1),
+            1.092548430592079 * d.x * d.z,
+            0.546274215296340 * (d.x * d.x - d.y * d.y)};
+}
+
+double Environment::texelSolidAngle(uint32_t row) const {
+    const double t0 = kPi * row / image_.height, t1 = kPi * (row + 1) / image_.height;
+    return 2 * kPi / image_.width * (std::cos(t0) - std::cos(t1));
+}
+
+Environment::Environment(FloatImage image) : image_(std::move(image)) {
+    const uint32_t w = image_.width, h = image_.height;
+    // Sampling weights: luminance times solid angle, with a floor of 1e-3 of the mean luminance so
+    // that no direction has zero density (the estimator must be able to draw any lit direction).
+    double mean = 0;
+    for (size_t i = 0; i < size_t(w) * h; ++i)
+        mean += std::max(0.0, luminance({image_.rgb[3 * i], image_.rgb[3 * i + 1], image_.rgb[3 * i + 2]}));
+    mean /= double(w) * h;
+    const double floor = mean > 0 ? 1e-3 * mean : 1.0;
+    std::vector<double> weight(size_t(w) * h);
+    for (uint32_t y = 0; y < h; ++y)
+        for (uint32_t x = 0; x < w; ++x) {
+            const size_t i = size_t(y) * w + x;
+            const double lum = std::max(0.0, luminance({image_.rgb[3 * i], image_.rgb[3 * i + 1], image_.rgb[3 * i + 2]}));
+            weight[i] = (lum + floor) * texelSolidAngle(y);
+        }
+    row_cdf_.assign(h + 1, 0.0);
+    column_cdf_.assign(size_t(h) * (w + 1), 0.0);
+    for (uint32_t y = 0; y < h; ++y) {
+        double* c = &column_cdf_[size_t(y) * (w + 1)];
+        for (uint32_t x = 0; x < w; ++x) c[x + 1] = c[x] + weight[size_t(y) * w + x];
+        row_cdf_[y + 1] = row_cdf_[y] + c[w];
+    }
+    const double total = row_cdf_[h];
+    texel_pdf_.resize(size_t(w) * h);
+    for (uint32_t y = 0; y < h; ++y)
+        for (uint32_t x = 0; x < w; ++x) texel_pdf_[size_t(y) * w + x] = weight[size_t(y) * w + x] / total / texelSolidAngle(y);
+
+    // SH projection: each texel's radiance times the basis at the texel centre times its solid angle
+    // (midpoint quadrature). The estimator stays unbiased however rough this is: it only needs the
+    // exact integral of the approximation it samples against, which shIrradiance gives.
+    for (uint32_t y = 0; y < h; ++y) {
+        const double theta = kPi * (y + 0.5) / h;
+        for (uint32_t x = 0; x < w; ++x) {
+            const double phi = 2 * kPi * (x + 0.5) / w - kPi;
+            const Vec3 d{std::sin(theta) * std::sin(phi), std::cos(theta), -std::sin(theta) * std::cos(phi)};
+            const auto basis = shBasis(d);
+            const size_t i = size_t(y) * w + x;
+            const Vec3 l{image_.rgb[3 * i], image_.rgb[3 * i + 1], image_.rgb[3 * i + 2]};
+            const double dw = texelSolidAngle(y);
+            for (int k = 0; k < 9; ++k) sh_[k] += l * (basis[k] * dw);
+        }
+    }
+}
+
+size_t Environment::texelOf(Vec3 d) const {
+    const double u = std::atan2(d.x, -d.z) / (2 * kPi) + 0.5;
+    const double v = std::acos(std::clamp(d.y, -1.0, 1.0)) / kPi;
+    const uint32_t x = std::min(image_.width - 1, uint32_t(std::max(0.0, u * image_.width)));
+    const uint32_t y = std::min(image_.height - 1, uint32_t(std::max(0.0, v * image_.height)));
+    return size_t(y) * image_.width + x;
+}
+
+Vec3 Environment::radiance(Vec3 d) const {
+    const size_t i = texelOf(d);
+    return {image_.rgb[3 * i], image_.rgb[3 * i + 1], image_.rgb[3 * i + 2]};
+}
+
+double Environment::pdf(Vec3 d) const { return texel_pdf_[texelOf(d)]; }
+
+Vec3 Environment::sample(double u1, double u2, double* pdf) const {
+    const uint32_t w = image_.width, h = image_.height;
+    const double total = row_cdf_[h];
+    // Row by the marginal, then column by the row's conditional; the remainders place the direction
+    // uniformly in solid angle inside the texel (uniform in phi and in cos theta).
+    double target = u1 * total;
+    uint32_t y = uint32_t(std::upper_bound(row_cdf_.begin(), row_cdf_.end(), target) - row_cdf_.begin()) - 1;
+    y = std::min(y, h - 1);
+    const double row_weight = row_cdf_[y + 1] - row_cdf_[y];
+    const double fy = row_weight > 0 ? std::clamp((target - row_cdf_[y]) / row_weight, 0.0, 1.0) : 0.5;
+    const double* c = &column_cdf_[size_t(y) * (w + 1)];
+    target = u2 * c[w];
+    uint32_t x = uint32_t(std::upper_bound(c, c + w + 1, target) - c) - 1;
+    x = std::min(x, w - 1);
+    const double cell = c[x + 1] - c[x];
+    const double fx = cell > 0 ? std::clamp((target - c[x]) / cell, 0.0, 1.0) : 0.5;
+    const double cos0 = std::cos(kPi * y / h), cos1 = std::cos(kPi * (y + 1) / h);
+    const double cos_theta = cos0 + (cos1 - cos0) * fy;
+    const double sin_theta = std::sqrt(std::max(0.0, 1 - cos_theta * cos_theta));
+    const double phi = 2 * kPi * (x + fx) / w - kPi;
+    *pdf = texel_pdf_[size_t(y) * w + x];
+    return {sin_theta * std::sin(phi), cos_theta, -sin_theta * std::cos(phi)};
+}
+
+Vec3 Environment::shRadiance(Vec3 d) const {
+    const auto basis = shBasis(d);
+    Vec3 r;
+    for (int k = 0; k < 9; ++k) r += sh_[k] * basis[k];
+    return r;
+}
+
+Vec3 Environment::shIrradiance(Vec3 n) const {
+    // Convolution with the clamped cosine: A_0 = pi, A_1 = 2pi/3, A_2 = pi/4; exact for a radiance
+    // that has no bands above 2, since the other bands are orthogonal to it.
+    const auto basis = shBasis(n);
+    const double a[9] = {kPi, 2 * kPi / 3, 2 * kPi / 3, 2 * kPi / 3, kPi / 4, kPi / 4, kPi / 4, kPi / 4, kPi / 4};
+    Vec3 r;
+    for (int k = 0; k < 9; ++k) r += sh_[k] * (a[k] * basis[k]);
+    return r;
+}
+
+bool loadEnvironmentImage(const std::string& path, FloatImage* out, std::string* error) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) {
+        *error = "cannot read the environment map";
+        return false;
+    }
+    const std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (bytes.size() >= 4 && bytes[0] == 0x76 && bytes[1] == 0x2f && bytes[2] == 0x31 && bytes[3] == 0x01) {
+        if (!decodeExr(bytes.data(), bytes.size(), out, error)) return false;
+    } else if (bytes.size() >= 2 && bytes[0] == '#' && bytes[1] == '?') {
+        int w = 0, h = 0, n = 0;
+        float* pixels = stbi_loadf_from_memory(bytes.data(), int(bytes.size()), &w, &h, &n, 3);
+        if (!pixels) {
+            *error = std::string("broken Radiance HDR file (") + stbi_failure_reason() + ")";
+            return false;
+        }
+        out->width = uint32_t(w);
+        out->height = uint32_t(h);
+        out->rgb.assign(pixels, pixels + 3 * size_t(w) * h);
+        stbi_image_free(pixels);
+    } else {
+        *error = "the environment map is neither a Radiance .hdr nor an OpenEXR file";
+        return false;
+    }
+    if (!out->width || !out->height) {
+        *error = "the environment map is empty";
+        return false;
+    }
+    for (float f : out->rgb)
+        if (!std::isfinite(f) || f < 0) {
+            *error = "the environment map has negative or non-finite radiance";
+            return false;
+        }
+    return true;
+}
+
+}  // namespace ivm::scene

@@ -1,0 +1,428 @@
+// The scene renderer (scene/): effect selection (what runs, rays per effect), the estimators'
+// unbiasedness against closed-form references, determinism, outputs and the progress bar. Every scene
+// is generated here (tests/support/scene_builder.h); nothing from ../shared is needed.
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <openvdb/openvdb.h>
+
+#include "environment.h"
+#include "exr.h"
+#include "lights.h"
+#include "output.h"
+#include "renderer.h"
+#include "scene.h"
+#include "support/run_command.h"
+#include "support/scene_builder.h"
+#include "support/temp_dir.h"
+
+#define STB_IMAGE_WRITE_STATIC
+#define STB_IMAGE_WRITE_IMPLEMENTATION
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmissing-field-initializers"
+#pragma GCC diagnostic ignored "-Wunused-function"
+#include <stb/stb_image_write.h>
+#pragma GCC diagnostic pop
+
+namespace ivm {
+namespace {
+
+using scene::Vec3;
+using test::SceneBuilder;
+using test::TempDir;
+
+constexpr double kPi = scene::kPi;
+
+// Irradiance at the origin (normal +y) from a rectangle of radiance L at height h, parallel to the
+// ground, spanning [x1, x2] x [z1, z2]: inclusion-exclusion of the corner-rectangle form factor
+// F(a, b) = 1/(2 pi) [a/sqrt(a^2+h^2) atan(b/sqrt(a^2+h^2)) + b/sqrt(b^2+h^2) atan(a/sqrt(b^2+h^2))]
+// (odd in a and b), E = pi L F. An independent reference for Lambert's polygon formula.
+double rectangleIrradiance(double L, double h, double x1, double x2, double z1, double z2) {
+    const auto f = [h](double a, double b) {
+        const double ra = std::sqrt(a * a + h * h), rb = std::sqrt(b * b + h * h);
+        return 0.5 * (a / ra * std::atan(b / ra) + b / rb * std::atan(a / rb));
+    };
+    return L * (f(x2, z2) - f(x1, z2) - f(x2, z1) + f(x1, z1));
+}
+
+TEST(SceneLights, PolygonIrradianceMatchesTheRectangleFormula) {
+    // Light [-0.5, 0.5]^2 at height 1, emitting down, as two triangles.
+    const Vec3 c[4] = {{-0.5, 1, -0.5}, {0.5, 1, -0.5}, {0.5, 1, 0.5}, {-0.5, 1, 0.5}};
+    scene::AreaTriangle t0, t1;
+    t0.v[0] = c[0], t0.v[1] = c[1], t0.v[2] = c[2];
+    t1.v[0] = c[0], t1.v[1] = c[2], t1.v[2] = c[3];
+    for (auto* t : {&t0, &t1}) {
+        t->normal = {0, -1, 0};
+        t->area = 0.5;
+    }
+    for (double x0 : {0.0, 0.3, -1.7}) {
+        for (double z0 : {0.0, 0.45, 2.0}) {
+            const Vec3 p{x0, 0, z0};
+            const double e = scene::polygonIrradiance(p, {0, 1, 0}, t0) + scene::polygonIrradiance(p, {0, 1, 0}, t1);
+            const double ref = rectangleIrradiance(1, 1, -0.5 - x0, 0.5 - x0, -0.5 - z0, 0.5 - z0);
+            EXPECT_NEAR(e, ref, 1e-12 * std::max(1.0, ref)) << x0 << " " << z0;  // both closed forms, double rounding
+        }
+    }
+    // Behind a one-sided light: nothing. Normal pointing away (the light below the horizon): nothing.
+    EXPECT_EQ(scene::polygonIrradiance({0, 2, 0}, {0, -1, 0}, t0), 0.0);
+    EXPECT_EQ(scene::polygonIrradiance({0, 0, 0}, {0, -1, 0}, t0), 0.0);
+    // A vertical normal sees exactly half the light: the clipped half-rectangle [0, 0.5] x [-0.5, 0.5]
+    // seen with normal +x. By symmetry it is compared with the same light rotated: not closed-form,
+    // but the tangent-plane clip must give a positive value below the unclipped one at normal +y.
+    const double side = scene::polygonIrradiance({0, 0, 0}, {1, 0, 0}, t0) + scene::polygonIrradiance({0, 0, 0}, {1, 0, 0}, t1);
+    EXPECT_GT(side, 0.0);
+    EXPECT_LT(side, rectangleIrradiance(1, 1, -0.5, 0.5, -0.5, 0.5));
+}
+
+// The test scene of the estimator checks: a ground quad [-4, 4]^2 at y = 0 (albedo 0.5), a square
+// light [-0.5, 0.5]^2 at y = 1 facing down (radiance 5), optionally a half-plane occluder at y = 0.5
+// over x >= 0, and a camera at (0, 0.25, 0) looking straight down with a 40 degree field of view.
+struct GroundScene {
+    std::string gltf;
+    double albedo = 0.5, radiance = 5;
+};
+GroundScene groundScene(const TempDir& dir, const std::string& name, bool light, bool occluder, bool mirror = false,
+                        bool glass = false, bool point_light = false) {
+    SceneBuilder b;
+    test::GltfMaterial ground;
+    ground.base = {0.5, 0.5, 0.5};
+    const int g = b.material(ground);
+    b.node(b.quad({-4, 0, -4}, {0, 0, 8}, {8, 0, 0}, g));
+    if (light) {
+        test::GltfMaterial emitter;
+        emitter.base = {0, 0, 0};
+        emitter.emissive = {1, 1, 1};
+        emitter.emissive_strength = 5;
+        b.node(b.quad({-0.5, 1, -0.5}, {1, 0, 0}, {0, 0, 1}, b.material(emitter)));
+    }
+    if (occluder) {
+        test::GltfMaterial black;
+        black.base = {0, 0, 0};
+        b.node(b.quad({0, 0.5, -4}, {0, 0, 8}, {4, 0, 0}, b.material(black)));
+    }
+    if (mirror || glass) {
+        test::GltfMaterial special;
+        special.base = {0.9, 0.9, 0.9};
+        if (mirror) special.metallic = 1, special.roughness = 0;
+        if (glass) special.transmission = 1, special.ior = 1.5;
+        b.node(b.box({-0.05, 0.02, -0.05}, {0.05, 0.1, 0.05}, b.material(special)));
+    }
+    if (point_light) b.pointLight({0, 2, 0}, {1, 1, 1}, 10);
+    b.camera({0, 0.25, 0}, {0, 0, 0}, {0, 0, -1}, 40);
+    return {b.write(dir.path().string(), name)};
+}
+
+bool load(const std::string& path, scene::Scene* s) {
+    std::string error;
+    const bool ok = scene::loadScene(path, s, &error);
+    EXPECT_TRUE(ok) << error;
+    return ok;
+}
+
+// Per-pixel mean and standard error of the mean (luminance channel 0: the scenes are grey) over
+// `seeds` renders.
+struct SeedStatistics {
+    std::vector<double> mean, standard_error, variance;
+};
+SeedStatistics overSeeds(const scene::Scene& s, scene::RenderOptions o, int seeds) {
+    const size_t n = size_t(o.width) * o.height;
+    std::vector<double> sum(n, 0), sum2(n, 0);
+    for (int k = 0; k < seeds; ++k) {
+        o.seed = 1000 + k;
+        const scene::FloatImage img = scene::renderScene(s, o);
+        for (size_t i = 0; i < n; ++i) {
+            sum[i] += img.rgb[3 * i];
+            sum2[i] += double(img.rgb[3 * i]) * img.rgb[3 * i];
+        }
+    }
+    SeedStatistics st;
+    for (size_t i = 0; i < n; ++i) {
+        const double m = sum[i] / seeds, var = std::max(0.0, (sum2[i] - seeds * m * m) / (seeds - 1));
+        st.mean.push_back(m);
+        st.variance.push_back(var);
+        st.standard_error.push_back(std::sqrt(var / seeds));
+    }
+    return st;
+}
+
+// The plane point seen through the centre of pixel (x, y).
+Vec3 groundPoint(const scene::Scene& s, const scene::RenderOptions& o, uint32_t x, uint32_t y) {
+    const scene::SceneCamera c = scene::cameraFor(s, o);
+    const Vec3 d = scene::cameraRay(c, o, x + 0.5, y + 0.5);
+    return c.eye + d * (-c.eye.y / d.y);
+}
+
+scene::RenderOptions smallOptions() {
+    scene::RenderOptions o;
+    o.width = o.height = 8;
+    o.samples = 16;
+    o.jitter = false;  // every sample at the pixel centre: the reference is the irradiance at one point
+    o.threads = 2;
+    return o;
+}
+
+// Bounds used below. A mean over K seeds is within 5 standard errors of its expectation except with
+// probability 6e-7 per pixel (normal approximation; K = 48 seeds of 16 samples each). Deterministic
+// parts get 2e-5 relative: float32 image storage (6e-8) plus the tracer's hit-point error (relative
+// t error <= 4e-6, docs/tracer.md) moving the point on a smooth irradiance field.
+constexpr int kSeeds = 48;
+constexpr double kSigmas = 5, kDeterministic = 2e-5;
+
+TEST(SceneEstimators, UnoccludedAreaLightAllUnbiasedAndCorrelatedNoiseFree) {
+    TempDir dir("scene_unoccluded");
+    const GroundScene g = groundScene(dir, "ground", true, false);
+    scene::Scene s;
+    ASSERT_TRUE(load(g.gltf, &s));
+    ASSERT_EQ(s.area_lights.size(), 2u);
+    scene::RenderOptions o = smallOptions();
+    double is_variance = 0;
+    for (scene::Estimator e : {scene::Estimator::kImportance, scene::Estimator::kCorrelated, scene::Estimator::kCombined}) {
+        o.estimator = e;
+        const SeedStatistics st = overSeeds(s, o, kSeeds);
+        for (uint32_t y = 0; y < o.height; ++y)
+            for (uint32_t x = 0; x < o.width; ++x) {
+                const size_t i = size_t(y) * o.width + x;
+                const Vec3 p = groundPoint(s, o, x, y);
+                const double ref = g.albedo / kPi * rectangleIrradiance(g.radiance, 1, -0.5 - p.x, 0.5 - p.x, -0.5 - p.z, 0.5 - p.z);
+                EXPECT_NEAR(st.mean[i], ref, kSigmas * st.standard_error[i] + kDeterministic * ref)
+                    << scene::estimatorName(e) << " pixel " << x << "," << y;
+                if (e == scene::Estimator::kImportance) {
+                    is_variance += st.variance[i];
+                } else {
+                    // Nothing is occluded: the difference sampled is zero, every seed gives the closed form.
+                    EXPECT_LE(std::sqrt(st.variance[i]), kDeterministic * ref) << scene::estimatorName(e);
+                }
+            }
+    }
+    EXPECT_GT(is_variance, 0.0) << "importance sampling alone is noisy";
+}
+
+TEST(SceneEstimators, HalfOccludedAreaLightUnbiased) {
+    TempDir dir("scene_occluded");
+    const GroundScene g = groundScene(dir, "ground", true, true);
+    scene::Scene s;
+    ASSERT_TRUE(load(g.gltf, &s));
+    scene::RenderOptions o = smallOptions();
+    double variance[3] = {0, 0, 0};
+    int which = 0;
+    for (scene::Estimator e : {scene::Estimator::kImportance, scene::Estimator::kCorrelated, scene::Estimator::kCombined}) {
+        o.estimator = e;
+        const SeedStatistics st = overSeeds(s, o, kSeeds);
+        for (uint32_t y = 0; y < o.height; ++y)
+            for (uint32_t x = 0; x < o.width; ++x) {
+                const size_t i = size_t(y) * o.width + x;
+                const Vec3 p = groundPoint(s, o, x, y);
+                // The occluder's edge (x = 0, y = 0.5) halfway up casts the light's part x > -p.x away.
+                const double ref = g.albedo / kPi * rectangleIrradiance(g.radiance, 1, -0.5 - p.x, std::min(0.5, -p.x) - p.x, -0.5 - p.z, 0.5 - p.z);
+                EXPECT_NEAR(st.mean[i], ref, kSigmas * st.standard_error[i] + kDeterministic * ref)
+                    << scene::estimatorName(e) << " pixel " << x << "," << y;
+                variance[which] += st.variance[i];
+            }
+        ++which;
+    }
+    std::printf("[ scene ] half-occluded light, summed pixel variance: importance %.4g, correlated %.4g, combined %.4g\n",
+                variance[0], variance[1], variance[2]);
+    // The combination is never worse than the better of the two (margin: see the measurement printed above).
+    EXPECT_LE(variance[2], 1.25 * std::min(variance[0], variance[1]));
+}
+}  // namespace
+}  // namespace ivm
+namespace ivm {
+namespace {
+
+nlohmann::json readJson(const std::string& path) {
+    std::ifstream in(path);
+    nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+    EXPECT_FALSE(j.is_discarded()) << path;
+    return j;
+}
+
+std::string slurp(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+}
+
+test::CommandResult renderCli(const std::string& scene_path, const std::string& out, std::vector<std::string> extra) {
+    std::vector<std::string> args = {test::ivmBinary(), "render", scene_path, "-o", out, "--width", "16", "--height", "12",
+                                     "--samples", "4", "--force"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return test::runCommand(args);
+}
+
+// Rays per effect of one CLI render (--stats=FILE.json).
+nlohmann::json effectsOf(const TempDir& dir, const std::string& scene_path, std::vector<std::string> extra = {}) {
+    const std::string stats = (dir.path() / "stats.json").string();
+    extra.push_back("--stats=" + stats);
+    const auto r = renderCli(scene_path, (dir.path() / "out.png").string(), extra);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return readJson(stats)["effects"];
+}
+
+TEST(SceneEffects, OnlyWhatTheSceneNeeds) {
+    TempDir dir("scene_effects");
+    // 16 x 12 pixels, 4 samples: 768 camera rays, every one hitting the ground (camera inside, looking down).
+    constexpr uint64_t kPrimary = 16 * 12 * 4;
+    {
+        const auto e = effectsOf(dir, groundScene(dir, "dark", false, false).gltf);
+        EXPECT_EQ(e["primary"]["rays"], kPrimary);
+        for (const char* name : {"shadow", "area_light", "environment", "reflection", "refraction", "ambient_occlusion", "volume"}) {
+            EXPECT_FALSE(e[name]["ran"].get<bool>()) << name;
+            EXPECT_EQ(e[name]["rays"], 0u) << name << ": a scene without it spends no rays on it";
+        }
+        EXPECT_EQ(e["volume"]["openvdb_calls"], 0u);
+    }
+    {
+        const auto e = effectsOf(dir, groundScene(dir, "point", false, false, false, false, true).gltf);
+        EXPECT_TRUE(e["shadow"]["ran"].get<bool>());
+        EXPECT_EQ(e["shadow"]["rays"], kPrimary) << "one shadow ray per light per diffuse hit";
+        EXPECT_EQ(e["area_light"]["rays"], 0u);
+    }
+    {
+        const auto e = effectsOf(dir, groundScene(dir, "area", true, false).gltf);
+        EXPECT_EQ(e["shadow"]["rays"], 0u) << "no punctual light: no shadow rays";
+        EXPECT_EQ(e["area_light"]["rays"], kPrimary) << "one light sample per diffuse hit (all above the horizon)";
+    }
+    {
+        const auto e = effectsOf(dir, groundScene(dir, "ao", false, false).gltf, {"--ao", "--ao-samples", "3"});
+        EXPECT_TRUE(e["ambient_occlusion"]["ran"].get<bool>());
+        EXPECT_EQ(e["ambient_occlusion"]["rays"], 3 * kPrimary);
+    }
+    {
+        const auto e = effectsOf(dir, groundScene(dir, "mirror", true, false, true, false).gltf);
+        EXPECT_TRUE(e["reflection"]["ran"].get<bool>());
+        EXPECT_GT(e["reflection"]["rays"], 0u);
+        EXPECT_EQ(e["refraction"]["rays"], 0u);
+    }
+    {
+        const auto e = effectsOf(dir, groundScene(dir, "glass", true, false, false, true).gltf);
+        EXPECT_TRUE(e["refraction"]["ran"].get<bool>());
+        EXPECT_GT(e["refraction"]["rays"], 0u);
+        EXPECT_EQ(e["reflection"]["rays"], 0u);
+    }
+}
+
+TEST(SceneEffects, NoVolumeNeverTouchesOpenVdb) {
+    TempDir dir("scene_novdb");
+    scene::Scene s;
+    ASSERT_TRUE(load(groundScene(dir, "g", true, false, true, true, true).gltf, &s));
+    const uint64_t before = scene::openvdbAccessCount();
+    scene::RenderOptions o = smallOptions();
+    o.ao = true;
+    scene::RenderStats st;
+    scene::renderScene(s, o, &st);
+    EXPECT_EQ(scene::openvdbAccessCount(), before) << "every effect but the volume ran, and OpenVDB was not called";
+    EXPECT_EQ(st.openvdb_calls, 0u);
+    EXPECT_EQ(st.effects.at("volume").rays, 0u);
+}
+
+TEST(SceneOutput, SameBytesForAnyThreadCountAndSeedMatters) {
+    TempDir dir("scene_determinism");
+    const std::string g = groundScene(dir, "g", true, true, true, true, true).gltf;
+    const std::string a = (dir.path() / "a.exr").string(), b = (dir.path() / "b.exr").string(), c = (dir.path() / "c.exr").string();
+    ASSERT_EQ(renderCli(g, a, {"--threads", "1", "--ao"}).exit_code, 0);
+    ASSERT_EQ(renderCli(g, b, {"--threads", "2", "--ao"}).exit_code, 0);
+    ASSERT_EQ(renderCli(g, c, {"--threads", "2", "--ao", "--seed", "7"}).exit_code, 0);
+    EXPECT_EQ(slurp(a), slurp(b));
+    EXPECT_NE(slurp(a), slurp(c));
+    // The EXR is readable and holds the picture.
+    const std::string bytes = slurp(a);
+    scene::FloatImage img;
+    std::string error;
+    ASSERT_TRUE(scene::decodeExr(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size(), &img, &error)) << error;
+    EXPECT_EQ(img.width, 16u);
+    EXPECT_EQ(img.height, 12u);
+    double sum = 0;
+    for (float f : img.rgb) sum += f;
+    EXPECT_GT(sum, 0.0);
+}
+
+TEST(SceneOutput, ExrRoundTripAndHalfValues) {
+    scene::FloatImage img;
+    img.width = 3;
+    img.height = 2;
+    img.rgb = {0, 1, 2, 0.5f, 1e-5f, 65504, 3.25f, 7, 8, 9, 10, 1e20f, -1, -0.0f, 0.125f, 4, 5, 6};
+    const std::vector<uint8_t> bytes = scene::encodeExr(img);
+    scene::FloatImage back;
+    std::string error;
+    ASSERT_TRUE(scene::decodeExr(bytes.data(), bytes.size(), &back, &error)) << error;
+    EXPECT_EQ(back.rgb, img.rgb);
+    // Half: 1.0 = 0x3C00, -2 = 0xC000, 65504 = 0x7BFF, smallest subnormal 2^-24 = 0x0001.
+    EXPECT_EQ(scene::halfToFloat(0x3C00), 1.0f);
+    EXPECT_EQ(scene::halfToFloat(0xC000), -2.0f);
+    EXPECT_EQ(scene::halfToFloat(0x7BFF), 65504.0f);
+    EXPECT_EQ(scene::halfToFloat(0x0001), std::ldexp(1.0f, -24));
+    // Truncated and compressed files are refused with a reason.
+    EXPECT_FALSE(scene::decodeExr(bytes.data(), bytes.size() - 5, &back, &error));
+    EXPECT_NE(error.find("truncated"), std::string::npos) << error;
+    std::vector<uint8_t> zip = bytes;
+    const std::string key = "compression";
+    auto it = std::search(zip.begin(), zip.end(), key.begin(), key.end());
+    ASSERT_NE(it, zip.end());
+    *(it + 2 * key.size() + 2 + 4) = 3;  // name\0 type\0 size(4) value: ZIP
+    EXPECT_FALSE(scene::decodeExr(zip.data(), zip.size(), &back, &error));
+    EXPECT_NE(error.find("compression 3"), std::string::npos) << error;
+}
+
+TEST(SceneOutput, ProgressBarOnlyOnATerminal) {
+    std::string written;
+    scene::ProgressBar off(false, [&](const std::string& t) { written += t; });
+    off.update(0.5);
+    off.update(1.0);
+    EXPECT_TRUE(written.empty());
+    scene::ProgressBar on(true, [&](const std::string& t) { written += t; });
+    on.update(0.0);
+    on.update(0.004);  // same percentage: not redrawn
+    on.update(0.5);
+    on.update(1.0);
+    EXPECT_EQ(std::count(written.begin(), written.end(), '\r'), 3);
+    EXPECT_NE(written.find(" 50%"), std::string::npos);
+    EXPECT_EQ(written.back(), '\n');
+    // The command's stderr is a pipe here: no bar, nothing at all on a successful render.
+    TempDir dir("scene_progress");
+    const auto r = renderCli(groundScene(dir, "g", true, false).gltf, (dir.path() / "o.png").string(), {});
+    EXPECT_EQ(r.exit_code, 0);
+    EXPECT_EQ(r.err, "");
+}
+
+TEST(SceneCli, BadScenesFailCleanlyWithoutOutput) {
+    TempDir dir("scene_bad");
+    const std::string out = (dir.path() / "o.png").string();
+    const std::string broken = dir.write("broken.json", "{\"gltf\": \"missing.gltf\"}");
+    auto r = renderCli(broken, out, {});
+    EXPECT_EQ(r.exit_code, 1);
+    EXPECT_NE(r.err.find("missing.gltf"), std::string::npos) << r.err;
+    const std::string unknown = dir.write("unknown.json", "{\"gltf\": \"x.gltf\", \"lights\": []}");
+    r = renderCli(unknown, out, {});
+    EXPECT_EQ(r.exit_code, 1);
+    EXPECT_NE(r.err.find("unknown key 'lights'"), std::string::npos) << r.err;
+    const std::string g = groundScene(dir, "g", true, false).gltf;
+    r = renderCli(g, (dir.path() / "o.tiff").string(), {});
+    EXPECT_EQ(r.exit_code, 2);
+    EXPECT_FALSE(std::filesystem::exists(out));
+    EXPECT_FALSE(std::filesystem::exists(dir.path() / "o.tiff"));
+}
+
+TEST(SceneCli, IvmStatsJsonHasThePrimaryEffect) {
+    TempDir dir("scene_ivmstats");
+    // An .ivm file through the converter's own in-process path: a tiny quad.
+    scene::Mesh m;
+    std::string error;
+    ASSERT_TRUE(scene::makeMesh("quad", {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0}, {0, 1, 2, 0, 2, 3}, &m, &error)) << error;
+    const std::string ivm = dir.write("q.ivm", std::string(m.bytes.begin(), m.bytes.end()));
+    const std::string stats = (dir.path() / "s.json").string();
+    const auto r = test::runCommand({test::ivmBinary(), "render", ivm, "-o", (dir.path() / "q.png").string(), "--width", "8",
+                                     "--height", "8", "--stats=" + stats});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const auto j = readJson(stats);
+    EXPECT_EQ(j["effects"]["primary"]["rays"], 64u);
+}
+
+}  // namespace
+}  // namespace ivm
