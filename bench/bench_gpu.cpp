@@ -180,7 +180,8 @@ int main(int argc, char** argv) {
                           {"mesh", path},
                           {"triangles", file.triangle_count},
                           {"clusters", file.cluster_count},
-                          {"has_bvhn", file.bvh_nodes != nullptr},
+                          {"has_bvhn", file.bvh != nullptr},
+                          {"traversal", gpu->traversal() == ivm::gpu::Traversal::kBvhn ? "bvhn" : "clusters"},
                           {"device", gpu->device().name},
                           {"device_type", gpu->device().type},
                           {"vulkan", gpu->device().api_version},
@@ -198,7 +199,8 @@ int main(int argc, char** argv) {
                                   {"gpu_batch_mrays_s", r.rays / r.gpu_batch_s * 1e-6},
                                   {"cpu_mrays_s", r.rays / r.cpu_s * 1e-6}});
     std::printf("%s\n\n", doc.dump(2).c_str());
-    std::printf("%s, %u triangles, on %s (%s) vs CPU with %d threads, median of %d\n\n", path.c_str(), file.triangle_count,
+    std::printf("%s, %u triangles, GPU traversal %s, on %s (%s) vs CPU with %d threads, median of %d\n\n", path.c_str(),
+                file.triangle_count, gpu->traversal() == ivm::gpu::Traversal::kBvhn ? "BVHN" : "per cluster",
                 gpu->device().name.c_str(), gpu->device().type.c_str(), tbb::this_task_arena::max_concurrency(), runs);
     std::printf("| rays | count | GPU kernel Mrays/s | GPU batch Mrays/s | CPU Mrays/s | kernel / CPU | identical |\n");
     std::printf("|---|---:|---:|---:|---:|---:|---:|\n");

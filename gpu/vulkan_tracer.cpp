@@ -3,12 +3,13 @@
 #include <algorithm>
 #include <chrono>
 
+#include "trace_bvh_spv.h"
 #include "trace_clusters_spv.h"
 
 namespace ivm::gpu {
 namespace {
 
-constexpr uint32_t kGroupSize = 64;            // local_size_x of trace_clusters.comp
+constexpr uint32_t kGroupSize = 64;            // local_size_x of trace_clusters.comp and trace_bvh.comp
 constexpr size_t kRaysPerBatch = size_t(1) << 20;  // 64 MiB of rays, 16 MiB of hits per upload
 constexpr uint32_t kNoSlot = UINT32_MAX;
 
@@ -19,27 +20,55 @@ struct GpuRay {
     float tnear, tfar;
     uint32_t valid, pad0, pad1;
 };
-static_assert(sizeof(GpuRay) == 64, "GpuRay must match trace_clusters.comp (std430)");
+static_assert(sizeof(GpuRay) == 64, "GpuRay must match shaders/trace_common.glsl (std430)");
 
-struct Push {
+// Push constants of trace_clusters.comp and trace_bvh.comp.
+struct ClustersPush {
     uint32_t base, ray_count, cluster_count, record_floats, any_hit;
 };
+struct BvhPush {
+    uint32_t base, ray_count, record_floats, any_hit, top_node_count;
+};
+static_assert(sizeof(ClustersPush) == sizeof(BvhPush), "one push constant size for both kernels");
+
+// trace_bvh.comp's stacks (TOP_STACK, BOTTOM_STACK): a tree of depth D needs 7 (D - 1) + 1 entries.
+constexpr uint32_t kKernelStack = 64;
+bool fitsStack(uint32_t depth) { return depth == 0 || 7ull * (depth - 1) + 1 <= kKernelStack; }
 
 }  // namespace
 
-VulkanTracer::VulkanTracer(const ivm_file& file) : file_(file), context_(std::make_unique<Context>()) {
+VulkanTracer::VulkanTracer(const ivm_file& file, const Settings& settings)
+    : file_(file), context_(std::make_unique<Context>()) {
     const uint64_t record_bytes = uint64_t(file.triangle_count) * file.record_floats * 4;
     const uint64_t cluster_bytes = uint64_t(file.cluster_count) * IVM_CLUS_STRIDE;
+    const uint64_t bvh_bytes = file.bvh ? uint64_t(file.bvh_element_count) * IVM_BVH_STRIDE : 0;
     const uint64_t limit = context_->device().max_storage_buffer_range;
-    if (record_bytes > limit || cluster_bytes > limit)
-        throw GpuError("the IVMR section (" + std::to_string(record_bytes) + " bytes) is larger than one storage buffer "
-                       "binding may be on " + context_->device().name + " (" + std::to_string(limit) + " bytes)");
-    kernel_ = context_->createKernel(kTraceClustersSpirv, sizeof kTraceClustersSpirv / 4, 4, sizeof(Push));
+    const struct {
+        const char* name;
+        uint64_t bytes;
+    } sections[] = {{"IVMR", record_bytes}, {"CLUS", cluster_bytes}, {"BVHN", bvh_bytes}};
+    for (const auto& sec : sections)
+        if (sec.bytes > limit)
+            throw GpuError(std::string("the ") + sec.name + " section (" + std::to_string(sec.bytes) +
+                           " bytes) is larger than one storage buffer binding may be on " + context_->device().name +
+                           " (" + std::to_string(limit) + " bytes)");
+    traversal_ = settings.traversal == Traversal::kBvhn && file.bvh && fitsStack(file.bvh->top_depth) &&
+                         fitsStack(file.bvh->bottom_depth)
+                     ? Traversal::kBvhn
+                     : Traversal::kClusters;
+    if (traversal_ == Traversal::kBvhn)
+        kernel_ = context_->createKernel(kTraceBvhSpirv, sizeof kTraceBvhSpirv / 4, 5, sizeof(BvhPush));
+    else
+        kernel_ = context_->createKernel(kTraceClustersSpirv, sizeof kTraceClustersSpirv / 4, 4, sizeof(ClustersPush));
     // The payloads exactly as they lie in the mapped file.
     records_ = context_->createBuffer(record_bytes);
     records_->upload(file.records, record_bytes);
     clusters_ = context_->createBuffer(cluster_bytes);
     clusters_->upload(file.clusters, cluster_bytes);
+    if (traversal_ == Traversal::kBvhn) {
+        bvh_ = context_->createBuffer(bvh_bytes);
+        bvh_->upload(file.bvh_elements, bvh_bytes);
+    }
 }
 
 VulkanTracer::~VulkanTracer() {
@@ -47,6 +76,7 @@ VulkanTracer::~VulkanTracer() {
     kernel_.reset();
     records_.reset();
     clusters_.reset();
+    bvh_.reset();
 }
 
 uint32_t VulkanTracer::clusterOf(uint32_t slot) const {
@@ -91,9 +121,16 @@ void VulkanTracer::trace(const Ray* rays, size_t count, bool any_hit, std::vecto
             g.valid = 1;
         }
         ray_buffer->upload(gpu.data(), n * sizeof(GpuRay));
-        const Push push{0, static_cast<uint32_t>(n), file_.cluster_count, file_.record_floats, any_hit ? 1u : 0u};
-        const double s = kernel_->dispatch({records_.get(), clusters_.get(), ray_buffer.get(), hit_buffer.get()}, &push,
-                                           static_cast<uint32_t>((n + kGroupSize - 1) / kGroupSize));
+        const uint32_t groups = static_cast<uint32_t>((n + kGroupSize - 1) / kGroupSize);
+        double s;
+        if (traversal_ == Traversal::kBvhn) {
+            const BvhPush push{0, static_cast<uint32_t>(n), file_.record_floats, any_hit ? 1u : 0u, file_.bvh->top_node_count};
+            s = kernel_->dispatch({records_.get(), clusters_.get(), bvh_.get(), ray_buffer.get(), hit_buffer.get()}, &push,
+                                  groups);
+        } else {
+            const ClustersPush push{0, static_cast<uint32_t>(n), file_.cluster_count, file_.record_floats, any_hit ? 1u : 0u};
+            s = kernel_->dispatch({records_.get(), clusters_.get(), ray_buffer.get(), hit_buffer.get()}, &push, groups);
+        }
         kernel_seconds = (s < 0 || kernel_seconds < 0) ? -1 : kernel_seconds + s;
         hit_buffer->download(raw->data() + first, n * sizeof(Raw));
     }

@@ -21,10 +21,23 @@ struct BatchTiming {
     double total_seconds = 0;   // wall time of the batch: ray setup, uploads, kernels, readback, hits
 };
 
+// How the kernel finds the records a ray may hit.
+enum class Traversal {
+    kBvhn,      // the file's BVHN (format IVM_BVH_FORMAT_WIDE8): trace_bvh.comp
+    kClusters,  // every cluster whose CLUS box the ray enters, its records one by one: trace_clusters.comp
+};
+
 class VulkanTracer {
 public:
+    struct Settings {
+        // Use the file's BVHN when it has one whose depths fit the kernel's stacks; kClusters forces
+        // the per-cluster loop (the tests compare the two).
+        Traversal traversal = Traversal::kBvhn;
+    };
+
     // Throws GpuUnavailable (no device) or GpuError. The file must outlive the tracer.
-    explicit VulkanTracer(const ivm_file& file);
+    explicit VulkanTracer(const ivm_file& file) : VulkanTracer(file, Settings()) {}
+    VulkanTracer(const ivm_file& file, const Settings& settings);
     ~VulkanTracer();
 
     // One Hit per ray, as Tracer::intersect gives it (same t, u, v, slot, source triangle, cluster,
@@ -34,6 +47,7 @@ public:
     void occluded(const Ray* rays, size_t count, uint8_t* occluded, BatchTiming* stats = nullptr) const;
 
     const DeviceInfo& device() const { return context_->device(); }
+    Traversal traversal() const { return traversal_; }
 
 private:
     struct Raw {
@@ -46,7 +60,8 @@ private:
     ivm_file file_;
     std::unique_ptr<Context> context_;
     std::unique_ptr<Kernel> kernel_;
-    std::unique_ptr<Buffer> records_, clusters_;
+    Traversal traversal_ = Traversal::kClusters;
+    std::unique_ptr<Buffer> records_, clusters_, bvh_;
 };
 
 }  // namespace ivm::gpu

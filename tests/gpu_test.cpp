@@ -27,6 +27,7 @@
 #include "render.h"
 #include "support/ray_records.h"
 #include "support/run_command.h"
+#include "support/simple_bvh.h"
 #include "support/temp_dir.h"
 #include "support/tracer_meshes.h"
 #include "tracer.h"
@@ -440,15 +441,41 @@ void boundsOf(const Tracer& t, double c[3], double* radius) {
     *radius = 0.5 * std::sqrt(*radius);
 }
 
+// The file with a BVHN section added (tests/support/simple_bvh.h), parsed and validated.
+bool addBvh(const LoadedFile& in, LoadedFile* out) {
+    out->bytes = test::withSimpleBvh(in.file);
+    return !out->bytes.empty() && ivm_parse(out->bytes.data(), out->bytes.size(), &out->file, nullptr) == IVM_OK &&
+           out->file.bvh != nullptr;
+}
+
+// Both GPU traversals against the CPU tracer: the per-cluster loop over the file as it is, and the
+// BVHN kernel over the same file with a BVHN added (the CPU tracer builds its own trees either way).
+// `with_clusters` false: BVHN only (the per-cluster loop is slow on lavapipe for large meshes).
+void tracersAgree(const std::string& name, const LoadedFile& lf, size_t ray_count, uint32_t seed,
+                  bool with_clusters = true) {
+    const Tracer cpu(lf.file);
+    double c[3], radius;
+    boundsOf(cpu, c, &radius);
+    const std::vector<Ray> rays = testRays(lf.file, c, radius, ray_count, seed);
+    if (with_clusters) {
+        gpu::VulkanTracer::Settings clusters;
+        clusters.traversal = gpu::Traversal::kClusters;
+        const gpu::VulkanTracer by_clusters(lf.file, clusters);
+        ASSERT_EQ(by_clusters.traversal(), gpu::Traversal::kClusters);
+        expectAgreement((name + ", clusters").c_str(), compareTracers(cpu, by_clusters, rays));
+    }
+    LoadedFile with_bvh;
+    ASSERT_TRUE(addBvh(lf, &with_bvh));
+    const gpu::VulkanTracer by_bvh(with_bvh.file);
+    ASSERT_EQ(by_bvh.traversal(), gpu::Traversal::kBvhn);
+    expectAgreement((name + ", BVHN").c_str(), compareTracers(cpu, by_bvh, rays));
+}
+
 void generatedMeshAgrees(const char* name, std::vector<test::Triangle> tris, const BuildOptions& opt, size_t ray_count) {
     IVM_NEED_VULKAN();
     LoadedFile lf;
     ASSERT_TRUE(test::load(test::buildMesh(tris, opt), &lf));
-    const Tracer cpu(lf.file);
-    const gpu::VulkanTracer gpu(lf.file);
-    double c[3], radius;
-    boundsOf(cpu, c, &radius);
-    expectAgreement(name, compareTracers(cpu, gpu, testRays(lf.file, c, radius, ray_count, 11)));
+    tracersAgree(name, lf, ray_count, 11);
 }
 
 const double kZero[3] = {0, 0, 0};
@@ -499,7 +526,25 @@ TEST(GpuTracer, EmptyBatchesAndInvalidRays) {
     EXPECT_NEAR(hits[4].t, 2.0, 0.02);  // the icosphere's faces lie a little inside the unit sphere
 }
 
-// The converted bunny (69 451 triangles), when the shared meshes are here.
+// A file whose triangles are all degenerate has an empty BVHN (header only): nothing is hit.
+TEST(GpuTracer, EmptyBvhHitsNothing) {
+    IVM_NEED_VULKAN();
+    std::vector<test::Triangle> tris = {{0, 0, 0, 1, 0, 0, 2, 0, 0}, {0, 0, 0, 0, 0, 0, 0, 1, 0}};
+    LoadedFile lf, with_bvh;
+    ASSERT_TRUE(test::load(test::buildMesh(tris, BuildOptions()), &lf));
+    ASSERT_TRUE(addBvh(lf, &with_bvh));
+    EXPECT_EQ(with_bvh.file.bvh->top_node_count, 0u);
+    const gpu::VulkanTracer gpu(with_bvh.file);
+    ASSERT_EQ(gpu.traversal(), gpu::Traversal::kBvhn);
+    Ray r;
+    r.origin[0] = 0.5;
+    r.origin[2] = -1;
+    Hit h;
+    gpu.intersect(&r, 1, &h);
+    EXPECT_FALSE(h.valid());
+}
+
+// The converted bunny (69 451 triangles), when the shared meshes are here, through a BVHN.
 TEST(GpuTracer, BunnyAgreesWithCpu) {
     IVM_NEED_VULKAN();
     const std::string path = std::string(IVM_SHARED_MESHES_DIR) + "/scan/bun_zipper.ply";
@@ -512,11 +557,7 @@ TEST(GpuTracer, BunnyAgreesWithCpu) {
     ASSERT_TRUE(prepareMesh(source, ConvertSettings(), &prepared, &stats, &error)) << error;
     LoadedFile lf;
     ASSERT_TRUE(test::load(prepared, &lf));
-    const Tracer cpu(lf.file);
-    const gpu::VulkanTracer gpu(lf.file);
-    double c[3], radius;
-    boundsOf(cpu, c, &radius);
-    expectAgreement("bunny ivm12", compareTracers(cpu, gpu, testRays(lf.file, c, radius, 20000, 5)));
+    tracersAgree("bunny ivm12", lf, 20000, 5, /*with_clusters=*/false);
 }
 
 // ---- pictures ---------------------------------------------------------------------------------------
@@ -527,10 +568,12 @@ TEST(GpuRender, PictureMatchesCpu) {
     const double c[3] = {1.1, 0.2, -0.5};
     const auto cube = test::tessellatedCube(6, c, 0.6);
     tris.insert(tris.end(), cube.begin(), cube.end());
-    LoadedFile lf;
+    LoadedFile lf, with_bvh;
     ASSERT_TRUE(test::load(test::buildMesh(tris, BuildOptions()), &lf));
+    ASSERT_TRUE(addBvh(lf, &with_bvh));
     const Tracer cpu(lf.file);
-    const gpu::VulkanTracer gpu(lf.file);
+    const gpu::VulkanTracer gpu(with_bvh.file);
+    ASSERT_EQ(gpu.traversal(), gpu::Traversal::kBvhn);
     RenderSettings s;
     s.width = 160;
     s.height = 120;
@@ -558,9 +601,10 @@ TEST(GpuRender, PictureMatchesCpu) {
 TEST(GpuCommand, RenderBackendVulkanWritesTheCpuPicture) {
     IVM_NEED_VULKAN();
     test::TempDir dir("gpu_render");
-    LoadedFile lf;
+    LoadedFile lf, with_bvh;  // with a BVHN: the command's GPU path through trace_bvh.comp
     ASSERT_TRUE(test::load(test::buildMesh(test::icosphere(2, kZero, 1.0), BuildOptions()), &lf));
-    const std::string input = dir.write("sphere.ivm", std::string(lf.bytes.begin(), lf.bytes.end()));
+    ASSERT_TRUE(addBvh(lf, &with_bvh));
+    const std::string input = dir.write("sphere.ivm", std::string(with_bvh.bytes.begin(), with_bvh.bytes.end()));
     const std::string cpu_png = (dir.path() / "cpu.png").string(), gpu_png = (dir.path() / "gpu.png").string();
     const auto a = test::runCommand({test::ivmBinary(), "render", input, "-o", cpu_png, "--width", "64", "--height", "48"});
     ASSERT_EQ(a.exit_code, 0) << a.err;
@@ -575,7 +619,7 @@ TEST(GpuCommand, RenderBackendVulkanWritesTheCpuPicture) {
 }
 
 // `ivm trace --backend vulkan` writes the CPU backend's HITS bytes, closest and any hit, with a few
-// invalid rays among them, far from the origin.
+// invalid rays among them, far from the origin (a file without BVHN: the per-cluster kernel).
 TEST(GpuCommand, TraceBackendVulkanWritesTheCpuHits) {
     IVM_NEED_VULKAN();
     test::TempDir dir("gpu_trace");

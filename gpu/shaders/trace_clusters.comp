@@ -12,15 +12,7 @@
 
 layout(local_size_x = 64) in;
 
-// gpu/vulkan_tracer.cpp: GpuRay (64 bytes).
-struct GpuRay {
-    dvec4 origin;  // mesh frame, float64 (w unused)
-    vec3 dir;      // float32(dir)
-    float tnear;   // float32, rounded to nearest
-    float tfar;    // float32, rounded down
-    uint valid;    // 0: the ray hits nothing by definition (non-finite, tnear >= tfar)
-    uint pad0, pad1;
-};
+#include "trace_common.glsl"
 
 layout(std430, binding = 0) readonly buffer Records { float records[]; };   // IVMR payload
 layout(std430, binding = 1) readonly buffer Clusters { uint clusters[]; };  // CLUS payload
@@ -36,28 +28,6 @@ layout(push_constant) uniform Push {
 
 #include "record_intersect.glsl"
 #include "record_access.glsl"
-
-const uint kNoHit = 0xFFFFFFFFu;
-
-// Robust slab test as on the CPU (Ize 2013): exit distances grow by 2 gamma(3) of their magnitude.
-const float kRobust = 2.0 * (3.0 * 5.9604644775390625e-8 / (1.0 - 3.0 * 5.9604644775390625e-8));
-
-bool slab(vec3 o, vec3 inv, vec3 lo, vec3 hi, float tnear, float tfar) {
-    const vec3 t0 = (lo - o) * inv, t1 = (hi - o) * inv;
-    const vec3 tmin = min(t0, t1), tmax = max(t0, t1);
-    const vec3 exit = tmax + abs(tmax) * kRobust;
-    const float entry = max(tnear, max(tmin.x, max(tmin.y, tmin.z)));
-    const float leave = min(tfar, min(exit.x, min(exit.y, exit.z)));
-    return entry <= leave;
-}
-
-// The CPU's safeInverse: a zero component becomes +-1e-30 so that slab planes give no NaN. The
-// inverse is taken in float64 (a float32 division may be off by 2.5 ulp in Vulkan).
-float safeInverse(float d) {
-    const float tiny = 1e-30;
-    const float v = abs(d) < tiny ? (d < 0.0 || (d == 0.0 && floatBitsToUint(d) != 0u) ? -tiny : tiny) : d;
-    return float(1.0lf / double(v));
-}
 
 void main() {
     const uint i = pc.base + gl_GlobalInvocationID.x;
@@ -75,8 +45,9 @@ void main() {
         const uint count = ivmClusterWord(c, IVM_CLUS_TRIANGLE_COUNT_OFFSET);
         if (count == 0u) continue;
         const vec3 o = vec3(ray.origin.xyz - ivmClusterOrigin(c));
+        float entry;
         if (!slab(o, inv, ivmClusterBound(c, IVM_CLUS_BOUNDS_MIN_OFFSET), ivmClusterBound(c, IVM_CLUS_BOUNDS_MAX_OFFSET),
-                  ray.tnear, tfar))
+                  ray.tnear, tfar, entry))
             continue;
         const uint first = ivmClusterWord(c, IVM_CLUS_FIRST_TRIANGLE_OFFSET);
         for (uint s = first; s < first + count; ++s) {

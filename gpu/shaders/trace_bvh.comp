@@ -1,0 +1,161 @@
+// Closest-hit and any-hit queries through the file's own acceleration structure (BVHN format
+// IVM_BVH_FORMAT_WIDE8, format/SPEC.md 6.9), with IVMR, CLUS and BVHN uploaded byte for byte from the
+// mapped file.
+//
+// As the SPEC's "Tracing it": the top level in the mesh frame (here in float64: the ray's mesh-frame
+// origin as the host computed it, float32 boxes widened exactly to float64); a cluster reference moves
+// the ray into the cluster's frame once, o_c = float32(o_m - origin_c) with the subtraction in
+// float64; the bottom tree is traversed in float32 and its leaves' records tested with the same test
+// as the CPU. Slots are visited nearest entry first (ties by slot order); an entry beyond the closest
+// hit so far is skipped. Both slab tests are the CPU tracer's robust ones.
+#version 450
+#extension GL_GOOGLE_include_directive : require
+#define IVM_GLSL
+#include "ivm.h"
+
+layout(local_size_x = 64) in;
+
+#include "trace_common.glsl"
+
+layout(std430, binding = 0) readonly buffer Records { float records[]; };   // IVMR payload
+layout(std430, binding = 1) readonly buffer Clusters { uint clusters[]; };  // CLUS payload
+layout(std430, binding = 2) readonly buffer Bvh { uint bvh[]; };            // BVHN payload
+layout(std430, binding = 3) readonly buffer Rays { GpuRay rays[]; };
+layout(std430, binding = 4) writeonly buffer Hits { uvec4 hits[]; };  // t, u, v (bits), slot or ~0u
+layout(push_constant) uniform Push {
+    uint base;  // first ray of this dispatch
+    uint ray_count;
+    uint record_floats;
+    uint any_hit;         // 1: stop at the first hit (occlusion)
+    uint top_node_count;  // 0: nothing can be hit
+} pc;
+
+#include "record_intersect.glsl"
+#include "record_access.glsl"
+
+// Stack entries per level: 7 (depth - 1) + 1 suffice (SPEC 6.9); the host checks the header's depths
+// against these and uses trace_clusters.comp for a file whose trees are deeper.
+#define TOP_STACK 64
+#define BOTTOM_STACK 64
+
+const uint kNodeWords = IVM_BVH_STRIDE / 4u;
+
+float nodeFloat(uint node, uint byte_offset, uint slot) { return uintBitsToFloat(bvh[node * kNodeWords + byte_offset / 4u + slot]); }
+uint nodeWord(uint node, uint byte_offset, uint slot) { return bvh[node * kNodeWords + byte_offset / 4u + slot]; }
+vec3 slotLo(uint node, uint s) {
+    return vec3(nodeFloat(node, IVM_BVH_NODE_LO_X_OFFSET, s), nodeFloat(node, IVM_BVH_NODE_LO_Y_OFFSET, s),
+                nodeFloat(node, IVM_BVH_NODE_LO_Z_OFFSET, s));
+}
+vec3 slotHi(uint node, uint s) {
+    return vec3(nodeFloat(node, IVM_BVH_NODE_HI_X_OFFSET, s), nodeFloat(node, IVM_BVH_NODE_HI_Y_OFFSET, s),
+                nodeFloat(node, IVM_BVH_NODE_HI_Z_OFFSET, s));
+}
+
+void main() {
+    const uint i = pc.base + gl_GlobalInvocationID.x;
+    if (i >= pc.ray_count) return;
+    const GpuRay ray = rays[i];
+    uvec4 result = uvec4(0u, 0u, 0u, kNoHit);
+    if (ray.valid == 0u || pc.top_node_count == 0u) {
+        hits[i] = result;
+        return;
+    }
+    const vec3 d = ray.dir;
+    const dvec3 invD = dvec3(safeInverseD(d.x), safeInverseD(d.y), safeInverseD(d.z));
+    const vec3 inv = vec3(invD);
+    const dvec3 om = ray.origin.xyz;
+    float tfar = ray.tfar;
+
+    uint top_link[TOP_STACK], top_meta[TOP_STACK];
+    double top_entry[TOP_STACK];
+    int tsp = 0;
+    top_link[0] = 1u;  // the root, node 1, entered at tnear
+    top_meta[0] = IVM_BVH_META_INNER;
+    top_entry[0] = double(ray.tnear);
+    tsp = 1;
+    while (tsp > 0) {
+        --tsp;
+        if (top_entry[tsp] > double(tfar)) continue;
+        const uint link = top_link[tsp], meta = top_meta[tsp];
+        if (meta == IVM_BVH_META_INNER) {
+            // Test the used slots, then push them farthest first (so the nearest is popped next).
+            uint order_slot[8];
+            double order_entry[8];
+            uint n = 0u;
+            for (uint s = 0u; s < IVM_BVH_WIDTH; ++s) {
+                if (nodeWord(link, IVM_BVH_NODE_CHILD_OFFSET, s) == IVM_BVH_EMPTY) break;  // used slots come first
+                double e;
+                if (!slabD(om, invD, dvec3(slotLo(link, s)), dvec3(slotHi(link, s)), double(ray.tnear), double(tfar), e))
+                    continue;
+                uint k = n++;
+                for (; k > 0u && order_entry[k - 1u] > e; --k) {  // insertion: ties keep slot order
+                    order_entry[k] = order_entry[k - 1u];
+                    order_slot[k] = order_slot[k - 1u];
+                }
+                order_entry[k] = e;
+                order_slot[k] = s;
+            }
+            for (uint k = n; k > 0u; --k) {
+                const uint s = order_slot[k - 1u];
+                top_link[tsp] = nodeWord(link, IVM_BVH_NODE_CHILD_OFFSET, s);
+                top_meta[tsp] = nodeWord(link, IVM_BVH_NODE_META_OFFSET, s);
+                top_entry[tsp] = order_entry[k - 1u];
+                ++tsp;
+            }
+            continue;
+        }
+        // A cluster reference: into the cluster's frame once, then its bottom tree from `link`.
+        const uint c = meta & IVM_BVH_META_INDEX_MASK;
+        const vec3 o = vec3(om - ivmClusterOrigin(c));
+        uint bot_link[BOTTOM_STACK], bot_meta[BOTTOM_STACK];
+        float bot_entry[BOTTOM_STACK];
+        int bsp = 1;
+        bot_link[0] = link;
+        bot_meta[0] = IVM_BVH_META_INNER;
+        bot_entry[0] = ray.tnear;
+        while (bsp > 0) {
+            --bsp;
+            if (bot_entry[bsp] > tfar) continue;
+            const uint blink = bot_link[bsp], bmeta = bot_meta[bsp];
+            if (bmeta == IVM_BVH_META_INNER) {
+                uint order_slot[8];
+                float order_entry[8];
+                uint n = 0u;
+                for (uint s = 0u; s < IVM_BVH_WIDTH; ++s) {
+                    if (nodeWord(blink, IVM_BVH_NODE_CHILD_OFFSET, s) == IVM_BVH_EMPTY) break;
+                    float e;
+                    if (!slab(o, inv, slotLo(blink, s), slotHi(blink, s), ray.tnear, tfar, e)) continue;
+                    uint k = n++;
+                    for (; k > 0u && order_entry[k - 1u] > e; --k) {
+                        order_entry[k] = order_entry[k - 1u];
+                        order_slot[k] = order_slot[k - 1u];
+                    }
+                    order_entry[k] = e;
+                    order_slot[k] = s;
+                }
+                for (uint k = n; k > 0u; --k) {
+                    const uint s = order_slot[k - 1u];
+                    bot_link[bsp] = nodeWord(blink, IVM_BVH_NODE_CHILD_OFFSET, s);
+                    bot_meta[bsp] = nodeWord(blink, IVM_BVH_NODE_META_OFFSET, s);
+                    bot_entry[bsp] = order_entry[k - 1u];
+                    ++bsp;
+                }
+                continue;
+            }
+            // A leaf: bmeta records from slot blink on.
+            for (uint slot = blink; slot < blink + bmeta; ++slot) {
+                vec3 r0, r1, r2, q;
+                ivmLoadRecord(slot, pc.record_floats, r0, r1, r2, q);
+                float t, b1, b2;
+                if (ivmIntersectRecord(r0, r1, r2, q, o, d, ray.tnear, tfar, t, b1, b2) != IVM_RECORD_HIT) continue;
+                tfar = t;
+                result = uvec4(floatBitsToUint(t), floatBitsToUint(b1), floatBitsToUint(b2), slot);
+                if (pc.any_hit != 0u) {
+                    hits[i] = result;
+                    return;
+                }
+            }
+        }
+    }
+    hits[i] = result;
+}

@@ -1,0 +1,50 @@
+// What the trace kernels share: the ray layout the host writes, and the slab test of the CPU tracer.
+#ifndef IVM_TRACE_COMMON_GLSL
+#define IVM_TRACE_COMMON_GLSL
+
+// gpu/vulkan_tracer.cpp: GpuRay (64 bytes).
+struct GpuRay {
+    dvec4 origin;  // mesh frame, float64 (w unused)
+    vec3 dir;      // float32(dir)
+    float tnear;   // float32, rounded to nearest
+    float tfar;    // float32, rounded down
+    uint valid;    // 0: the ray hits nothing by definition (non-finite, tnear >= tfar)
+    uint pad0, pad1;
+};
+
+const uint kNoHit = 0xFFFFFFFFu;
+
+// Robust slab tests as on the CPU (Ize 2013): exit distances grow by 2 gamma(3) of their magnitude,
+// so that rounding in (bound - o) * inv can never cull a box the exact ray enters.
+const float kRobust = 2.0 * (3.0 * 5.9604644775390625e-8 / (1.0 - 3.0 * 5.9604644775390625e-8));
+const double kRobustD = 2.0lf * (3.0lf * 1.1102230246251565e-16lf / (1.0lf - 3.0lf * 1.1102230246251565e-16lf));
+
+// Whether the ray enters [lo, hi] within [tnear, tfar]; `entry` is where (clipped to tnear).
+bool slab(vec3 o, vec3 inv, vec3 lo, vec3 hi, float tnear, float tfar, out float entry) {
+    const vec3 t0 = (lo - o) * inv, t1 = (hi - o) * inv;
+    const vec3 tmin = min(t0, t1), tmax = max(t0, t1);
+    const vec3 exit = tmax + abs(tmax) * kRobust;
+    entry = max(tnear, max(tmin.x, max(tmin.y, tmin.z)));
+    const float leave = min(tfar, min(exit.x, min(exit.y, exit.z)));
+    return entry <= leave;
+}
+
+bool slabD(dvec3 o, dvec3 inv, dvec3 lo, dvec3 hi, double tnear, double tfar, out double entry) {
+    const dvec3 t0 = (lo - o) * inv, t1 = (hi - o) * inv;
+    const dvec3 tmin = min(t0, t1), tmax = max(t0, t1);
+    const dvec3 exit = tmax + abs(tmax) * kRobustD;
+    entry = max(tnear, max(tmin.x, max(tmin.y, tmin.z)));
+    const double leave = min(tfar, min(exit.x, min(exit.y, exit.z)));
+    return entry <= leave;
+}
+
+// The CPU's safeInverse: a component below 1e-30 in magnitude becomes +-1e-30 so that slab planes
+// give no NaN. The inverse is taken in float64 (a float32 division may be off by 2.5 ulp in Vulkan).
+double safeInverseD(float d) {
+    const float tiny = 1e-30;
+    const float v = abs(d) < tiny ? (d < 0.0 || (d == 0.0 && floatBitsToUint(d) != 0u) ? -tiny : tiny) : d;
+    return 1.0lf / double(v);
+}
+float safeInverse(float d) { return float(safeInverseD(d)); }
+
+#endif

@@ -1,0 +1,209 @@
+#include "support/simple_bvh.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include "writer.h"
+
+namespace ivm::test {
+namespace {
+
+struct Box {
+    float lo[3], hi[3];
+};
+
+Box emptyBox() {
+    Box b;
+    for (int k = 0; k < 3; ++k) {
+        b.lo[k] = std::numeric_limits<float>::infinity();
+        b.hi[k] = -std::numeric_limits<float>::infinity();
+    }
+    return b;
+}
+
+void grow(Box* b, const Box& o) {
+    for (int k = 0; k < 3; ++k) {
+        b->lo[k] = std::min(b->lo[k], o.lo[k]);
+        b->hi[k] = std::max(b->hi[k], o.hi[k]);
+    }
+}
+
+struct Item {  // one slot's content
+    Box box;
+    uint32_t child, meta;
+};
+
+// Groups items eight per node, level by level, until one node is left. levels[0] is the root level.
+// Links of inner slots are filled in by emit().
+std::vector<std::vector<std::vector<Item>>> group(std::vector<Item> items) {
+    std::vector<std::vector<std::vector<Item>>> levels;  // bottom-up first
+    while (true) {
+        std::vector<std::vector<Item>> nodes;
+        for (size_t i = 0; i < items.size(); i += IVM_BVH_WIDTH)
+            nodes.emplace_back(items.begin() + i, items.begin() + std::min(items.size(), i + IVM_BVH_WIDTH));
+        levels.push_back(nodes);
+        if (nodes.size() == 1) break;
+        std::vector<Item> parents;
+        for (const auto& n : nodes) {
+            Item p{emptyBox(), 0, IVM_BVH_META_INNER};
+            for (const Item& it : n) grow(&p.box, it.box);
+            parents.push_back(p);
+        }
+        items = parents;
+    }
+    std::reverse(levels.begin(), levels.end());
+    return levels;
+}
+
+uint32_t nodeCount(const std::vector<std::vector<std::vector<Item>>>& levels) {
+    uint32_t n = 0;
+    for (const auto& l : levels) n += static_cast<uint32_t>(l.size());
+    return n;
+}
+
+// Writes the levels as nodes from element `base` on, breadth first: node j of level L + 1 is linked
+// from the j-th inner slot of level L.
+void emit(const std::vector<std::vector<std::vector<Item>>>& levels, uint32_t base, std::vector<ivm_bvh_node>* out) {
+    uint32_t next = base + 1;  // the next node an inner link names
+    for (const auto& level : levels)
+        for (const auto& node : level) {
+            ivm_bvh_node n;
+            std::memset(&n, 0, sizeof n);
+            for (uint32_t s = 0; s < IVM_BVH_WIDTH; ++s) {
+                n.child[s] = IVM_BVH_EMPTY;
+                if (s >= node.size()) continue;
+                const Item& it = node[s];
+                for (int k = 0; k < 3; ++k) {
+                    n.bounds_lo[k][s] = it.box.lo[k];
+                    n.bounds_hi[k][s] = it.box.hi[k];
+                }
+                n.meta[s] = it.meta;
+                n.child[s] = it.meta == IVM_BVH_META_INNER ? next++ : it.child;
+            }
+            (*out)[base++] = n;
+        }
+}
+
+}  // namespace
+
+std::vector<uint8_t> withSimpleBvh(const ivm_file& f, uint32_t leaf_size) {
+    leaf_size = std::max(1u, std::min(leaf_size, IVM_BVH_MAX_LEAF_TRIANGLES));
+    // Bottom trees, one per cluster with triangles.
+    struct Tree {
+        uint32_t cluster;
+        std::vector<std::vector<std::vector<Item>>> levels;
+    };
+    std::vector<Tree> trees;
+    uint32_t max_leaf = 0, bottom_depth = 0;
+    for (uint32_t c = 0; c < f.cluster_count; ++c) {
+        const ivm_cluster& cl = f.clusters[c];
+        // A cluster of degenerate triangles alone needs no reference (and gets none: an all-degenerate
+        // file has an empty top level).
+        bool traceable = false;
+        for (uint32_t t = cl.first_triangle; t < cl.first_triangle + cl.triangle_count; ++t)
+            traceable |= !(f.triangle_flags[t] & IVM_TRI_DEGENERATE);
+        if (!traceable) continue;
+        std::vector<Item> leaves;
+        for (uint32_t first = cl.first_triangle; first < cl.first_triangle + cl.triangle_count; first += leaf_size) {
+            const uint32_t n = std::min(leaf_size, cl.first_triangle + cl.triangle_count - first);
+            Item leaf{emptyBox(), first, n};
+            for (uint32_t t = first; t < first + n; ++t)
+                for (int j = 0; j < 3; ++j) {
+                    const float* p = f.positions + 3ull * f.indices[3ull * t + j];
+                    Box v;
+                    for (int k = 0; k < 3; ++k) v.lo[k] = v.hi[k] = p[k];
+                    grow(&leaf.box, v);
+                }
+            leaves.push_back(leaf);
+            max_leaf = std::max(max_leaf, n);
+        }
+        trees.push_back({c, group(leaves)});
+        bottom_depth = std::max(bottom_depth, static_cast<uint32_t>(trees.back().levels.size()));
+    }
+
+    std::vector<ivm_bvh_node> elements(1);
+    ivm_bvh_header header;
+    std::memset(&header, 0, sizeof header);
+    header.width = IVM_BVH_WIDTH;
+    if (!trees.empty()) {
+        // Cluster references: the bottom root's slot boxes moved by the origin in float64, rounded out.
+        std::vector<Item> refs;
+        for (const Tree& t : trees) {
+            const auto& root = t.levels[0][0];
+            const double* origin = f.clusters[t.cluster].origin;
+            Item ref{emptyBox(), 0, IVM_BVH_META_CLUSTER | t.cluster};
+            for (int k = 0; k < 3; ++k) {
+                double lo = INFINITY, hi = -INFINITY;
+                for (const Item& it : root) {
+                    lo = std::min(lo, origin[k] + double(it.box.lo[k]));
+                    hi = std::max(hi, origin[k] + double(it.box.hi[k]));
+                }
+                float l = static_cast<float>(lo), h = static_cast<float>(hi);
+                if (double(l) > lo) l = std::nextafter(l, -INFINITY);
+                if (double(h) < hi) h = std::nextafter(h, INFINITY);
+                ref.box.lo[k] = l;
+                ref.box.hi[k] = h;
+            }
+            refs.push_back(ref);
+        }
+        const auto top = group(refs);
+        const uint32_t top_count = nodeCount(top);
+        // Bottom trees follow the top level in the order of their references.
+        uint32_t base = 1 + top_count;
+        size_t r = 0;
+        for (const Tree& t : trees) {
+            refs[r++].child = base;
+            base += nodeCount(t.levels);
+        }
+        elements.resize(base);
+        // The references sit in the last top level, in order; give them their roots.
+        auto top_linked = top;
+        size_t next_ref = 0;
+        for (auto& node : top_linked.back())
+            for (Item& it : node) it.child = refs[next_ref++].child;
+        emit(top_linked, 1, &elements);
+        for (size_t i = 0; i < trees.size(); ++i) emit(trees[i].levels, refs[i].child, &elements);
+        header.top_node_count = top_count;
+        header.cluster_refs = static_cast<uint32_t>(trees.size());
+        header.max_leaf_triangles = max_leaf;
+        header.top_depth = static_cast<uint32_t>(top.size());
+        header.bottom_depth = bottom_depth;
+        Box all = emptyBox();
+        for (const Item& it : top[0][0]) grow(&all, it.box);
+        for (int k = 0; k < 3; ++k) {
+            header.bounds_lo[k] = all.lo[k];
+            header.bounds_hi[k] = all.hi[k];
+        }
+    }
+    static_assert(sizeof(ivm_bvh_header) == sizeof(ivm_bvh_node), "BVHN elements are all 256 bytes");
+    std::memcpy(&elements[0], &header, sizeof header);
+
+    // The file's other sections as they are, plus this one.
+    std::vector<SectionPayload> sections;
+    for (uint32_t i = 0; i < f.section_count; ++i) {
+        ivm_section s;
+        if (ivm_section_at(&f, i, &s) != IVM_OK) {
+            ADD_FAILURE() << "cannot read section " << i;
+            return {};
+        }
+        if (s.type == IVM_SECTION_BVHN) continue;
+        sections.push_back({s.type, s.flags, s.stride, s.format, s.count, s.data, s.size});
+    }
+    sections.push_back({IVM_SECTION_BVHN, 0, IVM_BVH_STRIDE, IVM_BVH_FORMAT_WIDE8, elements.size(), elements.data(),
+                        elements.size() * sizeof(ivm_bvh_node)});
+    std::vector<uint8_t> bytes = layoutIvm(sections);
+    ivm_file parsed;
+    ivm_diagnostic diag;
+    if (ivm_parse(bytes.data(), bytes.size(), &parsed, &diag) != IVM_OK ||
+        ivm_validate(&parsed, IVM_CHECK_ALL, &diag) != IVM_OK) {
+        ADD_FAILURE() << "the simple BVHN is invalid: " << ivm_result_name(diag.result) << " at element " << diag.element;
+        return {};
+    }
+    return bytes;
+}
+
+}  // namespace ivm::test

@@ -1,0 +1,18 @@
+// A BVHN section (format/SPEC.md 6.9) built independently of the converter, for the tests of the
+// tracers that read one: leaves of up to `leaf_size` consecutive triangles in file order, grouped
+// eight at a time per node, level by level, in breadth-first order; boxes from the vertices, cluster
+// references rounded outward as the SPEC asks. Simple, not good: the point is a valid structure.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "ivm.h"
+
+namespace ivm::test {
+
+// The bytes of `file` with a BVHN section of format IVM_BVH_FORMAT_WIDE8 added (any BVHN it had is
+// replaced). Fails the current test (ADD_FAILURE) and returns an empty vector on an error.
+std::vector<uint8_t> withSimpleBvh(const ivm_file& file, uint32_t leaf_size = 4);
+
+}  // namespace ivm::test
