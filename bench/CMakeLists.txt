@@ -47,7 +47,9 @@ endif()
 
 # The Vulkan tracer against the CPU tracer on the same rays (scripts/gpu_bench.sh runs it on a GPU).
 if(TARGET ivm_gpu)
-  add_executable(bench_gpu bench_gpu.cpp)
+  # The tests' simple BVHN builder, for files the converter wrote without BVHN (--simple-bvh).
+  add_executable(bench_gpu bench_gpu.cpp ${PROJECT_SOURCE_DIR}/tests/support/simple_bvh.cpp)
+  target_include_directories(bench_gpu PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_link_libraries(bench_gpu PRIVATE ivm_gpu ivm_tracer ivm_core TBB::tbb nlohmann_json::nlohmann_json)
   target_compile_definitions(bench_gpu PRIVATE
     IVM_BENCH_DEFAULT_MESH="${PROJECT_SOURCE_DIR}/../shared/meshes/scan/dragon_vrip.ply")

@@ -5,9 +5,10 @@
 // of --runs runs; the CPU peer (all cores, TBB) is measured in the same run on the same rays, and the
 // agreement of every GPU hit with the CPU's is counted. Prints one JSON document, then a Markdown table.
 //
-//   bench_gpu [--mesh PATH] [--width W --height H] [--rays N] [--runs R]
+//   bench_gpu [--mesh PATH] [--width W --height H] [--rays N] [--runs R] [--simple-bvh]
 // PATH: any mesh importMesh reads (converted with the default settings) or an .ivm file; default:
-// the dragon of the shared meshes (IVM_BENCH_DEFAULT_MESH).
+// the dragon of the shared meshes (IVM_BENCH_DEFAULT_MESH). --simple-bvh adds the tests' simple BVHN
+// (tests/support/simple_bvh.h) to a file that has none, so that the GPU's BVHN kernel is timed.
 #include <nlohmann/json.hpp>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -24,6 +25,7 @@
 
 #include "convert.h"
 #include "render.h"
+#include "support/simple_bvh.h"
 #include "tracer.h"
 #include "vulkan_tracer.h"
 #include "writer.h"
@@ -124,8 +126,18 @@ int main(int argc, char** argv) {
     uint32_t width = 1920, height = 1080;
     size_t ray_count = size_t(1) << 21;
     int runs = 5;
-    for (int i = 1; i + 1 < argc; i += 2) {
-        const std::string a = argv[i], v = argv[i + 1];
+    bool simple_bvh = false;
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        if (a == "--simple-bvh") {
+            simple_bvh = true;
+            continue;
+        }
+        if (i + 1 >= argc) {
+            std::fprintf(stderr, "bench_gpu: %s needs a value\n", a.c_str());
+            return 2;
+        }
+        const std::string v = argv[++i];
         if (a == "--mesh") path = v;
         else if (a == "--width") width = std::stoul(v);
         else if (a == "--height") height = std::stoul(v);
@@ -156,6 +168,15 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "bench_gpu: %s: cannot load (%s)\n", path.c_str(), error.c_str());
         return 1;
     }
+    bool added_bvh = false;
+    if (simple_bvh && !file.bvh) {
+        bytes = ivm::test::withSimpleBvh(file, 4, &error);
+        if (bytes.empty() || ivm_parse(bytes.data(), bytes.size(), &file, nullptr) != IVM_OK) {
+            std::fprintf(stderr, "bench_gpu: %s: %s\n", path.c_str(), error.c_str());
+            return 1;
+        }
+        added_bvh = true;
+    }
     const ivm::Tracer cpu(file);
     std::unique_ptr<ivm::gpu::VulkanTracer> gpu;
     try {
@@ -181,6 +202,7 @@ int main(int argc, char** argv) {
                           {"triangles", file.triangle_count},
                           {"clusters", file.cluster_count},
                           {"has_bvhn", file.bvh != nullptr},
+                          {"bvhn_from", added_bvh ? "tests/support/simple_bvh" : file.bvh ? "the file" : "none"},
                           {"traversal", gpu->traversal() == ivm::gpu::Traversal::kBvhn ? "bvhn" : "clusters"},
                           {"device", gpu->device().name},
                           {"device_type", gpu->device().type},
@@ -200,7 +222,8 @@ int main(int argc, char** argv) {
                                   {"cpu_mrays_s", r.rays / r.cpu_s * 1e-6}});
     std::printf("%s\n\n", doc.dump(2).c_str());
     std::printf("%s, %u triangles, GPU traversal %s, on %s (%s) vs CPU with %d threads, median of %d\n\n", path.c_str(),
-                file.triangle_count, gpu->traversal() == ivm::gpu::Traversal::kBvhn ? "BVHN" : "per cluster",
+                file.triangle_count,
+                gpu->traversal() == ivm::gpu::Traversal::kBvhn ? (added_bvh ? "BVHN (simple, added)" : "BVHN") : "per cluster",
                 gpu->device().name.c_str(), gpu->device().type.c_str(), tbb::this_task_arena::max_concurrency(), runs);
     std::printf("| rays | count | GPU kernel Mrays/s | GPU batch Mrays/s | CPU Mrays/s | kernel / CPU | identical |\n");
     std::printf("|---|---:|---:|---:|---:|---:|---:|\n");

@@ -83,7 +83,8 @@ run() {
         echo "== bench_gpu on $(basename "$mesh")"
         # IVM_GPU_BENCH_ARGS: e.g. "--width 320 --height 240 --rays 65536" for a quick try on lavapipe.
         # shellcheck disable=SC2086
-        "${runner[@]}" "$bundle/bin/bench_gpu" --mesh "$bundle/data/mesh.ivm" --runs "${IVM_GPU_RUNS:-5}" \
+        # --simple-bvh: the tests' BVHN where the converter wrote none, so that the BVHN kernel is timed.
+        "${runner[@]}" "$bundle/bin/bench_gpu" --mesh "$bundle/data/mesh.ivm" --simple-bvh --runs "${IVM_GPU_RUNS:-5}" \
             ${IVM_GPU_BENCH_ARGS:-} >"$out/bench_gpu.txt" 2>&1 ||
             { cat "$out/bench_gpu.txt"; exit 1; }
         # The JSON document, then the table.

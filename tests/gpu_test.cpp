@@ -443,7 +443,9 @@ void boundsOf(const Tracer& t, double c[3], double* radius) {
 
 // The file with a BVHN section added (tests/support/simple_bvh.h), parsed and validated.
 bool addBvh(const LoadedFile& in, LoadedFile* out) {
-    out->bytes = test::withSimpleBvh(in.file);
+    std::string error;
+    out->bytes = test::withSimpleBvh(in.file, 4, &error);
+    EXPECT_TRUE(error.empty()) << error;
     return !out->bytes.empty() && ivm_parse(out->bytes.data(), out->bytes.size(), &out->file, nullptr) == IVM_OK &&
            out->file.bvh != nullptr;
 }

@@ -1,7 +1,5 @@
 #include "support/simple_bvh.h"
 
-#include <gtest/gtest.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -90,7 +88,7 @@ void emit(const std::vector<std::vector<std::vector<Item>>>& levels, uint32_t ba
 
 }  // namespace
 
-std::vector<uint8_t> withSimpleBvh(const ivm_file& f, uint32_t leaf_size) {
+std::vector<uint8_t> withSimpleBvh(const ivm_file& f, uint32_t leaf_size, std::string* error) {
     leaf_size = std::max(1u, std::min(leaf_size, IVM_BVH_MAX_LEAF_TRIANGLES));
     // Bottom trees, one per cluster with triangles.
     struct Tree {
@@ -187,7 +185,7 @@ std::vector<uint8_t> withSimpleBvh(const ivm_file& f, uint32_t leaf_size) {
     for (uint32_t i = 0; i < f.section_count; ++i) {
         ivm_section s;
         if (ivm_section_at(&f, i, &s) != IVM_OK) {
-            ADD_FAILURE() << "cannot read section " << i;
+            if (error) *error = "cannot read section " + std::to_string(i);
             return {};
         }
         if (s.type == IVM_SECTION_BVHN) continue;
@@ -200,7 +198,9 @@ std::vector<uint8_t> withSimpleBvh(const ivm_file& f, uint32_t leaf_size) {
     ivm_diagnostic diag;
     if (ivm_parse(bytes.data(), bytes.size(), &parsed, &diag) != IVM_OK ||
         ivm_validate(&parsed, IVM_CHECK_ALL, &diag) != IVM_OK) {
-        ADD_FAILURE() << "the simple BVHN is invalid: " << ivm_result_name(diag.result) << " at element " << diag.element;
+        if (error)
+            *error = std::string("the simple BVHN is invalid: ") + ivm_result_name(diag.result) + " at element " +
+                     std::to_string(diag.element);
         return {};
     }
     return bytes;

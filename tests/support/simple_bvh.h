@@ -1,10 +1,12 @@
 // A BVHN section (format/SPEC.md 6.9) built independently of the converter, for the tests of the
 // tracers that read one: leaves of up to `leaf_size` consecutive triangles in file order, grouped
 // eight at a time per node, level by level, in breadth-first order; boxes from the vertices, cluster
-// references rounded outward as the SPEC asks. Simple, not good: the point is a valid structure.
+// references rounded outward as the SPEC asks. Simple, not good: the point is a valid structure
+// (and, for bench_gpu, a BVHN to time the GPU's BVHN kernel on until the converter writes one).
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "ivm.h"
@@ -12,7 +14,8 @@
 namespace ivm::test {
 
 // The bytes of `file` with a BVHN section of format IVM_BVH_FORMAT_WIDE8 added (any BVHN it had is
-// replaced). Fails the current test (ADD_FAILURE) and returns an empty vector on an error.
-std::vector<uint8_t> withSimpleBvh(const ivm_file& file, uint32_t leaf_size = 4);
+// replaced), parsed and validated (IVM_CHECK_ALL) before they are returned. An empty vector, with
+// `error` set, when that fails. No test framework needed: bench_gpu uses it too.
+std::vector<uint8_t> withSimpleBvh(const ivm_file& file, uint32_t leaf_size = 4, std::string* error = nullptr);
 
 }  // namespace ivm::test
