@@ -88,3 +88,13 @@ if(IVM_GLSLC)
             -o ${CMAKE_CURRENT_BINARY_DIR}/ivm_layout.spv)
   set_tests_properties(compile_glsl_glslc PROPERTIES LABELS "compile;loader")
 endif()
+
+# The GPU triangle test's float arithmetic is pinned (NoContraction, GLSL `precise`) in its SPIR-V:
+# lavapipe never fuses, so only this check sees a lost `precise` (cmake/CheckNoContraction.cmake).
+if(IVM_GLSLC)
+  add_test(NAME gpu_triangle_test_is_precise
+    COMMAND ${CMAKE_COMMAND} -DGLSLC=${IVM_GLSLC} -DSHADER=${PROJECT_SOURCE_DIR}/gpu/shaders/record_pairs.comp
+            "-DINCLUDES=${IVM_LOADER_DIR}|${PROJECT_SOURCE_DIR}/gpu/shaders" -DOUT=${CMAKE_CURRENT_BINARY_DIR}/record_pairs_check.spvasm
+            -P ${PROJECT_SOURCE_DIR}/cmake/CheckNoContraction.cmake)
+  set_tests_properties(gpu_triangle_test_is_precise PROPERTIES LABELS "compile;gpu")
+endif()
