@@ -466,11 +466,16 @@ void tracersAgree(const std::string& name, const LoadedFile& lf, size_t ray_coun
         ASSERT_EQ(by_clusters.traversal(), gpu::Traversal::kClusters);
         expectAgreement((name + ", clusters").c_str(), compareTracers(cpu, by_clusters, rays));
     }
+    if (lf.file.bvh) {  // the converter's own BVHN: the tree the CPU tracer traverses too
+        const gpu::VulkanTracer own(lf.file);
+        ASSERT_EQ(own.traversal(), gpu::Traversal::kBvhn);
+        expectAgreement((name + ", the file's BVHN").c_str(), compareTracers(cpu, own, rays));
+    }
     LoadedFile with_bvh;
     ASSERT_TRUE(addBvh(lf, &with_bvh));
     const gpu::VulkanTracer by_bvh(with_bvh.file);
     ASSERT_EQ(by_bvh.traversal(), gpu::Traversal::kBvhn);
-    expectAgreement((name + ", BVHN").c_str(), compareTracers(cpu, by_bvh, rays));
+    expectAgreement((name + ", simple BVHN").c_str(), compareTracers(cpu, by_bvh, rays));
 }
 
 void generatedMeshAgrees(const char* name, std::vector<test::Triangle> tris, const BuildOptions& opt, size_t ray_count) {
