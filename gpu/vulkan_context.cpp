@@ -246,6 +246,8 @@ Context::Context() : vk_(std::make_unique<Functions>()) {
     info_.max_groups_x = chosen->props.limits.maxComputeWorkGroupCount[0];
     info_.max_storage_buffer_range = chosen->props.limits.maxStorageBufferRange;
     info_.float64 = true;
+    const char* staging = std::getenv("IVM_VULKAN_STAGING");
+    force_staging_ = staging && *staging && std::string(staging) != "0";
 }
 
 Context::~Context() {
@@ -325,23 +327,25 @@ RawBuffer makeBuffer(const Context& c, size_t size, VkBufferUsageFlags usage, Vk
     check(f.vkCreateBuffer(c.deviceHandle(), &bci, nullptr, &r.buffer), "vkCreateBuffer");
     VkMemoryRequirements req;
     f.vkGetBufferMemoryRequirements(c.deviceHandle(), r.buffer, &req);
-    VkMemoryPropertyFlags got = prefer;
-    uint32_t type = c.memoryType(req.memoryTypeBits, prefer);
-    if (type == UINT32_MAX) {
-        got = fallback;
-        type = c.memoryType(req.memoryTypeBits, fallback);
+    // The preferred kind first; when it has no type or its heap is full (the 256 MiB host-visible
+    // window of a discrete GPU without resizable BAR fills quickly), the fallback.
+    VkMemoryPropertyFlags got = 0;
+    VkResult allocated = VK_ERROR_OUT_OF_DEVICE_MEMORY;
+    for (VkMemoryPropertyFlags want : {prefer, fallback}) {
+        const uint32_t type = c.memoryType(req.memoryTypeBits, want);
+        if (type == UINT32_MAX) continue;
+        VkMemoryAllocateInfo mai{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
+        mai.allocationSize = req.size;
+        mai.memoryTypeIndex = type;
+        allocated = f.vkAllocateMemory(c.deviceHandle(), &mai, nullptr, &r.memory);
+        if (allocated == VK_SUCCESS) {
+            got = want;
+            break;
+        }
     }
-    if (type == UINT32_MAX) {
-        f.vkDestroyBuffer(c.deviceHandle(), r.buffer, nullptr);
-        throw GpuError("no memory type for a buffer of " + std::to_string(size) + " bytes");
-    }
-    VkMemoryAllocateInfo mai{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
-    mai.allocationSize = req.size;
-    mai.memoryTypeIndex = type;
-    const VkResult allocated = f.vkAllocateMemory(c.deviceHandle(), &mai, nullptr, &r.memory);
     if (allocated != VK_SUCCESS) {
         f.vkDestroyBuffer(c.deviceHandle(), r.buffer, nullptr);
-        check(allocated, "vkAllocateMemory");
+        check(allocated, ("vkAllocateMemory (" + std::to_string(size) + " bytes)").c_str());
     }
     check(f.vkBindBufferMemory(c.deviceHandle(), r.buffer, r.memory, 0), "vkBindBufferMemory");
     r.host_visible = (got & VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT) != 0;
@@ -366,10 +370,17 @@ void staged(const Context& c, VkBuffer device_buffer, void* bytes, size_t size, 
         if (to_device) std::memcpy(p, bytes, size);
         c.submit([&](VkCommandBuffer cb) {
             VkBufferCopy region{to_device ? 0 : offset, to_device ? offset : 0, size};
-            if (to_device)
+            if (to_device) {
                 c.vk().vkCmdCopyBuffer(cb, staging.buffer, device_buffer, 1, &region);
-            else
+            } else {
                 c.vk().vkCmdCopyBuffer(cb, device_buffer, staging.buffer, 1, &region);
+                // The copy's writes become visible to the host's reads after the fence.
+                VkMemoryBarrier mb{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+                mb.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
+                mb.dstAccessMask = VK_ACCESS_HOST_READ_BIT;
+                c.vk().vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &mb, 0,
+                                            nullptr, 0, nullptr);
+            }
         });
         if (!to_device) std::memcpy(bytes, p, size);
         c.vk().vkUnmapMemory(c.deviceHandle(), staging.memory);
@@ -391,7 +402,7 @@ Buffer::Buffer(const Context& context, size_t size) : context_(context), size_(s
                              VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT | kHostCoherent, VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT);
     buffer_ = r.buffer;
     memory_ = r.memory;
-    if (r.host_visible) check(context.vk().vkMapMemory(context.deviceHandle(), memory_, 0, VK_WHOLE_SIZE, 0, &mapped_), "vkMapMemory");
+    if (r.host_visible && !context.forceStaging()) check(context.vk().vkMapMemory(context.deviceHandle(), memory_, 0, VK_WHOLE_SIZE, 0, &mapped_), "vkMapMemory");
 }
 
 Buffer::~Buffer() {
@@ -507,6 +518,13 @@ double Kernel::dispatch(const std::vector<const Buffer*>& buffers, const void* p
     }
     try {
         context_.submit([&](VkCommandBuffer cb) {
+            // Earlier uploads (staging copies or host writes, in earlier submissions) become visible
+            // to the kernel: a barrier's first scope is everything earlier in the queue's order.
+            VkMemoryBarrier before{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+            before.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT | VK_ACCESS_HOST_WRITE_BIT;
+            before.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT;
+            f.vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_HOST_BIT,
+                                   VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 1, &before, 0, nullptr, 0, nullptr);
             if (queries) {
                 f.vkCmdResetQueryPool(cb, queries, 0, 2);
                 f.vkCmdWriteTimestamp(cb, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, queries, 0);

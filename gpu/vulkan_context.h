@@ -120,6 +120,9 @@ public:
     void submitRecorded(void (*record)(VkCommandBuffer, void*), void* user) const;
     uint32_t memoryType(uint32_t type_bits, VkMemoryPropertyFlags want) const;
     double timestampPeriodNs() const { return timestamp_period_ns_; }
+    // IVM_VULKAN_STAGING=1: never write or read buffers in place, always through staging copies (the
+    // path of a discrete GPU without host-visible device memory; the tests take it on lavapipe).
+    bool forceStaging() const { return force_staging_; }
     bool canTime() const { return timestamp_valid_bits_ != 0; }
 
 private:
@@ -134,6 +137,7 @@ private:
     VkPhysicalDeviceMemoryProperties memory_{};
     double timestamp_period_ns_ = 1;
     uint32_t timestamp_valid_bits_ = 0;
+    bool force_staging_ = false;
     DeviceInfo info_;
 };
 

@@ -533,6 +533,29 @@ TEST(GpuTracer, EmptyBatchesAndInvalidRays) {
     EXPECT_NEAR(hits[4].t, 2.0, 0.02);  // the icosphere's faces lie a little inside the unit sphere
 }
 
+// Uploads and readbacks through staging copies (IVM_VULKAN_STAGING: what a discrete GPU without
+// host-visible device memory does) give the same hits as in-place buffers.
+TEST(GpuTracer, StagedTransfersGiveTheSameHits) {
+    IVM_NEED_VULKAN();
+    LoadedFile lf, with_bvh;
+    ASSERT_TRUE(test::load(test::buildMesh(test::icosphere(3, kZero, 1.0), BuildOptions()), &lf));
+    ASSERT_TRUE(addBvh(lf, &with_bvh));
+    const Tracer cpu(lf.file);
+    double c[3], radius;
+    boundsOf(cpu, c, &radius);
+    const std::vector<Ray> rays = testRays(lf.file, c, radius, 3000, 21);
+    ::setenv("IVM_VULKAN_STAGING", "1", 1);
+    std::unique_ptr<gpu::VulkanTracer> staged;
+    try {
+        staged = std::make_unique<gpu::VulkanTracer>(with_bvh.file);
+    } catch (...) {
+        ::unsetenv("IVM_VULKAN_STAGING");
+        throw;
+    }
+    ::unsetenv("IVM_VULKAN_STAGING");
+    expectAgreement("sphere, staged transfers", compareTracers(cpu, *staged, rays));
+}
+
 // A file whose triangles are all degenerate has an empty BVHN (header only): nothing is hit.
 TEST(GpuTracer, EmptyBvhHitsNothing) {
     IVM_NEED_VULKAN();
