@@ -61,3 +61,8 @@ if(TARGET bench_gpu AND IVM_BUILD_TESTS)
     COMMAND bench_gpu --mesh ${PROJECT_SOURCE_DIR}/samples/knot.obj --width 16 --height 12 --rays 256 --runs 1)
   set_tests_properties(bench_gpu_smoke PROPERTIES TIMEOUT 120 LABELS bench SKIP_RETURN_CODE 3)
 endif()
+
+# The scene renderer's estimators: RMSE against a high-sample reference (docs/RENDERING.md).
+add_executable(bench_scenes bench_scenes.cpp ${PROJECT_SOURCE_DIR}/tests/support/scene_builder.cpp)
+target_include_directories(bench_scenes PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+target_link_libraries(bench_scenes PRIVATE ivm_scene ivm_core nlohmann_json::nlohmann_json)

@@ -1,6 +1,8 @@
 // The combination of importance and correlated sampling (see estimator.h).
 #include "estimator.h"
 
+#include <algorithm>
+
 namespace ivm::scene {
 
 const char* estimatorName(Estimator e) {
@@ -34,7 +36,7 @@ Vec3 betaOf(const LightSamples& s, size_t parity) {
         scale += s.d[i] * s.d[i];
     }
     for (int k = 0; k < 3; ++k)
-        if (var[k] > 1e-12 * scale[k] && var[k] > 0) beta[k] = cov[k] / var[k];
+        if (var[k] > 1e-12 * scale[k] && var[k] > 0) beta[k] = std::clamp(cov[k] / var[k], 0.0, 1.0);
     return beta;
 }
 

@@ -11,7 +11,10 @@
 //   correlated sampling:  mean(h - d)         (= G + mean(h - g): only the difference is sampled)
 //   combined:             mean(h) - beta mean(d), beta = Cov(h, d) / Var(d)
 // The combined estimator is the minimum-variance mix of the two (beta = 0 is importance sampling,
-// beta = 1 correlated sampling); beta comes from the pixel's own samples. To keep it unbiased the
+// beta = 1 correlated sampling); beta comes from the pixel's own samples and is clamped to [0, 1], so
+// the result is always a convex mix of the two estimates: with a handful of samples per pixel an
+// unclamped beta (say 5, from a sample that hit a bright spot the approximation misses) costs more
+// than it saves (measured in docs/RENDERING.md). To keep it unbiased the
 // samples are split in two halves (even, odd) and each half's estimate uses the beta of the other
 // half (cross-fitting: beta is then independent of the samples it multiplies). Where nothing is
 // occluded h = g/p, so beta = 1 and the estimate is exactly G: the noise that is not due to

@@ -426,3 +426,144 @@ TEST(SceneCli, IvmStatsJsonHasThePrimaryEffect) {
 
 }  // namespace
 }  // namespace ivm
+namespace ivm {
+namespace {
+
+// An equirectangular map, H rows (even: no texel straddles the horizon), radiance a smooth function of
+// the direction plus a bright block, channel-independent.
+scene::FloatImage testSky(uint32_t w, uint32_t h) {
+    scene::FloatImage img;
+    img.width = w;
+    img.height = h;
+    for (uint32_t y = 0; y < h; ++y)
+        for (uint32_t x = 0; x < w; ++x) {
+            const double theta = kPi * (y + 0.5) / h, phi = 2 * kPi * (x + 0.5) / w - kPi;
+            double l = 0.3 + 0.5 * std::max(0.0, std::cos(theta)) + 0.2 * std::sin(phi) * std::sin(theta);
+            if (x >= w / 4 && x < w / 4 + 2 && y >= h / 4 && y < h / 4 + 2) l += 6;
+            for (int k = 0; k < 3; ++k) img.rgb.push_back(float(l));
+        }
+    return img;
+}
+
+TEST(SceneEstimators, EnvironmentMapUnbiasedOverAGroundPlane) {
+    TempDir dir("scene_env");
+    const scene::FloatImage sky = testSky(32, 16);
+    const std::vector<uint8_t> exr = scene::encodeExr(sky);
+    dir.write("sky.exr", std::string(exr.begin(), exr.end()));
+    const GroundScene g = groundScene(dir, "ground", false, false);
+    const std::string path = test::writeSceneFile(dir.path().string(), "env", "ground.gltf", "sky.exr", 1.0, "", 0);
+    scene::Scene s;
+    ASSERT_TRUE(load(path, &s));
+    ASSERT_TRUE(s.environment);
+    // The exact irradiance of the texel-constant map on a surface facing +y: each upper-hemisphere
+    // texel contributes L * dphi * (sin^2 theta1 - sin^2 theta0) / 2.
+    double e = 0;
+    for (uint32_t y = 0; y < sky.height / 2; ++y) {
+        const double t0 = kPi * y / sky.height, t1 = kPi * (y + 1) / sky.height;
+        for (uint32_t x = 0; x < sky.width; ++x)
+            e += sky.rgb[3 * (y * sky.width + x)] * (2 * kPi / sky.width) * 0.5 * (std::sin(t1) * std::sin(t1) - std::sin(t0) * std::sin(t0));
+    }
+    const double ref = g.albedo / kPi * e;
+    scene::RenderOptions o = smallOptions();
+    double variance[3] = {0, 0, 0};
+    int which = 0;
+    for (scene::Estimator est : {scene::Estimator::kImportance, scene::Estimator::kCorrelated, scene::Estimator::kCombined}) {
+        o.estimator = est;
+        const SeedStatistics st = overSeeds(s, o, kSeeds);
+        for (size_t i = 0; i < st.mean.size(); ++i) {
+            EXPECT_NEAR(st.mean[i], ref, kSigmas * st.standard_error[i] + kDeterministic * ref) << scene::estimatorName(est) << " pixel " << i;
+            variance[which] += st.variance[i];
+        }
+        ++which;
+    }
+    std::printf("[ scene ] environment over a plane, summed pixel variance: importance %.4g, correlated %.4g, combined %.4g\n",
+                variance[0], variance[1], variance[2]);
+    // Measured: correlated 0.51 and combined 0.37 of importance sampling's variance (the bright block is
+    // beyond the SH bands, so the difference still carries it); bounds with a margin of ~1.5x.
+    EXPECT_LT(variance[1], 0.75 * variance[0]);
+    EXPECT_LT(variance[2], 0.6 * variance[0]);
+}
+
+TEST(SceneEnvironment, RadianceHdrAndShOfAConstantMap) {
+    TempDir dir("scene_hdr");
+    const scene::FloatImage sky = testSky(16, 8);
+    const std::string path = (dir.path() / "sky.hdr").string();
+    ASSERT_NE(stbi_write_hdr(path.c_str(), int(sky.width), int(sky.height), 3, sky.rgb.data()), 0);
+    scene::FloatImage back;
+    std::string error;
+    ASSERT_TRUE(scene::loadEnvironmentImage(path, &back, &error)) << error;
+    ASSERT_EQ(back.rgb.size(), sky.rgb.size());
+    for (size_t i = 0; i < sky.rgb.size(); ++i)
+        EXPECT_NEAR(back.rgb[i], sky.rgb[i], sky.rgb[i] / 128) << i;  // RGBE: 8-bit mantissa, shared exponent
+    // A constant map is band 0 only: the SH irradiance is pi * L in every direction, up to the
+    // midpoint quadrature of the projection leaking into band 2 (measured on this 16 x 8 map: 0.84 %
+    // in irradiance, 3.3 % in radiance; bounds 2 % and 5 %).
+    scene::FloatImage flat;
+    flat.width = 16;
+    flat.height = 8;
+    flat.rgb.assign(3 * 16 * 8, 2.0f);
+    const scene::Environment env(flat);
+    for (const Vec3 n : {Vec3{0, 1, 0}, Vec3{1, 0, 0}, scene::normalized({1, -2, 3})}) {
+        EXPECT_NEAR(env.shIrradiance(n).x, 2 * kPi, 0.02 * 2 * kPi);
+        EXPECT_NEAR(env.shRadiance(n).x, 2.0, 0.05 * 2.0);
+    }
+    // The sampling density integrates to one (a sum over texels, exactly as stored).
+    double total = 0;
+    for (uint32_t y = 0; y < 8; ++y)
+        for (uint32_t x = 0; x < 16; ++x) {
+            const double theta = kPi * (y + 0.5) / 8, phi = 2 * kPi * (x + 0.5) / 16 - kPi;
+            const Vec3 d{std::sin(theta) * std::sin(phi), std::cos(theta), -std::sin(theta) * std::cos(phi)};
+            total += env.pdf(d) * (2 * kPi / 16) * (std::cos(kPi * y / 8) - std::cos(kPi * (y + 1) / 8));
+        }
+    EXPECT_NEAR(total, 1.0, 1e-12);
+}
+
+// A cube of density 1 over index voxels [0, 15]^3, voxel size 0.1.
+std::string writeCubeVdb(const TempDir& dir) {
+    openvdb::initialize();
+    openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(0.0f);
+    grid->setName("density");
+    grid->setTransform(openvdb::math::Transform::createLinearTransform(0.1));
+    grid->fill(openvdb::CoordBBox(openvdb::Coord(0, 0, 0), openvdb::Coord(15, 15, 15)), 1.0f, true);
+    const std::string path = (dir.path() / "cube.vdb").string();
+    openvdb::io::File file(path);
+    file.write({grid});
+    file.close();
+    return path;
+}
+
+TEST(SceneVolume, DeltaTrackingTransmittanceMatchesBeerLambert) {
+    TempDir dir("scene_vdb");
+    std::string error;
+    const auto volume = scene::Volume::load(writeCubeVdb(dir), "density", 0.5, {0.9, 0.9, 0.9}, &error);
+    ASSERT_TRUE(volume) << error;
+    // Along x through the middle, trilinear density is 1 over index [0, 15] with linear ramps over
+    // [-1, 0] and [15, 16]: optical depth 0.5 * 16 voxels * 0.1 = 0.8.
+    const double expected = std::exp(-0.8);
+    constexpr int kTrials = 20000;
+    int through = 0;
+    uint64_t lookups = 0;
+    for (int i = 0; i < kTrials; ++i) {
+        scene::Rng rng(5, uint64_t(i));
+        through += volume->transmits({-1, 0.75, 0.75}, {1, 0, 0}, 0, 10, rng, &lookups);
+    }
+    const double t = double(through) / kTrials, sigma = std::sqrt(expected * (1 - expected) / kTrials);
+    EXPECT_NEAR(t, expected, 5 * sigma);  // binomial standard error, 5 sigma
+    EXPECT_GT(lookups, 0u);
+}
+
+TEST(SceneVolume, AVolumeSceneRunsTheVolumeEffect) {
+    TempDir dir("scene_vdb_cli");
+    writeCubeVdb(dir);
+    groundScene(dir, "ground", true, false);
+    const std::string path = test::writeSceneFile(dir.path().string(), "fog", "ground.gltf", "", 0, "cube.vdb", 2.0);
+    // The camera looks down from (0, 0.25, 0): put the cube under it by framing from above instead.
+    const auto e = effectsOf(dir, path, {"--eye", "0.75,3,0.75", "--target", "0.75,0,0.75", "--up", "0,0,-1"});
+    EXPECT_TRUE(e["volume"]["ran"].get<bool>());
+    EXPECT_GT(e["volume"]["rays"], 0u);
+    EXPECT_GT(e["volume"]["density_lookups"], 0u);
+    EXPECT_GT(e["volume"]["openvdb_calls"], 0u);
+}
+
+}  // namespace
+}  // namespace ivm

@@ -1,0 +1,246 @@
+// The combined estimator measured (docs/RENDERING.md): RMSE against a high-sample reference for
+// importance sampling alone, correlated sampling alone and their combination, at equal samples and at
+// equal time, with independent and dependent light samples, on four generated scenes: a square area
+// light over a ground plane without and with occluders, and an environment map (sky gradient plus a
+// sun) without and with occluders. Pixel samples go through pixel centres (no jitter), so the only
+// noise measured is the estimator's. Prints JSON on stdout and a Markdown table on stderr; with
+// --images DIR writes PNG pictures there.
+//
+// Usage: bench_scenes [--size W H] [--samples N] [--reference-samples N] [--runs R] [--images DIR]
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include <unistd.h>
+
+#include <nlohmann/json.hpp>
+
+#include "environment.h"
+#include "exr.h"
+#include "output.h"
+#include "renderer.h"
+#include "scene.h"
+#include "support/scene_builder.h"
+#include "writer.h"
+
+namespace {
+
+using namespace ivm;
+using scene::Estimator;
+namespace fs = std::filesystem;
+
+std::string writeGround(const std::string& dir, const std::string& name, bool light, bool occluders) {
+    test::SceneBuilder b;
+    test::GltfMaterial ground;
+    ground.base = {0.6, 0.6, 0.6};
+    b.node(b.quad({-4, 0, -4}, {0, 0, 8}, {8, 0, 0}, b.material(ground)));
+    if (light) {
+        test::GltfMaterial emitter;
+        emitter.base = {0, 0, 0};
+        emitter.emissive = {1, 0.9, 0.8};
+        emitter.emissive_strength = 6;
+        b.node(b.quad({-0.6, 1.5, -0.6}, {1.2, 0, 0}, {0, 0, 1.2}, b.material(emitter)));
+    }
+    if (occluders) {
+        test::GltfMaterial red, blue;
+        red.base = {0.7, 0.2, 0.2};
+        blue.base = {0.2, 0.3, 0.7};
+        b.node(b.box({-0.9, 0, -0.3}, {-0.4, 0.6, 0.2}, b.material(red)));
+        b.node(b.box({0.3, 0, 0.2}, {0.7, 0.35, 0.9}, b.material(blue)));
+        b.node(b.box({0.1, 0, -1.2}, {0.4, 0.9, -0.9}, b.material(blue)));
+    }
+    b.camera({0, 2.6, 3.2}, {0, 0, 0}, {0, 1, 0}, 45);
+    return b.write(dir, name);
+}
+
+// Sky: a vertical gradient, optionally plus a sun of radius 10 degrees; 128 x 64 texels.
+std::string writeSky(const std::string& dir, bool sun_disc) {
+    scene::FloatImage img;
+    img.width = 128;
+    img.height = 64;
+    const scene::Vec3 sun = scene::normalized({0.5, 0.75, 0.3});
+    for (uint32_t y = 0; y < img.height; ++y)
+        for (uint32_t x = 0; x < img.width; ++x) {
+            const double theta = scene::kPi * (y + 0.5) / img.height, phi = 2 * scene::kPi * (x + 0.5) / img.width - scene::kPi;
+            const scene::Vec3 d{std::sin(theta) * std::sin(phi), std::cos(theta), -std::sin(theta) * std::cos(phi)};
+            const double up = std::max(0.0, d.y);
+            scene::Vec3 c{0.25 + 0.35 * up, 0.35 + 0.4 * up, 0.5 + 0.6 * up};
+            if (sun_disc && scene::dot(d, sun) > std::cos(10 * scene::kPi / 180)) c = c + scene::Vec3{12, 11, 9};
+            img.rgb.push_back(float(c.x));
+            img.rgb.push_back(float(c.y));
+            img.rgb.push_back(float(c.z));
+        }
+    const std::vector<uint8_t> bytes = scene::encodeExr(img);
+    const std::string path = dir + (sun_disc ? "/sun_sky.exr" : "/sky.exr");
+    std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
+    return path;
+}
+
+double rmse(const scene::FloatImage& a, const scene::FloatImage& ref) {
+    double s = 0;
+    for (size_t i = 0; i < a.rgb.size(); ++i) s += (double(a.rgb[i]) - ref.rgb[i]) * (double(a.rgb[i]) - ref.rgb[i]);
+    return std::sqrt(s / a.rgb.size());
+}
+
+struct Timed {
+    scene::FloatImage image;
+    double seconds;
+};
+// Median time of `runs` renders (same seed: the same image each time).
+Timed timedRender(const scene::Scene& s, const scene::RenderOptions& o, int runs) {
+    std::vector<double> t;
+    Timed r;
+    for (int k = 0; k < runs; ++k) {
+        const auto start = std::chrono::steady_clock::now();
+        r.image = scene::renderScene(s, o);
+        t.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+    }
+    std::sort(t.begin(), t.end());
+    r.seconds = t[t.size() / 2];
+    return r;
+}
+
+void writePng(const scene::FloatImage& img, const std::string& path) {
+    std::vector<uint8_t> bytes;
+    std::string error;
+    if (!scene::encodeImage(img, path, &bytes, &error) || writeFileAtomic(path, bytes, true, &error) != WriteStatus::kOk)
+        std::fprintf(stderr, "bench_scenes: %s: %s\n", path.c_str(), error.c_str());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    uint32_t width = 96, height = 72, samples = 16, reference_samples = 2048;
+    int runs = 3;
+    std::string images;
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        if (a == "--size" && i + 2 < argc) {
+            width = uint32_t(std::atoi(argv[++i]));
+            height = uint32_t(std::atoi(argv[++i]));
+        } else if (a == "--samples" && i + 1 < argc) {
+            samples = uint32_t(std::atoi(argv[++i]));
+        } else if (a == "--reference-samples" && i + 1 < argc) {
+            reference_samples = uint32_t(std::atoi(argv[++i]));
+        } else if (a == "--runs" && i + 1 < argc) {
+            runs = std::max(1, std::atoi(argv[++i]));
+        } else if (a == "--images" && i + 1 < argc) {
+            images = argv[++i];
+        } else {
+            std::fprintf(stderr, "usage: bench_scenes [--size W H] [--samples N] [--reference-samples N] [--runs R] [--images DIR]\n");
+            return 2;
+        }
+    }
+    const fs::path dir = fs::temp_directory_path() / ("ivm_bench_scenes_" + std::to_string(::getpid()));
+    fs::create_directories(dir);
+    writeSky(dir.string(), false);
+    writeSky(dir.string(), true);
+    // The glTF file name (relative to the scene file) of the ground without a light.
+    const auto geometry = [](const std::string& d, const std::string& name, bool occluders) {
+        return fs::path(writeGround(d, name, false, occluders)).filename().string();
+    };
+    struct Case {
+        const char* name;
+        std::string path;
+    };
+    std::vector<Case> cases = {
+        {"area light, unoccluded", writeGround(dir.string(), "area_open", true, false)},
+        {"area light, occluders", writeGround(dir.string(), "area_boxes", true, true)},
+        {"sky, unoccluded", test::writeSceneFile(dir.string(), "env_open", geometry(dir.string(), "env_open_geo", false), "sky.exr", 1.0, "", 0)},
+        {"sky, occluders", test::writeSceneFile(dir.string(), "env_boxes", geometry(dir.string(), "env_boxes_geo", true), "sky.exr", 1.0, "", 0)},
+        {"sky with sun, unoccluded", test::writeSceneFile(dir.string(), "sun_open", geometry(dir.string(), "sun_open_geo", false), "sun_sky.exr", 1.0, "", 0)},
+        {"sky with sun, occluders", test::writeSceneFile(dir.string(), "sun_boxes", geometry(dir.string(), "sun_boxes_geo", true), "sun_sky.exr", 1.0, "", 0)},
+    };
+    nlohmann::ordered_json out;
+    out["generator"] = "bench_scenes";
+    out["width"] = width;
+    out["height"] = height;
+    out["samples"] = samples;
+    out["reference_samples"] = reference_samples;
+    out["runs"] = runs;
+    out["threads"] = "all cores";
+    std::string table =
+        "| scene | light samples | estimator | RMSE, equal samples (" + std::to_string(samples) +
+        ") | time (s) | samples at equal time | RMSE, equal time | importance RMSE / this RMSE (equal samples) |\n|---|---|---|---|---|---|---|---|\n";
+    for (const Case& c : cases) {
+        scene::Scene s;
+        std::string error;
+        if (!scene::loadScene(c.path, &s, &error)) {
+            std::fprintf(stderr, "bench_scenes: %s: %s\n", c.path.c_str(), error.c_str());
+            return 1;
+        }
+        scene::RenderOptions o;
+        o.width = width;
+        o.height = height;
+        o.jitter = false;
+        // The reference: the combined estimator (unbiased, like the others) with many samples and its own seed.
+        o.samples = reference_samples;
+        o.seed = 999;
+        o.estimator = Estimator::kCombined;
+        const scene::FloatImage reference = scene::renderScene(s, o);
+        const std::string slug = [&] {
+            std::string t = c.name;
+            for (char& ch : t) ch = std::isalnum(static_cast<unsigned char>(ch)) ? ch : '_';
+            t.erase(std::unique(t.begin(), t.end(), [](char a, char b) { return a == '_' && b == '_'; }), t.end());
+            return t;
+        }();
+        if (!images.empty()) writePng(reference, images + "/" + slug + "_reference.png");
+        nlohmann::ordered_json jc;
+        jc["scene"] = c.name;
+        for (bool dependent : {false, true}) {
+            o.dependent = dependent;
+            o.seed = 1;
+            o.samples = samples;
+            double t_combined = 0, rmse_importance = 0;
+            struct Row {
+                Estimator e;
+                double rmse, seconds;
+            };
+            std::vector<Row> rows;
+            for (Estimator e : {Estimator::kImportance, Estimator::kCorrelated, Estimator::kCombined}) {
+                o.estimator = e;
+                o.samples = samples;
+                const Timed t = timedRender(s, o, runs);
+                rows.push_back({e, rmse(t.image, reference), t.seconds});
+                if (e == Estimator::kCombined) t_combined = t.seconds;
+                if (e == Estimator::kImportance) rmse_importance = rows.back().rmse;
+                if (!images.empty() && !dependent && (e != Estimator::kCorrelated))
+                    writePng(t.image, images + "/" + slug + "_" + scene::estimatorName(e) + ".png");
+            }
+            for (const Row& r : rows) {
+                // Equal time: the sample count this estimator can afford in the combined estimator's time.
+                o.estimator = r.e;
+                o.samples = std::max(1u, uint32_t(std::lround(samples * t_combined / r.seconds)));
+                const Timed t = timedRender(s, o, runs);
+                const double eq = rmse(t.image, reference);
+                nlohmann::ordered_json jr = {{"estimator", scene::estimatorName(r.e)},
+                                             {"light_samples", dependent ? "dependent" : "independent"},
+                                             {"rmse_equal_samples", r.rmse},
+                                             {"seconds", r.seconds},
+                                             {"equal_time_samples", o.samples},
+                                             {"rmse_equal_time", eq}};
+                jc["results"].push_back(jr);
+                char line[512], ratio[32];
+                if (r.rmse > 0)
+                    std::snprintf(ratio, sizeof ratio, "%.2fx", rmse_importance / r.rmse);
+                else
+                    std::snprintf(ratio, sizeof ratio, "exact");
+                std::snprintf(line, sizeof line, "| %s | %s | %s | %.4g | %.3f | %u | %.4g | %s |\n", c.name,
+                              dependent ? "dependent" : "independent", scene::estimatorName(r.e), r.rmse, r.seconds, o.samples, eq,
+                              ratio);
+                table += line;
+            }
+        }
+        out["scenes"].push_back(jc);
+    }
+    fs::remove_all(dir);
+    std::printf("%s\n", out.dump(2).c_str());
+    std::fprintf(stderr, "%s", table.c_str());
+    return 0;
+}
