@@ -1,6 +1,9 @@
-// Reference tracer speed: BVH build, primary rays of the default camera (one thread), and incoherent
-// closest-hit and any-hit rays, in rays/s (items_per_second). The mesh is samples/knot.obj converted
-// with the default settings, or IVM_BENCH_MESH=PATH (any format importMesh reads).
+// Reference tracer speed: BVH build at load (for files without BVHN), primary rays of the default
+// camera (one thread), and incoherent closest-hit and any-hit rays, in rays/s (items_per_second), for
+// each instruction-set path this CPU has (/0 scalar, /1 AVX2, /2 AVX-512), on the converter's stored
+// BVH. The mesh is samples/knot.obj converted with the default settings, or IVM_BENCH_MESH=PATH (any
+// format importMesh reads). Also prints the bytes per triangle a query touches (records + BVH +
+// cluster origins).
 #include <benchmark/benchmark.h>
 
 #include <cstdio>
@@ -42,14 +45,36 @@ const Loaded& mesh() {
     return loaded;
 }
 
-const ivm::Tracer& tracer() {
-    static const ivm::Tracer t(mesh().file);
-    return t;
+const ivm::TracePath kPaths[] = {ivm::TracePath::kScalar, ivm::TracePath::kAvx2, ivm::TracePath::kAvx512};
+
+const ivm::Tracer& tracer(int path = 2) {
+    static const ivm::Tracer* tracers[3] = {nullptr, nullptr, nullptr};
+    static const bool made = [] {
+        for (int i = 0; i < 3; ++i) {
+            ivm::Tracer::Settings s;
+            s.path = ivm::tracePathSupported(kPaths[i]) ? kPaths[i] : ivm::TracePath::kScalar;
+            tracers[i] = new ivm::Tracer(mesh().file, s);
+        }
+        const ivm::Tracer& t = *tracers[0];
+        std::fprintf(stderr, "bench_tracer: stored BVH %s, %zu top + %zu bottom nodes, %.1f bytes/triangle traced\n",
+                     t.usesFileBvh() ? "yes" : "no", t.topNodeCount(), t.bottomNodeCount(),
+                     double(t.tracedBytes()) / mesh().file.triangle_count);
+        return true;
+    }();
+    (void)made;
+    return *tracers[path];
+}
+
+bool skipUnsupported(benchmark::State& state) {
+    if (ivm::tracePathSupported(kPaths[state.range(0)])) return false;
+    state.SkipWithError("path not supported by this CPU");
+    return true;
 }
 
 void BM_Build(benchmark::State& state) {
     ivm::Tracer::Settings s;
     s.threads = 1;
+    s.use_file_bvh = false;
     for (auto _ : state) {
         ivm::Tracer t(mesh().file, s);
         benchmark::DoNotOptimize(t.bottomNodeCount());
@@ -58,12 +83,14 @@ void BM_Build(benchmark::State& state) {
 }
 
 void BM_PrimaryRays(benchmark::State& state) {
+    if (skipUnsupported(state)) return;
+    const ivm::Tracer& tr = tracer(static_cast<int>(state.range(0)));
     ivm::RenderSettings s;
     s.width = 400;
     s.height = 300;
     s.threads = 1;
-    const ivm::Camera cam = ivm::defaultCamera(tracer(), s.width, s.height);
-    for (auto _ : state) benchmark::DoNotOptimize(ivm::render(tracer(), cam, s).rgb.data());
+    const ivm::Camera cam = ivm::defaultCamera(tr, s.width, s.height);
+    for (auto _ : state) benchmark::DoNotOptimize(ivm::render(tr, cam, s).rgb.data());
     state.SetItemsProcessed(state.iterations() * s.width * s.height);
 }
 
@@ -94,23 +121,27 @@ std::vector<ivm::Ray> incoherentRays(size_t n) {
 }
 
 void BM_IncoherentClosest(benchmark::State& state) {
+    if (skipUnsupported(state)) return;
+    const ivm::Tracer& tr = tracer(static_cast<int>(state.range(0)));
     const std::vector<ivm::Ray> rays = incoherentRays(1 << 16);
     for (auto _ : state)
-        for (const ivm::Ray& r : rays) benchmark::DoNotOptimize(tracer().intersect(r).t);
+        for (const ivm::Ray& r : rays) benchmark::DoNotOptimize(tr.intersect(r).t);
     state.SetItemsProcessed(state.iterations() * rays.size());
 }
 
 void BM_IncoherentOccluded(benchmark::State& state) {
+    if (skipUnsupported(state)) return;
+    const ivm::Tracer& tr = tracer(static_cast<int>(state.range(0)));
     const std::vector<ivm::Ray> rays = incoherentRays(1 << 16);
     for (auto _ : state)
-        for (const ivm::Ray& r : rays) benchmark::DoNotOptimize(tracer().occluded(r));
+        for (const ivm::Ray& r : rays) benchmark::DoNotOptimize(tr.occluded(r));
     state.SetItemsProcessed(state.iterations() * rays.size());
 }
 
 BENCHMARK(BM_Build)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_PrimaryRays)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_IncoherentClosest)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_IncoherentOccluded)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PrimaryRays)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_IncoherentClosest)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_IncoherentOccluded)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

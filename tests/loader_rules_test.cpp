@@ -1,6 +1,6 @@
 // Every numbered rule of format/SPEC.md, provoked on purpose: a valid file is edited into one that
 // breaks exactly that rule (checksums recomputed where the rule lies deeper than them) and the loader
-// must answer with the rule's code. The last test checks that rules 1 to 26 all have a case.
+// must answer with the rule's code. The last test checks that rules 1 to 29 all have a case.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -60,6 +60,10 @@ size_t vertex(const Bytes& b, uint32_t v, uint32_t k) { return payload(b, IVM_SE
 size_t record(const Bytes& b, uint32_t t, uint32_t k) { return payload(b, IVM_SECTION_IVMR) + 48 * t + 4 * k; }
 size_t index(const Bytes& b, uint32_t t, uint32_t k) { return payload(b, IVM_SECTION_TRIS) + 12 * t + 4 * k; }
 size_t flags(const Bytes& b, uint32_t t) { return payload(b, IVM_SECTION_TFLG) + t; }
+// BVHN (fullExampleBytes): element e, and the root of the first bottom tree (the first slot of the top
+// root is the reference to cluster 0).
+size_t bvhElement(const Bytes& b, uint32_t e) { return payload(b, IVM_SECTION_BVHN) + size_t{IVM_BVH_STRIDE} * e; }
+size_t firstBottomRoot(const Bytes& b) { return bvhElement(b, get32(b, bvhElement(b, 1) + IVM_BVH_NODE_CHILD_OFFSET)); }
 
 std::vector<RuleCase> cases() {
     return {
@@ -193,7 +197,40 @@ std::vector<RuleCase> cases() {
         {"reason without DEGENERATE", IVM_ERROR_BAD_TRIANGLE_FLAGS, Fix::kAll, [](Bytes& b) { b[flags(b, 1)] = IVM_TRI_REPEATED_INDEX; }},
         {"degenerate record not zero", IVM_ERROR_DEGENERATE_RECORD, Fix::kAll, [](Bytes& b) { putFloat(b, record(b, 1, 11), 1.0f); }},
         {"degenerate record holds -0 (one bit)", IVM_ERROR_DEGENERATE_RECORD, Fix::kAll, [](Bytes& b) { putFloat(b, record(b, 1, 0), -0.0f); }},
+        // ---- BVHN (rules 15, 27 to 29), on the full example, whose BVHN has a top root referring to
+        // both clusters and one bottom tree per cluster, each a root with one leaf slot.
+        {"BVHN format 1 with stride 128", IVM_ERROR_SECTION_LAYOUT, Fix::kTableHeader,
+         [](Bytes& b) {
+             put32(b, entry(b, IVM_SECTION_BVHN, kEntryStride), 128);
+             put64(b, entry(b, IVM_SECTION_BVHN, kEntryCount), 2 * get64(b, entry(b, IVM_SECTION_BVHN, kEntryCount)));
+         }, IVM_CHECK_ALL, true},
+        {"BVHN header width 4", IVM_ERROR_BVH_STRUCTURE, Fix::kAll,
+         [](Bytes& b) { put32(b, bvhElement(b, 0) + IVM_BVH_HEADER_WIDTH_OFFSET, 4); }, IVM_CHECK_ALL, true},
+        {"BVHN header top_depth wrong", IVM_ERROR_BVH_STRUCTURE, Fix::kAll,
+         [](Bytes& b) { put32(b, bvhElement(b, 0) + IVM_BVH_HEADER_TOP_DEPTH_OFFSET, 2); }, IVM_CHECK_ALL, true},
+        {"BVHN empty slot with a meta word", IVM_ERROR_BVH_STRUCTURE, Fix::kAll,
+         [](Bytes& b) { put32(b, bvhElement(b, 1) + IVM_BVH_NODE_META_OFFSET + 4 * 7, 3); }, IVM_CHECK_ALL, true},
+        {"BVHN cluster reference to a cluster that does not exist", IVM_ERROR_BVH_STRUCTURE, Fix::kAll,
+         [](Bytes& b) { put32(b, bvhElement(b, 1) + IVM_BVH_NODE_META_OFFSET, IVM_BVH_META_CLUSTER | 9); }, IVM_CHECK_ALL, true},
+        {"BVHN inner link to itself (a cycle)", IVM_ERROR_BVH_STRUCTURE, Fix::kAll,
+         [](Bytes& b) {
+             put32(b, bvhElement(b, 1) + IVM_BVH_NODE_META_OFFSET, 0);
+             put32(b, bvhElement(b, 1) + IVM_BVH_NODE_CHILD_OFFSET, 1);
+         }, IVM_CHECK_ALL, true},
+        {"BVHN leaf starts past its cluster's first triangle", IVM_ERROR_BVH_LEAVES, Fix::kAll,
+         [](Bytes& b) { put32(b, firstBottomRoot(b) + IVM_BVH_NODE_CHILD_OFFSET, 1); }, IVM_CHECK_ALL, true},
+        {"BVHN leaf box does not hold its triangle", IVM_ERROR_BVH_BOUNDS, Fix::kAll,
+         [](Bytes& b) { putFloat(b, firstBottomRoot(b) + IVM_BVH_NODE_HI_X_OFFSET, 0.5f); }, IVM_CHECK_ALL, true},
+        {"BVHN box with a NaN", IVM_ERROR_BVH_BOUNDS, Fix::kAll,
+         [](Bytes& b) { putFloat(b, bvhElement(b, 1) + IVM_BVH_NODE_LO_Y_OFFSET, kNaN); }, IVM_CHECK_ALL, true},
+        {"BVHN cluster box does not hold the moved cluster root", IVM_ERROR_BVH_BOUNDS, Fix::kAll,
+         [](Bytes& b) { putFloat(b, bvhElement(b, 1) + IVM_BVH_NODE_HI_X_OFFSET, 0.0f); }, IVM_CHECK_ALL, true},
         // ---- edits that stay valid --------------------------------------------------------------
+        {"BVHN of an unknown format is ignored", IVM_OK, Fix::kAll,
+         [](Bytes& b) {
+             put32(b, entry(b, IVM_SECTION_BVHN, kEntryFormat), 9);
+             put32(b, bvhElement(b, 0), 77);
+         }, IVM_CHECK_ALL, true},
         {"newer minor version", IVM_OK, Fix::kHeader, [](Bytes& b) { put16(b, 10, 7); }},
         {"ILL_CONDITIONED alone is informative", IVM_OK, Fix::kAll, [](Bytes& b) { b[flags(b, 2)] = IVM_TRI_ILL_CONDITIONED; }},
         {"optional section flagged required", IVM_OK, Fix::kTableHeader,
@@ -242,7 +279,7 @@ TEST(LoaderRules, EachCaseGivesItsCode) {
 TEST(LoaderRules, EveryRuleHasACase) {
     std::set<uint32_t> covered;
     for (const RuleCase& c : cases()) covered.insert(ivm_result_rule(c.expected));
-    for (uint32_t rule = 1; rule <= 26; ++rule) EXPECT_TRUE(covered.count(rule)) << "no case for rule " << rule;
+    for (uint32_t rule = 1; rule <= 29; ++rule) EXPECT_TRUE(covered.count(rule)) << "no case for rule " << rule;
 }
 
 // The diagnostic points at the offending bytes or element.

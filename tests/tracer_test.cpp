@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <random>
 
@@ -478,6 +479,70 @@ TEST(Tracer, BuildAndQueriesAreDeterministicAndThreadSafe) {
     }
 }
 
+// Every instruction-set path, on the converter's stored BVH and on the one built at load, gives the
+// same hits bit for bit as the scalar path on the stored BVH (traverse.h explains why they must).
+void pathsAgree(uint32_t record_format) {
+    SourceMesh source;
+    std::string error;
+    ASSERT_TRUE(importMesh(std::string(IVM_SOURCE_DIR) + "/samples/knot.obj", &source, &error)) << error;
+    ConvertSettings settings;
+    settings.record_format = record_format;
+    PreparedMesh prepared;
+    ConvertStats stats;
+    ASSERT_TRUE(prepareMesh(source, settings, &prepared, &stats, &error)) << error;
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(prepared, &lf));
+    ASSERT_NE(lf.file.bvh, nullptr);
+    Tracer::Settings ref_settings;
+    ref_settings.path = TracePath::kScalar;
+    const Tracer ref(lf.file, ref_settings);
+    ASSERT_TRUE(ref.usesFileBvh());
+    ASSERT_EQ(ref.path(), TracePath::kScalar);
+    double lo[3], hi[3], c[3], radius = 0;
+    ASSERT_TRUE(ref.worldBounds(lo, hi));
+    for (int k = 0; k < 3; ++k) {
+        c[k] = 0.5 * (lo[k] + hi[k]);
+        radius += (hi[k] - lo[k]) * (hi[k] - lo[k]);
+    }
+    radius = 0.5 * std::sqrt(radius);
+    std::vector<Ray> rays = randomRays(c, radius, 20000, 5);
+    const std::vector<Ray> aimed = raysAtTriangles(lf.file, c, radius, 20000, 6);
+    rays.insert(rays.end(), aimed.begin(), aimed.end());
+    std::vector<Hit> expected(rays.size());
+    size_t hits = 0;
+    for (size_t i = 0; i < rays.size(); ++i) hits += (expected[i] = ref.intersect(rays[i])).valid();
+    EXPECT_GT(hits, rays.size() / 2);  // random rays miss about half the time, aimed ones nearly never
+    int compared = 0;
+    for (TracePath path : {TracePath::kScalar, TracePath::kAvx2, TracePath::kAvx512}) {
+        if (!tracePathSupported(path)) continue;
+        for (bool stored : {true, false}) {
+            Tracer::Settings s;
+            s.path = path;
+            s.use_file_bvh = stored;
+            const Tracer t(lf.file, s);
+            ASSERT_EQ(t.path(), path);
+            ASSERT_EQ(t.usesFileBvh(), stored);
+            ++compared;
+            for (size_t i = 0; i < rays.size(); ++i) {
+                const Hit h = t.intersect(rays[i]);
+                const std::string where = std::string(tracePathName(path)) + (stored ? " stored" : " built") +
+                                          ", ray " + std::to_string(i);
+                ASSERT_EQ(h.triangle, expected[i].triangle) << where;
+                ASSERT_EQ(h.cluster, expected[i].cluster) << where;
+                if (!h.valid()) continue;
+                ASSERT_EQ(std::memcmp(&h.t, &expected[i].t, sizeof h.t), 0) << where;
+                ASSERT_EQ(std::memcmp(&h.u, &expected[i].u, sizeof h.u), 0) << where;
+                ASSERT_EQ(std::memcmp(&h.v, &expected[i].v, sizeof h.v), 0) << where;
+                ASSERT_EQ(t.occluded(rays[i]), true) << where;
+            }
+        }
+    }
+    std::printf("[ paths ] %d tracers compared on %zu rays\n", compared, rays.size());
+}
+
+TEST(TracerPaths, AllPathsAndBothBvhsGiveTheSameHitsIvm12) { pathsAgree(IVM_RECORD_IVM12); }
+TEST(TracerPaths, AllPathsAndBothBvhsGiveTheSameHitsIvm9) { pathsAgree(IVM_RECORD_IVM9); }
+
 TEST(Tracer, TIsTheParameterOfAnUnnormalisedDirection) {
     auto tris = test::icosphere(3, kZero, 1.0);
     LoadedFile lf;
@@ -541,6 +606,7 @@ void convertedMatchesBruteForce(const std::string& relative, uint32_t record_for
     LoadedFile lf;
     ASSERT_TRUE(test::load(prepared, &lf));
     const Tracer tracer(lf.file);
+    EXPECT_TRUE(tracer.usesFileBvh());  // the converter stored one: nothing is built on load
     double lo[3], hi[3], c[3], radius = 0;
     ASSERT_TRUE(tracer.worldBounds(lo, hi));
     for (int k = 0; k < 3; ++k) {

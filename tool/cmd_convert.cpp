@@ -34,6 +34,7 @@ struct ConvertOptions {
     std::string origin = "local";
     std::string record = "ivm12";
     uint32_t cluster_triangles = ConvertSettings{}.cluster_triangles;
+    bool no_bvh = false;
 };
 
 struct Job {
@@ -179,6 +180,7 @@ nlohmann::json statsJson(const ConvertStats& s) {
               {"reorigin", s.reorigin_s},
               {"exact_check", s.exact_check_s},
               {"ivm", s.ivm_s},
+              {"bvh", s.bvh_s},
               {"write", s.write_s}}}};
 }
 
@@ -187,6 +189,7 @@ int runConvert(const ConvertOptions& o) {
     settings.origin = o.origin == "global" ? OriginMode::kGlobal : OriginMode::kLocal;
     settings.record_format = o.record == "ivm9" ? IVM_RECORD_IVM9 : IVM_RECORD_IVM12;
     settings.cluster_triangles = o.cluster_triangles;
+    settings.bvh = !o.no_bvh;
 
     std::vector<std::string> missing;
     const auto files = expandInputs(o.inputs, &missing);
@@ -317,6 +320,8 @@ CLI::App* addConvertCommand(CLI::App& app, int* exit_code) {
     cmd->add_option("-j,--jobs", o->jobs, "Files converted in parallel (default: 1)")->check(CLI::Range(1, 256));
     cmd->add_flag("--force", o->force, "Overwrite existing outputs (default: refuse)");
     cmd->add_flag("--fail-fast", o->fail_fast, "Stop at the first failed file (default: keep going)");
+    cmd->add_flag("--no-bvh", o->no_bvh,
+                  "Store no acceleration structure (BVHN); tracers then build one at load (default: store it)");
     cmd->add_option("--report", o->report_path, "Write a JSON report with per-file results and phase timings");
     cmd->add_option("--origin", o->origin, "local: an origin per cluster; global: one for the mesh (default: local)")
         ->check(CLI::IsMember({"local", "global"}));

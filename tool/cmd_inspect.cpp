@@ -108,6 +108,16 @@ nlohmann::json toJson(const std::string& path, const ivm_file& f, const Summary&
         doc["bounds"] = {{"min", {s.world_min[0], s.world_min[1], s.world_min[2]}},
                          {"max", {s.world_max[0], s.world_max[1], s.world_max[2]}}};
     }
+    if (f.bvh) {
+        doc["bvh"] = {{"format", "wide8"},
+                      {"top_nodes", f.bvh->top_node_count},
+                      {"bottom_nodes", f.bvh_element_count - 1 - f.bvh->top_node_count},
+                      {"cluster_refs", f.bvh->cluster_refs},
+                      {"top_depth", f.bvh->top_depth},
+                      {"bottom_depth", f.bvh->bottom_depth},
+                      {"max_leaf_triangles", f.bvh->max_leaf_triangles},
+                      {"bytes_per_triangle", f.triangle_count ? double(f.bvh_nodes_size) / f.triangle_count : 0.0}};
+    }
     if (f.metadata) {
         json meta = json::parse(f.metadata, f.metadata + f.metadata_size, nullptr, false);
         doc["metadata"] = meta.is_discarded() ? json(std::string(f.metadata, f.metadata_size)) : meta;
@@ -132,6 +142,12 @@ void printHuman(const std::string& path, const ivm_file& f, const Summary& s) {
         std::printf("  degenerate  %" PRIu64 " zero-area, %" PRIu64 " repeated-index, %" PRIu64 " non-finite, %" PRIu64
                     " unrepresentable\n",
                     s.zero_area, s.repeated_index, s.non_finite, s.unrepresentable);
+    if (f.bvh)
+        std::printf("  bvh         8-wide, %u top + %u bottom nodes, depth %u + %u, leaves of at most %u triangles, "
+                    "%.1f bytes per triangle\n",
+                    f.bvh->top_node_count, f.bvh_element_count - 1 - f.bvh->top_node_count, f.bvh->top_depth,
+                    f.bvh->bottom_depth, f.bvh->max_leaf_triangles,
+                    f.triangle_count ? double(f.bvh_nodes_size) / f.triangle_count : 0.0);
     std::printf("  sections\n    %-5s %-3s %12s %12s %10s %6s %6s %10s\n", "type", "req", "offset", "size", "count",
                 "stride", "format", "crc32c");
     for (uint32_t i = 0; i < f.section_count; ++i) {

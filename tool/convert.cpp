@@ -37,7 +37,8 @@ std::string metadata(const ConvertSettings& settings, uint32_t cluster_triangles
     j["source"] = settings.source_name;
     j["settings"] = {{"origin", settings.origin == OriginMode::kGlobal ? "global" : "local"},
                      {"record_format", recordName(settings.record_format)},
-                     {"cluster_triangles", cluster_triangles}};
+                     {"cluster_triangles", cluster_triangles},
+                     {"bvh", settings.bvh}};
     nlohmann::json worst = nlohmann::json::array();
     for (const auto& w : s.worst_triangles) worst.push_back({{"source_triangle", w.first}, {"error_bound", w.second}});
     j["stats"] = {{"source_triangles", s.source_triangles},
@@ -121,6 +122,9 @@ bool prepareMesh(const SourceMesh& mesh, const ConvertSettings& settings, Prepar
     computeIvms(out, &st);
     st.ivm_s = clock.lap();
     if (!settings.error_bounds) out->error_bounds.clear();
+
+    if (settings.bvh) buildStoredBvh(settings, out);
+    st.bvh_s = clock.lap();
 
     // Counts from the final flags, so every stage's verdict is in them exactly once.
     st.clusters = out->clusters.size();

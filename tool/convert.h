@@ -21,6 +21,7 @@ struct ConvertSettings {
     uint32_t cluster_triangles = 64;            // most triangles per cluster
     std::string source_name;                    // recorded in META (file name only, no directories)
     bool error_bounds = true;                   // write TERR (per-triangle error bound estimates)
+    bool bvh = true;                            // write BVHN (and order triangles and clusters for it)
 };
 
 // What prepareMesh found and did; also what --report writes for a file.
@@ -37,7 +38,7 @@ struct ConvertStats {
     uint64_t polygons = 0, fan_polygons = 0;  // source faces > 3 corners; of those, fan-triangulated
     uint64_t vertices = 0;           // stored (per-cluster copies)
     // Seconds by phase, in pipeline order.
-    double read_s = 0, clean_s = 0, cluster_s = 0, reorigin_s = 0, exact_check_s = 0, ivm_s = 0, write_s = 0;
+    double read_s = 0, clean_s = 0, cluster_s = 0, reorigin_s = 0, exact_check_s = 0, ivm_s = 0, bvh_s = 0, write_s = 0;
 };
 
 // Reads a mesh file; the format is found from the bytes (extension only as a tie-break).

@@ -46,6 +46,7 @@ struct PreparedMesh {
     std::vector<float> texcoords;            // VUV0 (optional: empty)
     std::vector<float> error_bounds;         // TERR (optional: empty)
     std::string metadata_json;               // META (optional: empty)
+    std::vector<ivm_bvh_node> bvh;           // BVHN: element 0 the header, then nodes (optional: empty)
 
     uint32_t recordFloats() const { return record_format == IVM_RECORD_IVM9 ? 9u : 12u; }
     size_t triangleCount() const { return indices.size() / 3; }

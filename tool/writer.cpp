@@ -140,12 +140,16 @@ std::vector<uint8_t> serializeIvm(const PreparedMesh& m, std::string* error) {
     std::vector<SectionPayload> sections = {
         section(IVM_SECTION_ORIG, true, IVM_ORIG_STRIDE, 0, frame),
         section(IVM_SECTION_CLUS, true, IVM_CLUS_STRIDE, 0, m.clusters),
-        section(IVM_SECTION_IVMR, true, m.recordFloats() * 4u, m.record_format, m.records, m.recordFloats()),
-        section(IVM_SECTION_TRIS, true, IVM_TRIS_STRIDE, 0, m.indices, 3),
-        section(IVM_SECTION_VPOS, true, IVM_VPOS_STRIDE, 0, m.positions, 3),
-        section(IVM_SECTION_TFLG, true, IVM_TFLG_STRIDE, 0, m.triangle_flags),
-        section(IVM_SECTION_TSRC, true, IVM_TSRC_STRIDE, 0, m.source_triangles),
     };
+    // Optional, but what a tracer reads first: right after the small tables (SPEC.md section 8).
+    if (!m.bvh.empty()) sections.push_back(section(IVM_SECTION_BVHN, false, IVM_BVH_STRIDE, IVM_BVH_FORMAT_WIDE8, m.bvh));
+    for (const SectionPayload& s :
+         {section(IVM_SECTION_IVMR, true, m.recordFloats() * 4u, m.record_format, m.records, m.recordFloats()),
+          section(IVM_SECTION_TRIS, true, IVM_TRIS_STRIDE, 0, m.indices, 3),
+          section(IVM_SECTION_VPOS, true, IVM_VPOS_STRIDE, 0, m.positions, 3),
+          section(IVM_SECTION_TFLG, true, IVM_TFLG_STRIDE, 0, m.triangle_flags),
+          section(IVM_SECTION_TSRC, true, IVM_TSRC_STRIDE, 0, m.source_triangles)})
+        sections.push_back(s);
     if (!m.source_vertices.empty()) sections.push_back(section(IVM_SECTION_VSRC, false, IVM_VSRC_STRIDE, 0, m.source_vertices));
     if (!m.normals.empty()) sections.push_back(section(IVM_SECTION_VNRM, false, IVM_VNRM_STRIDE, 0, m.normals, 3));
     if (!m.texcoords.empty()) sections.push_back(section(IVM_SECTION_VUV0, false, IVM_VUV0_STRIDE, 0, m.texcoords, 2));

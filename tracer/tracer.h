@@ -1,23 +1,28 @@
 // The reference CPU tracer: closest-hit and any-hit queries against a parsed .ivm file.
 //
-// Two levels. The top level is a BVH over clusters in the mesh frame (world minus the frame's
-// translation), traversed in float64 against float32 boxes rounded outward. The bottom level is one
-// BVH per cluster over its triangles in the cluster's local frame, traversed in float32 like the GPU
-// kernels will. A world ray is moved into a cluster's frame once per cluster visited:
+// It traverses the 8-wide two-level BVH of format/SPEC.md 6.9: the file's BVHN when it has one
+// (nothing is built or copied on load), else the same structure built at construction (with the
+// records copied into leaf order). The top level is over clusters in the mesh frame (world minus the
+// frame's translation); the bottom level is one tree per cluster over its triangles in the cluster's
+// local frame. Both are traversed in float32, eight boxes per node at once. A world ray is moved into
+// a cluster's frame once per cluster visited:
 //     o_local = float32(o_world - frame.translation - cluster.origin)   (the subtraction in float64)
 // and each triangle is intersected from its IVM record alone (see ivm.h):
 //     t = (1 - q'.o) / (q'.d),  b_k = r_k . (o + t d),  hit iff every b_k >= 0.
 // Translations do not scale, so t means the same in every frame: the ray parameter of the world ray.
 //
+// Paths: scalar, AVX2 and AVX-512 (run-time choice, Settings::path or IVM_TRACER_PATH=scalar|avx2|
+// avx512 to force one). Every path gives the same hits, bit for bit (see traverse.h).
+//
 // The Tracer borrows the ivm_file's views (and so the bytes under them); they must outlive it. The
-// file must have passed ivm_parse and ivm_validate(IVM_CHECK_ALL). Queries are const and thread-safe.
+// file must have passed ivm_parse and ivm_validate(IVM_CHECK_ALL) (which includes IVM_CHECK_BVH, so a
+// stored BVH is safe to follow). Queries are const and thread-safe.
 #pragma once
 
 #include <cstdint>
 #include <limits>
 #include <vector>
 
-#include "bvh.h"
 #include "ivm.h"
 
 namespace ivm {
@@ -64,13 +69,24 @@ struct TraceCounters {
     uint64_t triangle_tests = 0;
 };
 
+struct TraceData;
+struct TraceRay;
+struct RawHit;
+
+// The instruction-set paths of the traversal.
+enum class TracePath { kAuto, kScalar, kAvx2, kAvx512 };
+const char* tracePathName(TracePath path);  // "scalar", "avx2", "avx512" ("auto" for kAuto)
+bool tracePathSupported(TracePath path);    // by this CPU (kAuto and kScalar always)
+
 class Tracer {
 public:
     struct Settings {
-        uint32_t bottom_leaf_size = 4;  // triangles per bottom-level leaf, at most
-        uint32_t top_leaf_size = 1;     // clusters per top-level leaf, at most
+        uint32_t bottom_leaf_size = 8;  // triangles per leaf, at most, when building (1..16)
+        uint32_t top_leaf_size = 1;     // unused: a top-level leaf is one cluster reference (kept for API)
         uint32_t bins = 16;             // SAH bins
-        uint32_t threads = 0;           // bottom-level builds in parallel; 0: all cores. Same tree for any.
+        uint32_t threads = 0;           // per-cluster builds in parallel; 0: all cores. Same tree for any.
+        bool use_file_bvh = true;       // trace the file's BVHN when it has one (else build)
+        TracePath path = TracePath::kAuto;  // kAuto: IVM_TRACER_PATH if set, else the widest supported
     };
 
     explicit Tracer(const ivm_file& file) : Tracer(file, Settings()) {}
@@ -88,28 +104,35 @@ public:
 
     const ivm_file& file() const { return file_; }
     uint32_t traceableTriangles() const { return traceable_; }
-    size_t topNodeCount() const { return top_nodes_.size(); }
-    size_t bottomNodeCount() const { return bottom_nodes_.size(); }
+    size_t topNodeCount() const { return top_node_count_; }
+    size_t bottomNodeCount() const { return node_count_ - top_node_count_; }
+    bool usesFileBvh() const { return uses_file_bvh_; }
+    TracePath path() const { return path_; }
+    // Bytes of everything a query reads: records, BVH nodes, cluster origins (and the slot map of a
+    // structure built at load).
+    uint64_t tracedBytes() const;
 
 private:
-    struct ClusterTree {
-        uint32_t root = 0;        // index into bottom_nodes_
-        uint32_t node_count = 0;  // 0: nothing to hit in this cluster
-    };
     template <bool kAnyHit>
     bool trace(const Ray& ray, Hit* hit, TraceCounters* counters) const;
-    template <bool kAnyHit>
-    bool traceCluster(uint32_t cluster, const float o[3], const float d[3], float tnear, float* tfar, Hit* hit,
-                      TraceCounters* counters) const;
 
     ivm_file file_;
     bool ivm12_ = true;
+    bool uses_file_bvh_ = false;
     uint32_t traceable_ = 0;
-    std::vector<BvhNode> top_nodes_;      // boxes in the mesh frame
-    std::vector<uint32_t> top_order_;     // cluster indices in top-level leaf order
-    std::vector<ClusterTree> trees_;      // per cluster
-    std::vector<BvhNode> bottom_nodes_;   // all clusters' trees, each contiguous; leaf `first` indexes
-    std::vector<uint32_t> bottom_order_;  // triangle file slots, in leaf order (all clusters)
+    TracePath path_ = TracePath::kScalar;
+    uint32_t top_node_count_ = 0, node_count_ = 0;
+    float bounds_lo_[3] = {0, 0, 0}, bounds_hi_[3] = {0, 0, 0};  // mesh frame, all traceable triangles
+    const ivm_bvh_node* nodes_ = nullptr;  // file's BVHN elements or own_nodes_
+    const float* records_ = nullptr;       // file's IVMR (stored BVH) or own_records_
+    const double* origins_ = nullptr;      // 3 per cluster in the BVH's numbering
+    std::vector<ivm_bvh_node> own_nodes_;
+    std::vector<float> own_records_;
+    std::vector<double> own_origins_;
+    std::vector<uint32_t> slot_of_;     // built at load: BVH slot -> file slot (empty: identity)
+    std::vector<uint32_t> cluster_of_;  // built at load: BVH cluster -> file cluster (empty: identity)
+    bool (*closest_)(const TraceData&, const TraceRay&, RawHit*, TraceCounters*) = nullptr;
+    bool (*any_)(const TraceData&, const TraceRay&, RawHit*, TraceCounters*) = nullptr;
 };
 
 }  // namespace ivm

@@ -2,6 +2,7 @@
 
 #include <stdexcept>
 
+#include "stages/stages.h"
 #include "support/example_file.h"
 #include "writer.h"
 
@@ -19,6 +20,7 @@ std::vector<uint8_t> fullExampleBytes() {
     m.normals = {1, 0, 0, 0, 1, 0, 0, 0, 1, 1, 0, 0, 0.5f, 0.5f, 0, 0, 0, -1};
     m.texcoords = {0, 0, 1, 0, 0, 1, 0.25f, 0.25f, 0.75f, 0.25f, 0.75f, 0.75f};
     m.error_bounds = {0, 0, 1e-7f};
+    buildStoredBvh(ConvertSettings{}, &m);  // BVHN (the example's triangles are already in leaf order)
     std::string error;
     std::vector<uint8_t> b = serializeIvm(m, &error);
     if (b.empty()) throw std::runtime_error(error);

@@ -32,7 +32,8 @@ private:
     uint8_t* data_;
 };
 
-// The example file with every optional section the writer knows (VSRC, VNRM, VUV0, TERR, META).
+// The example file with every optional section the writer knows (VSRC, VNRM, VUV0, TERR, META) and,
+// in fullExampleBytes(), BVHN.
 std::vector<uint8_t> exampleBytes();
 std::vector<uint8_t> fullExampleBytes();
 

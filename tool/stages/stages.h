@@ -9,6 +9,8 @@
 //   exact_check  prove with exact predicates, on the stored float32 values, that no non-degenerate
 //                triangle's plane passes through its cluster's origin; move origins where it does
 //   compute_ivm  the inverse vertex matrices, rounded once to float32, and their error bounds
+//   build_bvh    the 8-wide two-level BVH (BVHN); triangles reordered into leaf order within each
+//                cluster and clusters into the order the top level references them
 //
 // Each stage is a free function over the representation (SourceMesh in, PreparedMesh being built)
 // and the settings. None depends on the number of threads: parallel loops only ever write disjoint
@@ -75,5 +77,9 @@ void computeIvms(PreparedMesh* out, ConvertStats* stats);
 // inverse is not representable in float32 (record then all zero). `error_bound` gets the estimate.
 bool computeRecord(const float* v0, const float* v1, const float* v2, uint32_t record_format, float* record,
                    float* error_bound);
+
+// build_bvh.cpp: out->bvh, and every per-triangle and per-vertex array permuted into the order it
+// implies (format/SPEC.md 6.9). Local coordinates do not change, so records are moved, not recomputed.
+void buildStoredBvh(const ConvertSettings& settings, PreparedMesh* out);
 
 }  // namespace ivm

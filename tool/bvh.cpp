@@ -8,8 +8,9 @@ namespace ivm {
 namespace {
 
 // Beyond this depth every split halves the primitives by count, so no tree is deeper than
-// kSahDepthLimit + 32 levels (with 32-bit primitive counts): the traversal stacks rely on it.
-constexpr uint32_t kSahDepthLimit = 40;
+// kSahDepthLimit + 32 = 62 levels (with 32-bit primitive counts): wide trees collapsed from it stay
+// within IVM_BVH_MAX_DEPTH (64) levels, which the file format and the traversal stacks rely on.
+constexpr uint32_t kSahDepthLimit = 30;
 
 struct Builder {
     const std::vector<Box>& boxes;

@@ -1,5 +1,6 @@
-// Binned-SAH bounding volume hierarchy over axis-aligned boxes: the one builder that both levels of
-// the tracer use (clusters in the mesh frame, triangles in a cluster's local frame).
+// Binned-SAH binary bounding volume hierarchy over axis-aligned boxes: the one builder behind both
+// levels of the 8-wide BVH (wide_bvh.h collapses its trees), clusters in the mesh frame and triangles
+// in a cluster's local frame.
 //
 // The build is sequential and uses no randomness or addresses, so the same boxes always give the same
 // tree, on any machine and with any number of threads around it.

@@ -1,0 +1,290 @@
+#include "wide_bvh.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include "bvh.h"
+
+namespace ivm {
+namespace {
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+double halfArea(const Box& b) {
+    const double x = double(b.hi[0]) - b.lo[0], y = double(b.hi[1]) - b.lo[1], z = double(b.hi[2]) - b.lo[2];
+    return x * y + y * z + z * x;
+}
+
+// One slot of a wide node before its links are final.
+struct Slot {
+    Box box;
+    enum Kind { kInner, kLeaf } kind = kInner;
+    uint32_t link = 0;   // kInner: local wide node index; kLeaf: first position in leaf order
+    uint32_t count = 0;  // kLeaf: primitives
+};
+
+struct WideNode {
+    Slot slots[IVM_BVH_WIDTH];
+    uint32_t used = 0;
+};
+
+// A wide tree with local links: node 0 is the root, nodes in breadth-first order; leaves cover
+// positions 0 .. n-1 of `order` (primitive indices of the binary build's input) in scan order.
+struct WideTree {
+    std::vector<WideNode> nodes;
+    std::vector<uint32_t> order;
+    uint32_t depth = 0;
+    uint32_t max_leaf = 0;
+    Box root_box;
+};
+
+// Collapses a binary tree: each wide node takes its binary node's two children and keeps opening
+// the inner child with the largest surface (the first such one on ties) until it has eight.
+WideTree collapse(const BvhBuild& bin) {
+    WideTree w;
+    if (bin.nodes.empty()) return w;
+    std::vector<uint32_t> queue{0}, level{1};  // binary node of each wide node, its level
+    for (size_t qi = 0; qi < queue.size(); ++qi) {
+        const uint32_t b = queue[qi];
+        uint32_t kids[IVM_BVH_WIDTH];
+        uint32_t n = 0;
+        if (bin.nodes[b].isLeaf()) {
+            kids[n++] = b;  // only a root can be a leaf: a node with one leaf slot
+        } else {
+            kids[n++] = b + 1;
+            kids[n++] = bin.nodes[b].first_or_second;
+        }
+        while (n < IVM_BVH_WIDTH) {
+            int best = -1;
+            double best_area = -1;
+            for (uint32_t i = 0; i < n; ++i)
+                if (!bin.nodes[kids[i]].isLeaf() && halfArea(bin.nodes[kids[i]].box) > best_area) {
+                    best_area = halfArea(bin.nodes[kids[i]].box);
+                    best = static_cast<int>(i);
+                }
+            if (best < 0) break;
+            const uint32_t opened = kids[best];
+            for (uint32_t i = n; i > static_cast<uint32_t>(best) + 1; --i) kids[i] = kids[i - 1];
+            kids[best] = opened + 1;
+            kids[best + 1] = bin.nodes[opened].first_or_second;
+            ++n;
+        }
+        WideNode node;
+        node.used = n;
+        for (uint32_t i = 0; i < n; ++i) {
+            const BvhNode& k = bin.nodes[kids[i]];
+            Slot& s = node.slots[i];
+            s.box = k.box;
+            if (k.isLeaf()) {
+                s.kind = Slot::kLeaf;
+                s.link = static_cast<uint32_t>(w.order.size());
+                s.count = k.count;
+                w.order.insert(w.order.end(), bin.order.begin() + k.first_or_second,
+                               bin.order.begin() + k.first_or_second + k.count);
+                w.max_leaf = std::max(w.max_leaf, k.count);
+            } else {
+                s.kind = Slot::kInner;
+                s.link = static_cast<uint32_t>(queue.size());
+                queue.push_back(kids[i]);
+                level.push_back(level[qi] + 1);
+            }
+        }
+        w.depth = std::max(w.depth, level[qi]);
+        w.nodes.push_back(node);
+    }
+    w.root_box = bin.nodes[0].box;
+    return w;
+}
+
+Box triangleBox(const BvhInput& in, uint32_t t) {
+    Box b;
+    for (int k = 0; k < 3; ++k) {
+        b.lo[k] = kInf;
+        b.hi[k] = -kInf;
+    }
+    for (int j = 0; j < 3; ++j) {
+        const float* p = in.positions + 3ull * in.indices[3ull * t + j];
+        for (int k = 0; k < 3; ++k) {
+            b.lo[k] = std::min(b.lo[k], p[k]);
+            b.hi[k] = std::max(b.hi[k], p[k]);
+        }
+    }
+    return b;
+}
+
+// Rounds a float64 coordinate to float32 towards -inf (lo) or +inf (hi), plus one more ulp so that
+// a float64 sum that produced it may itself have been rounded.
+float roundDown(double v) { return std::nextafter(static_cast<float>(v), -kInf); }
+float roundUp(double v) { return std::nextafter(static_cast<float>(v), kInf); }
+
+void setEmpty(ivm_bvh_node& n, uint32_t s) {
+    for (int k = 0; k < 3; ++k) n.bounds_lo[k][s] = n.bounds_hi[k][s] = 0.0f;
+    n.child[s] = IVM_BVH_EMPTY;
+    n.meta[s] = 0;
+}
+
+}  // namespace
+
+ivm_bvh_header WideBvh::header() const {
+    ivm_bvh_header h;
+    std::memcpy(&h, elements.data(), sizeof h);
+    return h;
+}
+
+BvhInput bvhInputOf(const ivm_file& f) {
+    BvhInput in;
+    in.cluster_count = f.cluster_count;
+    in.triangle_count = f.triangle_count;
+    in.clusters = f.clusters;
+    in.indices = f.indices;
+    in.positions = f.positions;
+    in.triangle_flags = f.triangle_flags;
+    return in;
+}
+
+WideBvh buildWideBvh(const BvhInput& in, const WideBvhSettings& settings) {
+    const uint32_t nc = in.cluster_count;
+    std::vector<WideTree> trees(nc);
+    BvhSettings bottom;
+    bottom.max_leaf_size = std::clamp<uint32_t>(settings.max_leaf_triangles, 1, IVM_BVH_MAX_LEAF_TRIANGLES);
+    bottom.bins = settings.bins;
+    // A SIMD leaf tests up to eight records for about the price of one node visit, so splitting a set
+    // that fits one leaf never pays: with a node costing as much as a full leaf, SAH keeps such sets whole.
+    bottom.traversal_cost = static_cast<float>(bottom.max_leaf_size);
+    auto buildCluster = [&](uint32_t c) {
+        const ivm_cluster& cl = in.clusters[c];
+        std::vector<Box> boxes;
+        std::vector<uint32_t> slots;
+        for (uint32_t t = cl.first_triangle; t < cl.first_triangle + cl.triangle_count; ++t) {
+            if (in.triangle_flags[t] & IVM_TRI_DEGENERATE) continue;  // never hit: in no leaf
+            boxes.push_back(triangleBox(in, t));
+            slots.push_back(t);
+        }
+        trees[c] = collapse(buildBvh(boxes, bottom));
+        for (uint32_t& o : trees[c].order) o = slots[o];  // local primitive -> input triangle
+    };
+    {
+        tbb::task_arena arena(settings.threads ? static_cast<int>(settings.threads) : tbb::task_arena::automatic);
+        arena.execute([&] {
+            tbb::parallel_for(tbb::blocked_range<uint32_t>(0, nc), [&](const tbb::blocked_range<uint32_t>& r) {
+                for (uint32_t c = r.begin(); c != r.end(); ++c) buildCluster(c);
+            });
+        });
+    }
+
+    // Top level over the clusters that have something to hit, boxes in the mesh frame.
+    std::vector<Box> top_boxes;
+    std::vector<uint32_t> top_clusters;
+    for (uint32_t c = 0; c < nc; ++c) {
+        if (trees[c].nodes.empty()) continue;
+        const Box& local = trees[c].root_box;
+        Box mesh;
+        for (int k = 0; k < 3; ++k) {
+            mesh.lo[k] = roundDown(in.clusters[c].origin[k] + double(local.lo[k]));
+            mesh.hi[k] = roundUp(in.clusters[c].origin[k] + double(local.hi[k]));
+        }
+        top_boxes.push_back(mesh);
+        top_clusters.push_back(c);
+    }
+    BvhSettings top_settings;
+    top_settings.max_leaf_size = 1;
+    top_settings.bins = settings.bins;
+    const WideTree top = collapse(buildBvh(top_boxes, top_settings));
+
+    WideBvh out;
+    // Cluster order: referenced ones in the scan order of their references (top.order), then the rest.
+    std::vector<uint32_t> new_index(nc, UINT32_MAX);
+    for (uint32_t i = 0; i < top.order.size(); ++i) {
+        const uint32_t c = top_clusters[top.order[i]];
+        new_index[c] = static_cast<uint32_t>(out.cluster_order.size());
+        out.cluster_order.push_back(c);
+    }
+    for (uint32_t c = 0; c < nc; ++c)
+        if (new_index[c] == UINT32_MAX) {
+            new_index[c] = static_cast<uint32_t>(out.cluster_order.size());
+            out.cluster_order.push_back(c);
+        }
+    // Triangle order: cluster by cluster in the new order, leaf order first, degenerate ones after.
+    std::vector<uint32_t> new_first(nc);  // by new cluster index
+    out.triangle_order.reserve(in.triangle_count);
+    for (uint32_t j = 0; j < nc; ++j) {
+        const uint32_t c = out.cluster_order[j];
+        const ivm_cluster& cl = in.clusters[c];
+        new_first[j] = static_cast<uint32_t>(out.triangle_order.size());
+        out.triangle_order.insert(out.triangle_order.end(), trees[c].order.begin(), trees[c].order.end());
+        for (uint32_t t = cl.first_triangle; t < cl.first_triangle + cl.triangle_count; ++t)
+            if (in.triangle_flags[t] & IVM_TRI_DEGENERATE) out.triangle_order.push_back(t);
+    }
+
+    // Elements: header, top nodes, then bottom trees in reference order.
+    const uint32_t top_count = static_cast<uint32_t>(top.nodes.size());
+    std::vector<uint32_t> tree_base(nc, 0);  // by new cluster index
+    uint64_t cursor = 1 + uint64_t{top_count};
+    uint32_t bottom_depth = 0, max_leaf = 0;
+    for (uint32_t j = 0; j < top.order.size(); ++j) {
+        const WideTree& t = trees[out.cluster_order[j]];
+        tree_base[j] = static_cast<uint32_t>(cursor);
+        cursor += t.nodes.size();
+        bottom_depth = std::max(bottom_depth, t.depth);
+        max_leaf = std::max(max_leaf, t.max_leaf);
+    }
+    out.elements.resize(top_count ? cursor : 1);
+    std::memset(out.elements.data(), 0, out.elements.size() * sizeof(ivm_bvh_node));
+
+    auto emit = [&](const WideTree& t, uint32_t base, bool top_level, uint32_t cluster_new) {
+        for (uint32_t i = 0; i < t.nodes.size(); ++i) {
+            ivm_bvh_node& n = out.elements[base + i];
+            const WideNode& w = t.nodes[i];
+            for (uint32_t s = 0; s < IVM_BVH_WIDTH; ++s) {
+                if (s >= w.used) {
+                    setEmpty(n, s);
+                    continue;
+                }
+                const Slot& sl = w.slots[s];
+                for (int k = 0; k < 3; ++k) {
+                    n.bounds_lo[k][s] = sl.box.lo[k];
+                    n.bounds_hi[k][s] = sl.box.hi[k];
+                }
+                if (sl.kind == Slot::kInner) {
+                    n.child[s] = base + sl.link;
+                    n.meta[s] = IVM_BVH_META_INNER;
+                } else if (top_level) {
+                    const uint32_t j = sl.link;  // position in top.order = new cluster index
+                    n.child[s] = tree_base[j];
+                    n.meta[s] = IVM_BVH_META_CLUSTER | j;
+                } else {
+                    n.child[s] = new_first[cluster_new] + sl.link;
+                    n.meta[s] = sl.count;
+                }
+            }
+        }
+    };
+    if (top_count) {
+        emit(top, 1, true, 0);
+        for (uint32_t j = 0; j < top.order.size(); ++j) emit(trees[out.cluster_order[j]], tree_base[j], false, j);
+    }
+
+    ivm_bvh_header h;
+    std::memset(&h, 0, sizeof h);
+    h.width = IVM_BVH_WIDTH;
+    h.top_node_count = top_count;
+    h.cluster_refs = static_cast<uint32_t>(top.order.size());
+    h.max_leaf_triangles = max_leaf;
+    h.top_depth = top.depth;
+    h.bottom_depth = bottom_depth;
+    if (top_count)
+        for (int k = 0; k < 3; ++k) {
+            h.bounds_lo[k] = top.root_box.lo[k];
+            h.bounds_hi[k] = top.root_box.hi[k];
+        }
+    std::memcpy(out.elements.data(), &h, sizeof h);
+    return out;
+}
+
+}  // namespace ivm

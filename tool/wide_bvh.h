@@ -1,0 +1,54 @@
+// The 8-wide two-level BVH of format/SPEC.md section 6.9 (BVHN), built from a file's clusters: the
+// converter stores it (stages/build_bvh.cpp) and the tracer builds the same one when a file has none.
+//
+// Both levels are binned-SAH binary trees (bvh.h) collapsed to 8 children per node, largest child
+// first, and laid out breadth-first as the format requires. The build also decides the order the
+// format wants the triangles and clusters in: each cluster's triangles in leaf order (degenerate ones,
+// which no leaf holds, last) and the clusters in the order the top level references them (clusters
+// with nothing to hit last). Node links refer to that new numbering.
+//
+// Deterministic: per-cluster trees are built in parallel into their own slots, everything else in a
+// fixed order, so any thread count gives the same bytes.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "ivm.h"
+
+namespace ivm {
+
+// The parts of a file (or of a PreparedMesh) that the build reads.
+struct BvhInput {
+    uint32_t cluster_count = 0;
+    uint32_t triangle_count = 0;
+    const ivm_cluster* clusters = nullptr;
+    const uint32_t* indices = nullptr;   // 3 per triangle
+    const float* positions = nullptr;    // 3 per vertex, cluster-local
+    const uint8_t* triangle_flags = nullptr;
+};
+
+struct WideBvhSettings {
+    uint32_t max_leaf_triangles = 8;  // 1 .. IVM_BVH_MAX_LEAF_TRIANGLES
+    uint32_t bins = 16;               // SAH bins per axis
+    uint32_t threads = 0;             // per-cluster builds in parallel; 0: all cores. Same result for any.
+};
+
+struct WideBvh {
+    // elements[0] is the header (read it with header()), elements[1 ..] the nodes: exactly the BVHN
+    // payload, element by element.
+    std::vector<ivm_bvh_node> elements;
+    // New cluster j is input cluster cluster_order[j]; new triangle slot i is input triangle
+    // triangle_order[i] (slots stay within their cluster's range in the new cluster order).
+    std::vector<uint32_t> cluster_order;
+    std::vector<uint32_t> triangle_order;
+
+    ivm_bvh_header header() const;
+};
+
+WideBvh buildWideBvh(const BvhInput& input, const WideBvhSettings& settings = {});
+
+// A BvhInput over a parsed file.
+BvhInput bvhInputOf(const ivm_file& file);
+
+}  // namespace ivm

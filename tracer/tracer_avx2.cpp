@@ -1,0 +1,13 @@
+// The AVX2 path (this file is compiled with -mavx2, without FMA): traverse.h over SimdKernel.
+#include "simd_kernels.h"
+
+namespace ivm {
+
+bool traceClosestAvx2(const TraceData& d, const TraceRay& r, RawHit* h, TraceCounters* c) {
+    return traverseBvh<SimdKernel, false>(d, r, h, c);
+}
+bool traceAnyAvx2(const TraceData& d, const TraceRay& r, RawHit* h, TraceCounters* c) {
+    return traverseBvh<SimdKernel, true>(d, r, h, c);
+}
+
+}  // namespace ivm
