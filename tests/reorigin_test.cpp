@@ -127,6 +127,7 @@ TEST(Reorigin, ExactCheckMovesAClusterOriginOffAPlane) {
     EXPECT_GE(st2.origin_retries, 1u);
     expectProofHolds(p);
     ivm::computeIvms(&p, &st2);
+    ivm::buildStoredBvh(s, &p);  // the BVH stage runs last, on the moved positions
     expectValid(p);
 }
 

@@ -1,5 +1,5 @@
 // The AVX2 path (this file is compiled with -mavx2, without FMA): traverse.h over SimdKernel.
-#include "simd_kernels.h"
+#include "traverse_simd.h"
 
 namespace ivm {
 

@@ -1,7 +1,7 @@
 // The AVX-512 path (compiled with -mavx512f -mavx512vl, FMA contraction off): traverse.h over
 // SimdKernel with its compares going straight into mask registers.
 #define IVM_SIMD_AVX512 1
-#include "simd_kernels.h"
+#include "traverse_simd.h"
 
 namespace ivm {
 

@@ -1,4 +1,4 @@
-// The SIMD kernels of traverse.h: a node's eight slots in the eight lanes of one 256-bit register,
+// The SIMD kernels of traverse.h (traverse_simd.h): a node's eight slots in the eight lanes of one 256-bit register,
 // a leaf's records (IVM12, up to eight) transposed into eight lanes. Per lane they compute exactly
 // ScalarKernel's operations in the same order (see traverse.h). Included by tracer_avx2.cpp (AVX2
 // compare + movemask) and tracer_avx512.cpp (AVX-512VL compares into mask registers).
