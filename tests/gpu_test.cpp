@@ -574,10 +574,10 @@ TEST(GpuTracer, EmptyBvhHitsNothing) {
     EXPECT_FALSE(h.valid());
 }
 
-// The converted bunny (69 451 triangles), when the shared meshes are here, through a BVHN.
-TEST(GpuTracer, BunnyAgreesWithCpu) {
+// A mesh through the converter (default settings), then both tracers on it through a BVHN (the
+// per-cluster loop is too slow on lavapipe for meshes this size; the generated meshes cover it).
+void convertedAgrees(const std::string& path, const std::string& name, size_t ray_count) {
     IVM_NEED_VULKAN();
-    const std::string path = std::string(IVM_SHARED_MESHES_DIR) + "/scan/bun_zipper.ply";
     if (!std::ifstream(path)) GTEST_SKIP() << "no " << path;
     SourceMesh source;
     std::string error;
@@ -587,7 +587,18 @@ TEST(GpuTracer, BunnyAgreesWithCpu) {
     ASSERT_TRUE(prepareMesh(source, ConvertSettings(), &prepared, &stats, &error)) << error;
     LoadedFile lf;
     ASSERT_TRUE(test::load(prepared, &lf));
-    tracersAgree("bunny ivm12", lf, 20000, 5, /*with_clusters=*/false);
+    tracersAgree(name + " (" + std::to_string(lf.file.triangle_count) + " tris)", lf, ray_count, 5,
+                 /*with_clusters=*/false);
+}
+
+// The benchmark meshes: the sample knot (in the repository, 57 km from the origin), the bunny and
+// the dragon (../shared/meshes, skipped when absent).
+TEST(GpuTracer, KnotAgreesWithCpu) { convertedAgrees(std::string(IVM_SOURCE_DIR) + "/samples/knot.obj", "knot", 20000); }
+TEST(GpuTracer, BunnyAgreesWithCpu) {
+    convertedAgrees(std::string(IVM_SHARED_MESHES_DIR) + "/scan/bun_zipper.ply", "bunny", 20000);
+}
+TEST(GpuTracer, DragonAgreesWithCpu) {
+    convertedAgrees(std::string(IVM_SHARED_MESHES_DIR) + "/scan/dragon_vrip.ply", "dragon", 20000);
 }
 
 // ---- pictures ---------------------------------------------------------------------------------------
