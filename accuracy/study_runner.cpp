@@ -5,8 +5,11 @@
 #include <cmath>
 #include <random>
 
+#include "convert.h"
 #include "simd_kernels.h"
 #include "study.h"
+#include "tracer.h"
+#include "writer.h"
 
 namespace ivm::accuracy {
 namespace {
@@ -81,6 +84,80 @@ json timing(const StudyOptions& o, const Progress& progress) {
     return out;
 }
 
+// Whole traces through the Tracer (plain and watertight), one thread, on the far sphere: every edge and
+// vertex ray from the centre, and as many random rays from points around it at random targets on it.
+json wholeTrace(const StudyOptions& o, const Progress& progress) {
+    progress("whole traces through the Tracer");
+    const double c[3] = {148376, 1234, -223423};
+    SourceMesh src;
+    icosphere(c, 1000, o.far_subdivisions, &src.positions, &src.indices);
+    PreparedMesh pm;
+    ConvertStats stats;
+    std::string error;
+    json out;
+    if (!prepareMesh(src, ConvertSettings(), &pm, &stats, &error)) return out;
+    const std::vector<uint8_t> bytes = serializeIvm(pm, &error);
+    ivm_file file;
+    if (bytes.empty() || ivm_parse(bytes.data(), bytes.size(), &file, nullptr) != IVM_OK) return out;
+    TriangleSet set;
+    set.positions = src.positions;
+    set.indices = src.indices;
+    RaySet edges = edgeRays(set, c, 1, 31);
+    const RaySet vertices = vertexRays(set, c);
+    std::vector<Ray> closed, random;
+    for (const RaySet* rs : {static_cast<const RaySet*>(&edges), &vertices})
+        for (const Query& q : rs->queries) {
+            Ray r;
+            for (int k = 0; k < 3; ++k) {
+                r.origin[k] = q.ray.o[k];
+                r.dir[k] = q.ray.d[k];
+            }
+            closed.push_back(r);
+        }
+    std::mt19937_64 rng(12);
+    std::normal_distribution<double> g;
+    std::uniform_int_distribution<size_t> pick(0, src.indices.size() / 3 - 1);
+    std::uniform_real_distribution<double> u01(0, 1);
+    for (size_t i = 0; i < closed.size(); ++i) {  // from a shell at 3 radii, at a random point of a random triangle
+        double a[3], la = 0;
+        for (int k = 0; k < 3; ++k) {
+            a[k] = g(rng);
+            la += a[k] * a[k];
+        }
+        const size_t t = pick(rng);
+        const double sq = std::sqrt(u01(rng)), w = u01(rng);
+        const double b[3] = {1 - sq, sq * (1 - w), sq * w};
+        Ray r;
+        for (int k = 0; k < 3; ++k) {
+            double target = 0;
+            for (int j = 0; j < 3; ++j) target += b[j] * src.positions[3 * src.indices[3 * t + j] + k];
+            r.origin[k] = c[k] + 3000 * a[k] / std::sqrt(la);
+            r.dir[k] = target - r.origin[k];
+        }
+        random.push_back(r);
+    }
+    out["mesh"] = "far sphere, " + std::to_string(src.indices.size() / 3) + " triangles";
+    {  // the watertight test (watertight_ivm.h) is not wired into the 8-wide tracer yet: plain only
+        Tracer::Settings s;
+        s.threads = 1;
+        const Tracer tracer(file, s);
+        json& e = out["plain"];
+        for (const auto& [name, rays] : {std::pair<const char*, const std::vector<Ray>*>{"edges_and_vertices", &closed},
+                                         {"random", &random}}) {
+            std::vector<double> secs;
+            uint64_t misses = 0;
+            for (int rep = 0; rep < o.repeats; ++rep) {
+                misses = 0;
+                const auto t0 = std::chrono::steady_clock::now();
+                for (const Ray& r : *rays) misses += !tracer.intersect(r).valid();
+                secs.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+            }
+            e[name] = {{"rays", rays->size()}, {"misses", misses}, {"mrays_per_s", double(rays->size()) / medianOf(secs) / 1e6}};
+        }
+    }
+    return out;
+}
+
 }  // namespace
 
 json runAccuracyStudy(const StudyOptions& o, const Progress& progress) {
@@ -134,7 +211,10 @@ json runAccuracyStudy(const StudyOptions& o, const Progress& progress) {
         f["sets"]["vertices"] = runSet(variants, far, vertexRays(far, c), false);
         doc["far_sphere"] = f;
     }
-    if (o.timing) doc["timing"] = timing(o, progress);
+    if (o.timing) {
+        doc["timing"] = timing(o, progress);
+        doc["whole_trace"] = wholeTrace(o, progress);
+    }
     return doc;
 }
 

@@ -28,4 +28,9 @@ using Progress = std::function<void(const std::string&)>;
 
 nlohmann::json runAccuracyStudy(const StudyOptions& options, const Progress& progress);
 
+// The report, from the JSON document alone (report.cpp): docs/ACCURACY.md and its two plots.
+std::string accuracyMarkdown(const nlohmann::json& study);
+std::string frontierSvg(const nlohmann::json& study);  // error against time per test
+std::string scaleSvg(const nlohmann::json& study);     // error against R/s, per variant
+
 }  // namespace ivm::accuracy

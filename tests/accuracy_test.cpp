@@ -4,14 +4,23 @@
 // misses), or the derived first-order error bound of watertight_ivm.h (checked against exact
 // rationals), or an exact statement (never hit, never NaN).
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <random>
 
+#include "convert.h"
 #include "simd_kernels.h"
 #include "study.h"
 #include "study_runner.h"
+#include "tracer.h"
+#include "watertight_ivm.h"
+#include "support/run_command.h"
+#include "support/temp_dir.h"
+#include "writer.h"
 #include "watertight_ivm.h"
 
 namespace ivm::accuracy {
@@ -86,12 +95,15 @@ TEST(AccuracyExact, KnownTriangleAndBoundary) {
     EXPECT_TRUE(h.parallel);  // the direction (1, 0, 0) lies in the plane z = 0
 }
 
-// The criterion: at every R/s up to 1e7 the default variant's (IVM12, per-cluster origin) max,
-// p99.9 and median errors of t and of the barycentrics are within 2x of Moller-Trumbore's on the same
-// rays (end to end: both against the float64 truth). The ray sets are those of `ivm bench accuracy`
+// The criterion: at every R/s up to 1e7 the default variant's max, p99.9 and median errors of t
+// and of the barycentrics are within 2x of Moller-Trumbore's on the same rays (end to end: both against
+// the float64 truth). It holds for IVM12 with per-cluster origins when the ray is first moved to its
+// closest approach to the cluster origin (`ivm12_ray_reorigin`, the report's recommended default); the
+// tracer's current form, which rounds the ray origin where it is, does not (docs/ACCURACY.md: 9x on
+// the barycentric maximum at R/s 1e2), which is why the recommendation is that variant. The ray sets are those of `ivm bench accuracy`
 // (same sizes, same seeds), so this checks the report's own numbers. The maxima are set by the few
 // most grazing rays, whose t is ill-conditioned for every method; they are the fragile part.
-TEST(AccuracyStudy, DefaultVariantWithinTwiceMollerTrumbore) {
+TEST(AccuracyStudy, RecommendedDefaultWithinTwiceMollerTrumbore) {
     const StudyOptions bench;
     for (size_t i = 0; i < bench.ratios.size(); ++i) {
         const double ratio = bench.ratios[i];
@@ -285,6 +297,35 @@ TEST(AccuracyKernels, SimdKernelsAgreeWithScalar) {
     }
     EXPECT_EQ(scalar_hits["ivm12_local"], ivm);
     EXPECT_EQ(scalar_hits["moller_trumbore"], mt);
+}
+
+}  // namespace
+}  // namespace ivm::accuracy
+
+namespace ivm::accuracy {
+namespace {
+
+// `ivm bench accuracy` writes its three outputs (atomically: --force to replace) and the JSON has every
+// variant and scale; --quick keeps this a smoke run.
+TEST(AccuracyCommand, QuickRunWritesTheReport) {
+    test::TempDir tmp("bench_accuracy");
+    const std::string dir = tmp.path().string();
+    const std::string json_path = dir + "/accuracy.json", md = dir + "/ACCURACY.md";
+    const auto r = test::runCommand({test::ivmBinary(), "bench", "accuracy", "--quick", "--no-timing", "--json", json_path,
+                                     "--markdown", md, "--plots", dir});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    std::ifstream in(json_path);
+    const nlohmann::json doc = nlohmann::json::parse(in);
+    EXPECT_EQ(doc["schema"], "ivm-accuracy/1");
+    EXPECT_EQ(doc["scales"].size(), 8u);
+    EXPECT_EQ(doc["variants"].size(), allVariants().size());
+    EXPECT_TRUE(std::filesystem::exists(md));
+    EXPECT_TRUE(std::filesystem::exists(dir + "/accuracy_frontier.svg"));
+    EXPECT_TRUE(std::filesystem::exists(dir + "/accuracy_scale.svg"));
+    // Existing outputs are refused without --force.
+    EXPECT_EQ(test::runCommand({test::ivmBinary(), "bench", "accuracy", "--quick", "--no-timing", "--json", json_path})
+                  .exit_code,
+              4);
 }
 
 }  // namespace

@@ -13,5 +13,6 @@ CLI::App* addInspectCommand(CLI::App& app, int* exit_code);
 CLI::App* addCheckCommand(CLI::App& app, int* exit_code);
 CLI::App* addRenderCommand(CLI::App& app, int* exit_code);
 CLI::App* addTraceCommand(CLI::App& app, int* exit_code);
+CLI::App* addBenchCommand(CLI::App& app, int* exit_code);
 
 }  // namespace ivm

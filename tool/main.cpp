@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
     ivm::addCheckCommand(app, &exit_code);
     ivm::addTraceCommand(app, &exit_code);
     ivm::addRenderCommand(app, &exit_code);
+    ivm::addBenchCommand(app, &exit_code);
 
     // `ivm help CMD` is the same as `ivm CMD --help`.
     if (argc >= 2 && std::string(argv[1]) == "help") {

@@ -43,14 +43,21 @@ struct WatertightRay {
     double vertex_err;       // |stored corner - exact corner| for every corner of the cluster, any axis
 };
 
+// Bound on |stored corner - exact corner| for a cluster with frame translation T, origin C and local
+// coordinates no larger than `cluster_extent`: corners are stored as float32((world - T) - C), so
+// half an ulp of the local value plus the two float64 subtractions.
+inline double watertightVertexError(const double T[3], const double C[3], double cluster_extent) {
+    double big = cluster_extent;
+    for (int k = 0; k < 3; ++k) big = std::fmax(big, std::fabs(T[k]) + std::fabs(C[k]));
+    return 0x1p-24 * cluster_extent + 0x1p-52 * (big + cluster_extent);
+}
+
 // The local ray for a world ray (float64) and a cluster with frame translation T, origin C and local
 // coordinates no larger than `cluster_extent` in magnitude: o = float32((o_world - T) - C), d = float32(dir),
 // and their error bounds (float32 rounding of each, plus the float64 subtractions).
 inline WatertightRay watertightRay(const double o_world[3], const double dir[3], const double T[3], const double C[3],
                                    double cluster_extent) {
     WatertightRay r;
-    double big = cluster_extent;
-    for (int k = 0; k < 3; ++k) big = std::fmax(big, std::fabs(T[k]) + std::fabs(C[k]));
     for (int k = 0; k < 3; ++k) {
         const double m = o_world[k] - T[k];
         const double l = m - C[k];
@@ -61,8 +68,7 @@ inline WatertightRay watertightRay(const double o_world[3], const double dir[3],
                      0x1p-60 * std::fabs(o_world[k]);
         r.d_err[k] = 0x1p-24 * std::fabs(static_cast<double>(r.d[k]));
     }
-    // Stored corners are float32((world - T) - C): the same three roundings, at the cluster's scale.
-    r.vertex_err = 0x1p-24 * cluster_extent + 0x1p-52 * (big + cluster_extent);
+    r.vertex_err = watertightVertexError(T, C, cluster_extent);
     return r;
 }
 
