@@ -49,7 +49,7 @@ TriangleSet fromTriangles(const std::vector<std::array<double, 9>>& tris) {
 // Checks the derived bound of watertight_ivm.h on every query: |b_k(plain IVM12) - b_k(exact)| <=
 // bound_k, where "exact" is the float64 ray against the float64 source triangle in rationals. Returns
 // how many (ray, k) were checked; every violation is a test failure.
-size_t expectBoundsHold(const TriangleSet& set, const RaySet& rays) {
+size_t expectBoundsHold(const TriangleSet& set, const RaySet& rays, bool ivm12 = true) {
     const std::vector<ExactRefs> refs = exactReferences(set, rays);
     size_t checked = 0;
     for (size_t i = 0; i < rays.queries.size(); ++i) {
@@ -57,9 +57,10 @@ size_t expectBoundsHold(const TriangleSet& set, const RaySet& rays) {
         const TriangleInputs& t = set.tris[rays.candidates[q.first]];
         if (!t.local_ok || refs[i].truth.parallel) continue;
         const WatertightRay wr = watertightRay(q.ray.o, q.ray.d, t.T, t.C, t.cluster_extent);
-        const IvmEvaluation e = evaluateIvm(t.rec12, true, wr.o, wr.d);
+        const float* rec = ivm12 ? t.rec12 : t.rec9;
+        const IvmEvaluation e = evaluateIvm(rec, ivm12, wr.o, wr.d);
         double bound[3];
-        if (!ivmErrorBounds(t.rec12, true, wr, e, bound)) continue;  // declared unbounded: no claim
+        if (!ivmErrorBounds(rec, ivm12, wr, e, bound)) continue;  // declared unbounded: no claim
         const double exact[3] = {1 - refs[i].truth.u - refs[i].truth.v, refs[i].truth.u, refs[i].truth.v};
         for (int k = 0; k < 3; ++k) {
             ++checked;
@@ -174,6 +175,9 @@ TEST(AccuracyHardCases, ErrorBoundHoldsAtEveryScale) {
         EXPECT_GT(expectBoundsHold(set, genericRays(set, 400, 100 + seed)), 1000u);
         EXPECT_GT(expectBoundsHold(set, grazingRays(set, 200, 200 + seed, 1e-4, 1e-1)), 300u);
         expectBoundsHold(set, grazingRays(set, 200, 300 + seed, 1e-7, 1e-4));
+        // The IVM9 form (q' summed from the rows) has a bound of its own.
+        EXPECT_GT(expectBoundsHold(set, genericRays(set, 300, 400 + seed), false), 700u);
+        expectBoundsHold(set, grazingRays(set, 200, 500 + seed, 1e-4, 1e-1), false);
     }
 }
 
