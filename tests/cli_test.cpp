@@ -88,6 +88,22 @@ TEST_F(Cli, InspectJsonHasTheDocumentedKeys) {
     EXPECT_EQ(doc["frame"]["origin_mode"], "local");
 }
 
+// A converted file carries BVHN (format/SPEC.md 6.9): inspect summarises it, --dump interprets it.
+TEST_F(Cli, InspectShowsTheStoredBvh) {
+    const auto j = runCommand({ivmBinary(), "inspect", knot_, "--json"});
+    ASSERT_EQ(j.exit_code, 0) << j.err;
+    const auto doc = nlohmann::json::parse(j.out);
+    ASSERT_TRUE(doc.contains("bvh"));
+    EXPECT_EQ(doc["bvh"]["format"], "wide8");
+    EXPECT_GE(doc["bvh"]["top_nodes"].get<int>(), 1);
+    EXPECT_EQ(doc["bvh"]["cluster_refs"], doc["clusters"]);  // the knot has no all-degenerate cluster
+    EXPECT_LE(doc["bvh"]["max_leaf_triangles"].get<int>(), 8);
+    const auto d = runCommand({ivmBinary(), "inspect", std::string(IVM_SOURCE_DIR) + "/tests/fuzz/corpus/bvh.ivm", "--dump"});
+    ASSERT_EQ(d.exit_code, 0) << d.err;
+    EXPECT_NE(d.out.find("BVHN payload: header and 4 8-wide nodes"), std::string::npos) << d.out;
+    EXPECT_NE(d.out.find("cluster 0 root 2"), std::string::npos) << d.out;
+}
+
 TEST_F(Cli, CheckNamesFileRuleAndCode) {
     std::vector<uint8_t> bytes = readBytes(knot_);
     const std::string bad = dir_ + "/truncated.ivm";

@@ -201,7 +201,51 @@ void dumpPayload(Dumper& d, const ivm_section& s, uint32_t index) {
         }
         break;
     }
+    case IVM_SECTION_BVHN:
+        if (s.format != IVM_BVH_FORMAT_WIDE8 || s.stride != IVM_BVH_STRIDE || s.count < 1) goto raw;
+        d.heading(format("BVHN payload: header and %" PRIu64 " 8-wide nodes of 256 bytes at 0x%06" PRIx64, s.count - 1, at));
+        d.line(at + 0, 4, format("width = %u", d.u32(at)));
+        d.line(at + 4, 4, format("top_node_count = %u", d.u32(at + 4)));
+        d.line(at + 8, 4, format("cluster_refs = %u", d.u32(at + 8)));
+        d.line(at + 12, 4, format("max_leaf_triangles = %u", d.u32(at + 12)));
+        d.line(at + 16, 8, format("top_depth = %u, bottom_depth = %u", d.u32(at + 16), d.u32(at + 20)));
+        d.line(at + 24, 8, format("reserved0 = %u, %u", d.u32(at + 24), d.u32(at + 28)));
+        d.line(at + 32, 12, format("bounds_lo = %s (mesh frame)", d.vec3(at + 32).c_str()));
+        d.line(at + 44, 12, format("bounds_hi = %s", d.vec3(at + 44).c_str()));
+        for (uint64_t r = 56; r < IVM_BVH_STRIDE; r += 16) {
+            const size_t n = static_cast<size_t>(std::min<uint64_t>(16, IVM_BVH_STRIDE - r));
+            bool zero = true;
+            for (size_t i = 0; i < n; i += 4) zero = zero && d.u32(at + r + i) == 0;
+            d.line(at + r, n, zero ? "reserved1: 0" : "reserved1: NOT ZERO");
+        }
+        for (uint64_t e = 1; e < s.count; ++e) {
+            const uint64_t n = at + e * IVM_BVH_STRIDE;
+            static const char* planes[6] = {"lo.x", "lo.y", "lo.z", "hi.x", "hi.y", "hi.z"};
+            for (int p = 0; p < 6; ++p)
+                for (int half = 0; half < 2; ++half) {
+                    const uint64_t f = n + 32 * p + 16 * half;
+                    std::string v;
+                    for (int i = 0; i < 4; ++i) v += (i ? ", " : "") + shortestFloat(d.f32(f + 4 * i));
+                    d.line(f, 16, format("node %" PRIu64 " %s slots %d-%d = %s", e, planes[p], 4 * half, 4 * half + 3, v.c_str()));
+                }
+            for (int half = 0; half < 2; ++half) {
+                std::string v;
+                for (int i = 0; i < 4; ++i) {
+                    const uint32_t child = d.u32(n + 192 + 16 * half + 4 * i), meta = d.u32(n + 224 + 16 * half + 4 * i);
+                    v += i ? "; " : "";
+                    if (child == IVM_BVH_EMPTY) v += "empty";
+                    else if (meta == IVM_BVH_META_INNER) v += format("node %u", child);
+                    else if (meta & IVM_BVH_META_CLUSTER) v += format("cluster %u root %u", meta & IVM_BVH_META_INDEX_MASK, child);
+                    else v += format("triangles %u+%u", child, meta);
+                }
+                d.line(n + 192 + 16 * half, 16, format("node %" PRIu64 " child slots %d-%d: %s", e, 4 * half, 4 * half + 3, v.c_str()));
+            }
+            for (int half = 0; half < 2; ++half)
+                d.line(n + 224 + 16 * half, 16, format("node %" PRIu64 " meta slots %d-%d", e, 4 * half, 4 * half + 3));
+        }
+        break;
     default:
+    raw:
         d.heading(format("%s payload (section %u, not interpreted): %" PRIu64 " bytes at 0x%06" PRIx64, typeName(s.type).c_str(), index, s.size, at));
         d.raw(at, s.size, "");
         break;
