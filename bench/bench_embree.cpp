@@ -83,9 +83,6 @@ void operator delete[](void* p, size_t, std::align_val_t) noexcept { countedFree
 namespace ivm {
 namespace {
 
-// Which code path our tracer takes here (it has one: float64 top level, float32 bottom level, scalar).
-constexpr const char* kTracerIsaPath = "scalar (the tracer's only path)";
-
 using Clock = std::chrono::steady_clock;
 double secondsSince(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
@@ -445,7 +442,7 @@ struct Exact {
     }
     // Moller-Trumbore in long double on the file's vertices (translation + origin + local, exact
     // enough in long double); no epsilons.
-    bool hit(uint32_t source, const RayRecord& r, long double* t_out) const {
+    bool hit(uint32_t source, const RayRecord& r, long double* t_out, long double* edge_out = nullptr) const {
         const uint32_t s = slot_of_source[source];
         if (s == kNoHit || (f->triangle_flags[s] & IVM_TRI_DEGENERATE)) return false;
         const ivm_cluster& c = f->clusters[cluster_of_slot[s]];
@@ -474,6 +471,7 @@ struct Exact {
         cross(o, e1, qv);
         const long double v = dot(d, qv) / det;
         const long double t = dot(e2, qv) / det;
+        if (edge_out) *edge_out = std::min({u, v, 1 - u - v});  // < 0: outside; near 0: at an edge
         if (u < 0 || v < 0 || u + v > 1) return false;
         if (!(t > r.tmin && t < r.tmax)) return false;
         *t_out = t;
@@ -521,11 +519,13 @@ void recheck(const Exact& exact, const RayRecord& r, const HitRecord& ours, cons
     }
     if (a->examples.size() < 8) {
         auto record = [&](const HitRecord& h) {
-            long double t = 0;
-            const bool exact_hit = h.prim != kNoHit && exact.hit(h.prim, r, &t);
+            long double t = 0, edge = 0;
+            const bool exact_hit = h.prim != kNoHit && exact.hit(h.prim, r, &t, &edge);
+            // smallest exact barycentric: how far inside (> 0) or outside (< 0) the triangle the ray passes
             return nlohmann::json{{"t", h.prim == kNoHit ? nlohmann::json(nullptr) : nlohmann::json(h.t)},
                                   {"prim", h.prim == kNoHit ? nlohmann::json(nullptr) : nlohmann::json(h.prim)},
-                                  {"exact_t", exact_hit ? nlohmann::json(double(t)) : nlohmann::json(nullptr)}};
+                                  {"exact_t", exact_hit ? nlohmann::json(double(t)) : nlohmann::json(nullptr)},
+                                  {"exact_min_barycentric", h.prim == kNoHit ? nlohmann::json(nullptr) : nlohmann::json(double(edge))}};
         };
         a->examples.push_back({{"ray", {r.origin[0], r.origin[1], r.origin[2], r.dir[0], r.dir[1], r.dir[2], r.tmin,
                                         std::isinf(r.tmax) ? 1e300 : double(r.tmax)}},
@@ -574,10 +574,13 @@ struct SetResult {
 };
 
 struct MeshResult {
-    std::string name, path;
+    std::string name, source;
     uint64_t triangles = 0, traceable = 0;
     double convert_s = 0, load_s = 0, build_s = 0, embree_commit_s = 0;
     uint64_t file_bytes = 0, ours_file_bytes = 0, ours_heap_bytes = 0, embree_bytes = 0;
+    uint64_t ours_traced_bytes = 0;  // the tracer's own count (Tracer::tracedBytes)
+    std::string path;                // our traversal's instruction-set path
+    bool file_bvh = false;           // traced the file's BVHN (no build at load)
     std::vector<SetResult> sets;
     double oursBytesPerTriangle() const { return double(ours_file_bytes + ours_heap_bytes) / triangles; }
     double embreeBytesPerTriangle() const { return double(embree_bytes) / triangles; }
@@ -595,7 +598,7 @@ double mrays(size_t n, Fn&& fn) {
 bool runMesh(const MeshSource& src, const Options& opt, RTCDevice device, MeshResult* out) {
     MeshResult& m = *out;
     m.name = src.name;
-    m.path = src.path;
+    m.source = src.path;
     std::string error;
     SourceMesh mesh;
     auto t = Clock::now();
@@ -653,6 +656,9 @@ bool runMesh(const MeshSource& src, const Options& opt, RTCDevice device, MeshRe
     const ivm_file& f = opened.file;
     m.triangles = f.triangle_count;
     m.traceable = tracer->traceableTriangles();
+    m.ours_traced_bytes = tracer->tracedBytes();
+    m.path = tracePathName(tracer->path());
+    m.file_bvh = tracer->usesFileBvh();
     // The sections our queries read: records, TSRC, clusters, frame, and a stored BVH if any.
     m.ours_file_bytes = uint64_t(f.triangle_count) * f.record_floats * 4 + uint64_t(f.triangle_count) * 4 +
                         uint64_t(f.cluster_count) * sizeof(ivm_cluster) + sizeof(ivm_frame) + f.bvh_nodes_size;
@@ -847,8 +853,12 @@ int run(int argc, char** argv) {
                 load_before.c_str(), load_after.c_str());
     std::fprintf(md, "- compiler: %s; commit %s%s%s\n", compilerName().c_str(), commit.c_str(), dirty.empty() ? "" : " + uncommitted: ",
                 dirty.c_str());
-    std::fprintf(md, "- our tracer: %s; Embree %s, rtcIntersect1 / rtcOccluded1, RTC_BUILD_QUALITY_HIGH, default scene flags\n",
-                kTracerIsaPath, RTC_VERSION_STRING);
+    std::string paths;
+    for (const MeshResult& m : results)
+        paths += (paths.empty() ? "" : ", ") + m.name + ": " + m.path + (m.file_bvh ? " on the file's BVHN" : " on a BVH built at load");
+    std::fprintf(md, "- our tracer: %s (IVM_TRACER_PATH=scalar|avx2|avx512 forces one); Embree %s, rtcIntersect1 / rtcOccluded1, "
+                 "RTC_BUILD_QUALITY_HIGH, default scene flags\n",
+                 paths.c_str(), RTC_VERSION_STRING);
     std::fprintf(md, "- %d timed runs after one warm-up, medians; runs of ours, Embree x1 and x16 interleaved; %zu rays a set\n\n",
                 opt.repetitions, opt.rays);
 
@@ -904,7 +914,6 @@ int run(int argc, char** argv) {
                                 {"compiler", compilerName()},
                                 {"commit", commit},
                                 {"uncommitted", dirty},
-                                {"tracer_isa", kTracerIsaPath},
                                 {"embree", RTC_VERSION_STRING},
                                 {"load_average_before", load_before},
                                 {"load_average_after", load_after}}},
@@ -938,7 +947,10 @@ int run(int argc, char** argv) {
                                   {"examples", a.examples}}}});
             }
             meshes.push_back({{"name", m.name},
-                              {"path", m.path},
+                              {"path", m.source},
+                              {"tracer_path", m.path},
+                              {"tracer_uses_file_bvh", m.file_bvh},
+                              {"ours_traced_bytes_by_tracer", m.ours_traced_bytes},
                               {"triangles", m.triangles},
                               {"traceable_triangles", m.traceable},
                               {"convert_s", m.convert_s},
