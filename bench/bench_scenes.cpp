@@ -6,7 +6,11 @@
 // noise measured is the estimator's. Prints JSON on stdout and a Markdown table on stderr; with
 // --images DIR writes PNG pictures there.
 //
-// Usage: bench_scenes [--size W H] [--samples N] [--reference-samples N] [--runs R] [--images DIR]
+// Each RMSE is the root of the mean squared error over --seeds renders with different seeds (one
+// realisation is a noisy statistic, especially with dependent samples, whose error is one shared
+// sample set); times are the median of --runs renders of the first seed.
+//
+// Usage: bench_scenes [--size W H] [--samples N] [--reference-samples N] [--runs R] [--seeds K] [--images DIR]
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -106,6 +110,19 @@ Timed timedRender(const scene::Scene& s, const scene::RenderOptions& o, int runs
     return r;
 }
 
+// RMSE over `seeds` seeds (1, 2, ...): sqrt of the mean of the per-seed mean squared errors; the
+// first seed's render is `first` (already made).
+double rmseOverSeeds(const scene::Scene& s, scene::RenderOptions o, const scene::FloatImage& first,
+                     const scene::FloatImage& reference, int seeds) {
+    double mse = rmse(first, reference) * rmse(first, reference);
+    for (int k = 1; k < seeds; ++k) {
+        o.seed = 1 + uint64_t(k);
+        const double e = rmse(scene::renderScene(s, o), reference);
+        mse += e * e;
+    }
+    return std::sqrt(mse / seeds);
+}
+
 void writePng(const scene::FloatImage& img, const std::string& path) {
     std::vector<uint8_t> bytes;
     std::string error;
@@ -117,7 +134,7 @@ void writePng(const scene::FloatImage& img, const std::string& path) {
 
 int main(int argc, char** argv) {
     uint32_t width = 96, height = 72, samples = 16, reference_samples = 2048;
-    int runs = 3;
+    int runs = 3, seeds = 1;
     std::string images;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
@@ -130,10 +147,12 @@ int main(int argc, char** argv) {
             reference_samples = uint32_t(std::atoi(argv[++i]));
         } else if (a == "--runs" && i + 1 < argc) {
             runs = std::max(1, std::atoi(argv[++i]));
+        } else if (a == "--seeds" && i + 1 < argc) {
+            seeds = std::max(1, std::atoi(argv[++i]));
         } else if (a == "--images" && i + 1 < argc) {
             images = argv[++i];
         } else {
-            std::fprintf(stderr, "usage: bench_scenes [--size W H] [--samples N] [--reference-samples N] [--runs R] [--images DIR]\n");
+            std::fprintf(stderr, "usage: bench_scenes [--size W H] [--samples N] [--reference-samples N] [--runs R] [--seeds K] [--images DIR]\n");
             return 2;
         }
     }
@@ -164,6 +183,7 @@ int main(int argc, char** argv) {
     out["samples"] = samples;
     out["reference_samples"] = reference_samples;
     out["runs"] = runs;
+    out["seeds"] = seeds;
     out["threads"] = "all cores";
     std::string table =
         "| scene | light samples | estimator | RMSE, equal samples (" + std::to_string(samples) +
@@ -207,7 +227,7 @@ int main(int argc, char** argv) {
                 o.estimator = e;
                 o.samples = samples;
                 const Timed t = timedRender(s, o, runs);
-                rows.push_back({e, rmse(t.image, reference), t.seconds});
+                rows.push_back({e, rmseOverSeeds(s, o, t.image, reference, seeds), t.seconds});
                 if (e == Estimator::kCombined) t_combined = t.seconds;
                 if (e == Estimator::kImportance) rmse_importance = rows.back().rmse;
                 if (!images.empty() && !dependent && (e != Estimator::kCorrelated))
@@ -218,7 +238,7 @@ int main(int argc, char** argv) {
                 o.estimator = r.e;
                 o.samples = std::max(1u, uint32_t(std::lround(samples * t_combined / r.seconds)));
                 const Timed t = timedRender(s, o, runs);
-                const double eq = rmse(t.image, reference);
+                const double eq = rmseOverSeeds(s, o, t.image, reference, seeds);
                 nlohmann::ordered_json jr = {{"estimator", scene::estimatorName(r.e)},
                                              {"light_samples", dependent ? "dependent" : "independent"},
                                              {"rmse_equal_samples", r.rmse},

@@ -567,3 +567,44 @@ TEST(SceneVolume, AVolumeSceneRunsTheVolumeEffect) {
 
 }  // namespace
 }  // namespace ivm
+namespace ivm {
+namespace {
+
+TEST(SceneGltf, InstancesShareOneMeshAndExtrasNameAnIvmFile) {
+    TempDir dir("scene_instances");
+    SceneBuilder b;
+    const int quad = b.quad({-1, -1, 0}, {2, 0, 0}, {0, 2, 0}, b.material({}));
+    b.node(quad, {0, 0, 0});
+    b.node(quad, {5, 0, 0}, 2.0);
+    scene::Scene s;
+    ASSERT_TRUE(load(b.write(dir.path().string(), "two"), &s));
+    EXPECT_EQ(s.meshes.size(), 1u) << "one .ivm for the mesh";
+    ASSERT_EQ(s.instances.size(), 2u);
+    EXPECT_NEAR(s.instances[1].lo.x, 3.0, 1e-6);  // translated by 5 and scaled by 2: x in [3, 7]
+    EXPECT_NEAR(s.instances[1].hi.x, 7.0, 1e-6);
+
+    // A mesh whose extras name a converted file: the quad [-1, 1]^2 at z = 0, placed at z = -3.
+    scene::Mesh m;
+    std::string error;
+    ASSERT_TRUE(scene::makeMesh("quad", {-1, -1, 0, 1, -1, 0, 1, 1, 0, -1, 1, 0}, {0, 1, 2, 0, 2, 3}, &m, &error)) << error;
+    dir.write("q.ivm", std::string(m.bytes.begin(), m.bytes.end()));
+    const std::string gltf = dir.write("ref.gltf", R"({"asset": {"version": "2.0"},
+        "meshes": [{"primitives": [], "extras": {"ivm": "q.ivm"}}],
+        "nodes": [{"mesh": 0, "translation": [0, 0, -3]}], "scenes": [{"nodes": [0]}], "scene": 0})");
+    scene::Scene r;
+    ASSERT_TRUE(load(gltf, &r));
+    ASSERT_EQ(r.instances.size(), 1u);
+    EXPECT_NEAR(r.instances[0].lo.z, -3.0, 1e-6);
+    // Seen head-on with ambient occlusion only: a lone quad is never occluded, so the centre pixel is
+    // exactly the default albedo 0.8 times the ambient radiance 1 (float storage).
+    scene::RenderOptions o = smallOptions();
+    o.ao = true;
+    r.camera.eye = {0, 0, 0};
+    r.camera.target = {0, 0, -3};
+    r.camera.given = true;
+    const scene::FloatImage img = scene::renderScene(r, o);
+    EXPECT_FLOAT_EQ(img.rgb[3 * (4 * 8 + 4)], 0.8f);
+}
+
+}  // namespace
+}  // namespace ivm
