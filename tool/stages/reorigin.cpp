@@ -242,6 +242,7 @@ struct ClusterTriangles {
     std::vector<TriangleGeometry> active_geo;
     CornerLanes active;                  // the refinement's few worst triangles
     std::vector<double> kappas;          // scratch for allKappas
+    std::vector<std::pair<double, size_t>> order;  // scratch for picking the worst
 };
 
 // Best origin for the triangles [gb, ge) of `t` (non-empty); returns its worst kappa.
@@ -302,9 +303,11 @@ double chooseOrigin(ClusterTriangles* t, size_t gb, size_t ge, double* origin) {
     } else {
         t->kappas.resize((count + 3) / 4 * 4);
         allKappas(lanes, gb, ge, origin, t->kappas.data());
-        std::vector<std::pair<double, size_t>> order(count);
+        // The 8 worst (keys are unique, so the set is too; its order only steers the early exits).
+        std::vector<std::pair<double, size_t>>& order = t->order;
+        order.resize(count);
         for (size_t i = 0; i < count; ++i) order[i] = {-t->kappas[i], i};
-        std::partial_sort(order.begin(), order.begin() + kActiveTriangles, order.end());
+        std::nth_element(order.begin(), order.begin() + (kActiveTriangles - 1), order.end());
         for (size_t i = 0; i < kActiveTriangles; ++i) active.push_back(first[order[i].second]);
     }
     t->active.assign(active);
