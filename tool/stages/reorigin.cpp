@@ -330,7 +330,8 @@ double chooseOrigin(ClusterTriangles* t, size_t gb, size_t ge, double* origin) {
             }
         if (!improved) step *= 0.5;
     }
-    consider(o);
+    // Re-scored on all triangles, unless the search never moved: `origin` itself scores `best`.
+    if (o[0] != origin[0] || o[1] != origin[1] || o[2] != origin[2]) consider(o);
     return best;
 }
 
