@@ -19,6 +19,8 @@
 #include <limits>
 
 #include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/task_arena.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 #include <tbb/parallel_sort.h>
@@ -282,12 +284,24 @@ bool buildClusterVertices(const SourceMesh& mesh, PreparedMesh* out, std::string
     const bool texcoords = mesh.texcoords.size() == 2 * vertex_count && vertex_count;
     assignLarge(&out->normals, normals ? 3 * total : 0, 0.f);
     assignLarge(&out->texcoords, texcoords ? 2 * total : 0, 0.f);
+    // Per thread, the position of each source vertex in the current cluster's sorted list: written
+    // for the cluster's vertices just before its corners read it, so stale entries are never read.
+    // It replaces a binary search per corner, where its memory (4 bytes per source vertex and thread)
+    // stays below half of what the source positions take (plus 64 MiB); otherwise the search stays.
+    // Both give the same index.
+    const uint64_t map_bytes = uint64_t{4} * std::max<size_t>(vertex_count, 1) * tbb::this_task_arena::max_concurrency();
+    const bool direct_map = map_bytes <= mesh.positions.size() * sizeof(double) / 2 + (uint64_t{64} << 20);
+    tbb::enumerable_thread_specific<std::vector<uint32_t>> local_of_source;
     tbb::parallel_for(tbb::blocked_range<size_t>(0, cluster_count, 16), [&](const tbb::blocked_range<size_t>& r) {
+        std::vector<uint32_t>& local_of = local_of_source.local();
+        if (direct_map && local_of.size() < std::max<size_t>(vertex_count, 1))
+            local_of.resize(std::max<size_t>(vertex_count, 1));
         for (size_t c = r.begin(); c < r.end(); ++c) {
             const ivm_cluster& cl = out->clusters[c];
             const uint32_t* list = corners.data() + 3ull * cl.first_triangle;
             for (uint32_t v = 0; v < cl.vertex_count; ++v) {
                 const uint32_t s = list[v], d = cl.first_vertex + v;
+                if (direct_map) local_of[s] = v;
                 out->source_vertices[d] = s;
                 if (normals)
                     for (int j = 0; j < 3; ++j) out->normals[3ull * d + j] = mesh.normals[3ull * s + j];
@@ -299,7 +313,8 @@ bool buildClusterVertices(const SourceMesh& mesh, PreparedMesh* out, std::string
                     uint32_t v = idx[3ull * order[i] + k];
                     if (v >= vertex_count) v = 0;
                     const uint32_t local =
-                        static_cast<uint32_t>(std::lower_bound(list, list + cl.vertex_count, v) - list);
+                        direct_map ? local_of[v]
+                                   : static_cast<uint32_t>(std::lower_bound(list, list + cl.vertex_count, v) - list);
                     out->indices[3ull * i + k] = cl.first_vertex + local;
                 }
         }
