@@ -29,6 +29,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <sys/resource.h>
 #include <unistd.h>
 #include <vector>
 
@@ -136,7 +137,17 @@ struct Run {
     double read = 0, clean = 0, cluster = 0, reorigin = 0, exact = 0, ivm = 0, prepare_other = 0, serialize = 0,
            validate = 0, write = 0;
     double afterRead() const { return clean + cluster + reorigin + exact + ivm + prepare_other + serialize; }
+    double after_read_cpu = 0;  // CPU seconds of all threads over prepareMesh + serializeIvm
 };
+
+// User + system CPU time of the whole process (all threads). On a machine shared with other work,
+// wall time depends on how much of the cores this process gets; CPU time much less so, which makes
+// it the steadier number for comparing two builds.
+double processCpuSeconds() {
+    rusage u;
+    ::getrusage(RUSAGE_SELF, &u);
+    return u.ru_utime.tv_sec + u.ru_stime.tv_sec + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
 
 Run convertOnce(const std::string& path, bool time_write, const std::string& write_path) {
     Run r;
@@ -151,6 +162,7 @@ Run convertOnce(const std::string& path, bool time_write, const std::string& wri
     ivm::PreparedMesh prepared;
     ivm::ConvertStats stats;
     t = Clock::now();
+    const double cpu_start = processCpuSeconds();
     if (!ivm::prepareMesh(mesh, settings, &prepared, &stats, &r.error)) return r;
     const double prepare = since(t);
     r.clean = stats.clean_s;
@@ -163,6 +175,7 @@ Run convertOnce(const std::string& path, bool time_write, const std::string& wri
     t = Clock::now();
     const std::vector<uint8_t> bytes = ivm::serializeIvm(prepared, &r.error);
     r.serialize = since(t);
+    r.after_read_cpu = processCpuSeconds() - cpu_start;
     if (bytes.empty()) return r;
 
     // The writer's own check, timed alone (it is inside `serialize` too).
@@ -364,11 +377,13 @@ int main(int argc, char** argv) {
                     p.after_read ? (fmt("%.1f", 100.0 * m / after_med) + " %").c_str() : "-",
                     m > 0 ? fmt("%.3g", tris / m).c_str() : "-");
     }
+    const double cpu_med = median(col(&Run::after_read_cpu));
     const auto [alo, ahi] = std::minmax_element(after.begin(), after.end());
     std::printf("| **after read (clean..serialize)** | **%.4f** | %.4f | %.4f | 100 %% | **%.3g** |\n", after_med, *alo,
                 *ahi, after_tps);
     std::printf("| (of serialize: parse + validate) | %.4f | | | %.1f %% | |\n", validate_med, 100.0 * validate_med / after_med);
     if (time_write) std::printf("| (write to /tmp, fsync; not in sum) | %.4f | | | | |\n", write_med);
+    std::printf("| (after read: CPU s, all threads) | %.4f | | | | |\n", cpu_med);
     std::printf("| after read, TBB 1 thread (1 run) | %.4f | | | | %.3g |\n", single_after, tris / single_after);
     std::printf("| peer: OpenMesh read_mesh | %.4f | %.4f | %.4f | | %.3g |\n\n", om_med,
                 *std::min_element(om_seconds.begin(), om_seconds.end()),
@@ -407,7 +422,9 @@ int main(int argc, char** argv) {
                        {"triangles_per_s", after_tps},
                        {"target_triangles_per_s", kTargetTrianglesPerSecond},
                        {"ratio_to_target", after_tps / kTargetTrianglesPerSecond},
-                       {"single_thread_s", single_after}};
+                       {"single_thread_s", single_after},
+                       {"cpu_s_median", cpu_med},
+                       {"cpu_s", col(&Run::after_read_cpu)}};
     j["peer_openmesh_read"] = {{"median_s", om_med}, {"seconds", om_seconds}, {"faces", om_faces},
                                {"ours_over_openmesh", om_med > 0 ? read_med / om_med : 0.0}};
     j["output"] = {{"bytes", runs[0].bytes}, {"fnv1a64", hex(runs[0].hash)}, {"deterministic", deterministic}};
