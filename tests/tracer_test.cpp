@@ -13,6 +13,7 @@
 #include <tbb/parallel_for.h>
 
 #include "convert.h"
+#include "support/simple_bvh.h"
 #include "support/tracer_meshes.h"
 #include "writer.h"
 
@@ -542,6 +543,58 @@ void pathsAgree(uint32_t record_format) {
 
 TEST(TracerPaths, AllPathsAndBothBvhsGiveTheSameHitsIvm12) { pathsAgree(IVM_RECORD_IVM12); }
 TEST(TracerPaths, AllPathsAndBothBvhsGiveTheSameHitsIvm9) { pathsAgree(IVM_RECORD_IVM9); }
+
+// A ray that grazes a cube face (|d_z| = 0.007) next to the edge between two of its triangles: the
+// IVM9 record test finds t = 5.45697 where the exact plane is crossed at 5.45691, so its hit point
+// lies 4e-5 along y outside the exact box of the triangle it hits (slot 1628), and the neighbour
+// (slot 1600) that the exact ray crosses correctly says "outside" (its b0 is 1628's b1, negated).
+// Culled by the exact flat box, that leaf left a hole: the tracer reported the far face at t = 5.706.
+// (Ray 10596 of tests/gpu_test.cpp GpuTracer.Ivm9CubeWithDegeneratesAgreesWithCpu, where the GPU's
+// per-cluster loop, testing every record, found it.) Every path, on the BVH built at load and on a
+// stored one, must hit the near face: within 1e-4 of the float64 reference's t, a bound of 2x the
+// record test's measured t error here (6e-5, the grazing plane shift).
+TEST(Tracer, GrazingRayIsNotCulledNextToAnEdge) {
+    const double c[3] = {0.2, -0.3, 0.4};
+    auto tris = test::tessellatedCube(12, c, 1.0);
+    test::insertDegenerates(&tris, 7);
+    BuildOptions opt;
+    opt.record_format = IVM_RECORD_IVM9;
+    opt.cluster_triangles = 50;
+    LoadedFile lf, stored;
+    ASSERT_TRUE(test::load(test::buildMesh(tris, opt), &lf));
+    std::string error;
+    stored.bytes = test::withSimpleBvh(lf.file, 4, &error);
+    ASSERT_TRUE(error.empty()) << error;
+    ASSERT_EQ(ivm_parse(stored.bytes.data(), stored.bytes.size(), &stored.file, nullptr), IVM_OK);
+    ASSERT_NE(stored.file.bvh, nullptr);
+    Ray r;
+    const double o[3] = {-0x1.02d3fbba5e9a6p+2, -0x1.8e5a85c7722a1p+1, -0x1.46fab69b54636p-1};
+    const double d[3] = {0x1.7cf8e86cd755fp-1, 0x1.560a180d11aa1p-1, 0x1.cff3ecd506f97p-8};
+    for (int k = 0; k < 3; ++k) {
+        r.origin[k] = o[k];
+        r.dir[k] = d[k];
+    }
+    const RefHit ref = test::referenceIntersect(lf.file, r.origin, r.dir, r.tnear, r.tfar);
+    ASSERT_TRUE(ref.hit);
+    ASSERT_NEAR(ref.t, 5.4569, 1e-4);  // the case as recorded: the near face, not the far one at 5.706
+    int traced = 0;
+    for (TracePath path : {TracePath::kScalar, TracePath::kAvx2, TracePath::kAvx512}) {
+        if (!tracePathSupported(path)) continue;
+        for (const LoadedFile* f : {&lf, &stored}) {
+            Tracer::Settings s;
+            s.path = path;
+            const Tracer t(f->file, s);
+            ASSERT_EQ(t.usesFileBvh(), f == &stored);
+            const Hit h = t.intersect(r);
+            const std::string where = std::string(tracePathName(path)) + (f == &stored ? " stored" : " built");
+            ASSERT_TRUE(h.valid()) << where;
+            EXPECT_NEAR(h.t, ref.t, 1e-4) << where << ": slot " << h.triangle << " (reference " << ref.triangle << ")";
+            EXPECT_TRUE(t.occluded(r)) << where;
+            ++traced;
+        }
+    }
+    EXPECT_GE(traced, 2);
+}
 
 TEST(Tracer, TIsTheParameterOfAnUnnormalisedDirection) {
     auto tris = test::icosphere(3, kZero, 1.0);

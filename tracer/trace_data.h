@@ -33,6 +33,22 @@ struct TraceRay {
     NodeRay top;  // mesh frame; on/of rounded so that rounding o_mesh to float32 culls nothing
 };
 
+// How far the record test's hit point can lie outside the triangle's exact box, in a cluster's frame
+// (so how much a bottom-level box must grow for the box test never to cull a record that would hit):
+//     pad = scale * (|o|_1 + reach),  o the ray origin in the cluster frame.
+// The record test rounds t = (1 - q'.o) / (q'.d), p = o + t d and b_k = r_k . p; each rounding moves
+// the point it decides on by a few units of roundoff u of |o| + |p| (|p| <= reach, the largest
+// |vertex|_1 of the cluster), and an IVM9 q' summed from rows of norm up to kappa |q'| (kappa =
+// (|r0|_1 + |r1|_1 + |r2|_1) / |q'|_1, the cluster's largest) moves the plane by kappa times that
+// (IVM12 stores q' rounded once: kappa = 0). Without the pad, a grazing ray turns that plane shift
+// into a shift along the ray of shift / |cos|, out of the exact box of a flat (axis-aligned) leaf.
+// The cube of tests/tracer_test.cpp Tracer.GrazingRayIsNotCulledNextToAnEdge is where a flat box
+// (an axis-aligned face) and a grazing ray made this matter. scale = kPadRoundings u (1 + kappa),
+// both rounded up to float32.
+// The rounding steps of the record test summed, each bounded by gamma(3) <= 3.0000003 u: t's dot,
+// subtraction and division, p, b's dot (5 x 3 u = 15), rounded up to 16.
+inline constexpr double kPadRoundings = 16.0;
+
 struct TraceData {
     const ivm_bvh_node* nodes = nullptr;  // element index = node index (element 0, the header, unused)
     uint32_t top_node_count = 0;
@@ -40,6 +56,7 @@ struct TraceData {
     uint32_t record_floats = 12;
     bool ivm12 = true;
     const double* origins = nullptr;      // 3 per cluster, in the BVH's cluster numbering
+    const float* pads = nullptr;          // 2 per cluster (scale, reach; see above), BVH numbering
 };
 
 struct RawHit {

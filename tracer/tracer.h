@@ -126,6 +126,7 @@ private:
     const ivm_bvh_node* nodes_ = nullptr;  // file's BVHN elements or own_nodes_
     const float* records_ = nullptr;       // file's IVMR (stored BVH) or own_records_
     const double* origins_ = nullptr;      // 3 per cluster in the BVH's numbering
+    std::vector<float> pads_;              // 2 per cluster in the BVH's numbering (trace_data.h)
     std::vector<ivm_bvh_node> own_nodes_;
     std::vector<float> own_records_;
     std::vector<double> own_origins_;

@@ -67,6 +67,14 @@ struct ScalarKernel {
     }
 };
 
+// x in float32, rounded towards +inf when dir > 0, towards -inf otherwise.
+inline float roundTowards(double x, double dir) {
+    const float f = static_cast<float>(x);
+    if (dir > 0 && double(f) < x) return std::nextafter(f, INFINITY);
+    if (dir <= 0 && double(f) > x) return std::nextafter(f, -INFINITY);
+    return f;
+}
+
 struct StackItem {
     uint32_t child, meta;
     float entry;
@@ -114,10 +122,21 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
         const double* origin = D.origins + 3ull * cluster;
         NodeRay br = R.top;
         LeafRay lr;
+        double o1 = 0;
         for (int k = 0; k < 3; ++k) {
             lr.o[k] = static_cast<float>(R.o_mesh[k] - origin[k]);
             lr.d[k] = R.d[k];
-            br.on[k] = br.of[k] = lr.o[k];
+            o1 += std::fabs(double(lr.o[k]));
+        }
+        // The boxes grown by the record test's error (trace_data.h, TraceData::pads): moving the origin of
+        // the near planes by +pad along d and that of the far planes by -pad is the same as moving
+        // every plane outward by pad. Rounded outward; the record test keeps the unmoved lr.o.
+        const float* cp = D.pads + 2ull * cluster;
+        const double pad = double(cp[0]) * (o1 + double(cp[1]));
+        for (int k = 0; k < 3; ++k) {
+            const double s = R.top.near_off[k] < 24u ? pad : -pad;  // near plane is lo: d >= 0
+            br.on[k] = roundTowards(double(lr.o[k]) + s, s);
+            br.of[k] = roundTowards(double(lr.o[k]) - s, -s);
         }
         if (counters) ++counters->cluster_visits;
         const int base = sp;
