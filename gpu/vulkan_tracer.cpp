@@ -5,6 +5,7 @@
 
 #include "trace_bvh_spv.h"
 #include "trace_clusters_spv.h"
+#include "trace_data.h"
 
 namespace ivm::gpu {
 namespace {
@@ -57,7 +58,7 @@ VulkanTracer::VulkanTracer(const ivm_file& file, const Settings& settings)
                      ? Traversal::kBvhn
                      : Traversal::kClusters;
     if (traversal_ == Traversal::kBvhn)
-        kernel_ = context_->createKernel(kTraceBvhSpirv, sizeof kTraceBvhSpirv / 4, 5, sizeof(BvhPush));
+        kernel_ = context_->createKernel(kTraceBvhSpirv, sizeof kTraceBvhSpirv / 4, 6, sizeof(BvhPush));
     else
         kernel_ = context_->createKernel(kTraceClustersSpirv, sizeof kTraceClustersSpirv / 4, 4, sizeof(ClustersPush));
     // The payloads exactly as they lie in the mapped file.
@@ -68,6 +69,12 @@ VulkanTracer::VulkanTracer(const ivm_file& file, const Settings& settings)
     if (traversal_ == Traversal::kBvhn) {
         bvh_ = context_->createBuffer(bvh_bytes);
         bvh_->upload(file.bvh_elements, bvh_bytes);
+        // The bottom-level box padding, computed by the CPU tracer's own code: not part of the file,
+        // a small extra buffer beside the unrepacked sections (one entry even for no cluster).
+        std::vector<float> pads(2ull * std::max(file.cluster_count, 1u), 0.0f);
+        for (uint32_t c = 0; c < file.cluster_count; ++c) clusterBoxPad(file, c, &pads[2ull * c]);
+        pads_ = context_->createBuffer(pads.size() * sizeof(float));
+        pads_->upload(pads.data(), pads.size() * sizeof(float));
     }
 }
 
@@ -77,6 +84,7 @@ VulkanTracer::~VulkanTracer() {
     records_.reset();
     clusters_.reset();
     bvh_.reset();
+    pads_.reset();
 }
 
 uint32_t VulkanTracer::clusterOf(uint32_t slot) const {
@@ -125,7 +133,8 @@ void VulkanTracer::trace(const Ray* rays, size_t count, bool any_hit, std::vecto
         double s;
         if (traversal_ == Traversal::kBvhn) {
             const BvhPush push{0, static_cast<uint32_t>(n), file_.record_floats, any_hit ? 1u : 0u, file_.bvh->top_node_count};
-            s = kernel_->dispatch({records_.get(), clusters_.get(), bvh_.get(), ray_buffer.get(), hit_buffer.get()}, &push,
+            s = kernel_->dispatch({records_.get(), clusters_.get(), bvh_.get(), ray_buffer.get(), hit_buffer.get(), pads_.get()},
+                                  &push,
                                   groups);
         } else {
             const ClustersPush push{0, static_cast<uint32_t>(n), file_.cluster_count, file_.record_floats, any_hit ? 1u : 0u};

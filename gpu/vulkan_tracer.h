@@ -62,6 +62,7 @@ private:
     std::unique_ptr<Kernel> kernel_;
     Traversal traversal_ = Traversal::kClusters;
     std::unique_ptr<Buffer> records_, clusters_, bvh_;
+    std::unique_ptr<Buffer> pads_;  // BVHN kernel: 2 floats per file cluster, clusterBoxPad (trace_data.h)
 };
 
 }  // namespace ivm::gpu

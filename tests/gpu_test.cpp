@@ -29,6 +29,7 @@
 #include "support/run_command.h"
 #include "support/simple_bvh.h"
 #include "support/temp_dir.h"
+#include "stages/stages.h"
 #include "support/tracer_meshes.h"
 #include "tracer.h"
 #include "vulkan_render.h"
@@ -499,6 +500,50 @@ TEST(GpuTracer, Ivm9CubeWithDegeneratesAgreesWithCpu) {
     opt.record_format = IVM_RECORD_IVM9;
     opt.cluster_triangles = 50;
     generatedMeshAgrees("cube+degenerates ivm9", tris, opt, 20000);
+}
+
+// The ray of tests/tracer_test.cpp Tracer.GrazingRayIsNotCulledNextToAnEdge (a CPU false miss until the
+// bottom-level boxes were padded by the record test's error bound, trace_data.h), on the same cube
+// with the converter's own BVHN (tool/stages/build_bvh.cpp), so that the GPU kernel traverses the
+// leaves the CPU tracer traverses: a grazing ray next to an edge of an axis-aligned face, whose hit
+// record lies in a flat leaf box the unpadded slab test culls.
+TEST(GpuTracer, GrazingRayIsNotCulledNextToAnEdge) {
+    IVM_NEED_VULKAN();
+    const double c[3] = {0.2, -0.3, 0.4};
+    auto tris = test::tessellatedCube(12, c, 1.0);
+    test::insertDegenerates(&tris, 7);
+    BuildOptions opt;
+    opt.record_format = IVM_RECORD_IVM9;
+    opt.cluster_triangles = 50;
+    PreparedMesh mesh = test::buildMesh(tris, opt);
+    buildStoredBvh(ConvertSettings(), &mesh);
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(mesh, &lf));
+    ASSERT_NE(lf.file.bvh, nullptr);
+    Ray r;
+    const double o[3] = {-0x1.02d3fbba5e9a6p+2, -0x1.8e5a85c7722a1p+1, -0x1.46fab69b54636p-1};
+    const double d[3] = {0x1.7cf8e86cd755fp-1, 0x1.560a180d11aa1p-1, 0x1.cff3ecd506f97p-8};
+    for (int k = 0; k < 3; ++k) {
+        r.origin[k] = o[k];
+        r.dir[k] = d[k];
+    }
+    const test::RefHit ref = test::referenceIntersect(lf.file, r.origin, r.dir, r.tnear, r.tfar);
+    ASSERT_TRUE(ref.hit);
+    ASSERT_NEAR(ref.t, 5.4569, 1e-4);  // the case as recorded: the near face, not the far one at 5.706
+    const Tracer cpu(lf.file);
+    ASSERT_TRUE(cpu.usesFileBvh());
+    const gpu::VulkanTracer gpu(lf.file);
+    ASSERT_EQ(gpu.traversal(), gpu::Traversal::kBvhn);
+    const Hit want = cpu.intersect(r);
+    ASSERT_TRUE(want.valid());
+    Hit got;
+    gpu.intersect(&r, 1, &got);
+    ASSERT_TRUE(got.valid()) << "GPU false miss (CPU slot " << want.triangle << ", reference " << ref.triangle << ")";
+    EXPECT_EQ(got.triangle, want.triangle);
+    EXPECT_EQ(got.t, want.t);  // bit for bit: the same record test on the same record
+    uint8_t occluded = 0;
+    gpu.occluded(&r, 1, &occluded);
+    EXPECT_TRUE(occluded);
 }
 
 TEST(GpuTracer, FarFromOriginAgreesWithCpu) {

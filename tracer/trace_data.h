@@ -49,6 +49,10 @@ struct TraceRay {
 // subtraction and division, p, b's dot (5 x 3 u = 15), rounded up to 16.
 inline constexpr double kPadRoundings = 16.0;
 
+// The two numbers above (scale, reach) of one file cluster, as float32 rounded up: what the CPU
+// tracer keeps per cluster (TraceData::pads) and the GPU kernel trace_bvh.comp is given.
+void clusterBoxPad(const ivm_file& file, uint32_t cluster, float pad[2]);
+
 struct TraceData {
     const ivm_bvh_node* nodes = nullptr;  // element index = node index (element 0, the header, unused)
     uint32_t top_node_count = 0;

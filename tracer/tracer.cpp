@@ -92,6 +92,33 @@ const char* tracePathName(TracePath path) {
 
 bool tracePathSupported(TracePath path) { return cpuHas(path); }
 
+void clusterBoxPad(const ivm_file& file, uint32_t cluster, float pad[2]) {
+    const bool ivm12 = file.record_format == IVM_RECORD_IVM12;
+    const uint32_t floats = file.record_floats;
+    const ivm_cluster& cl = file.clusters[cluster];
+    double kappa = 0, reach = 0;
+    for (uint32_t t = cl.first_triangle; t < cl.first_triangle + cl.triangle_count; ++t) {
+        if (file.triangle_flags[t] & IVM_TRI_DEGENERATE) continue;  // in no leaf
+        const float* rec = file.records + uint64_t{t} * floats;
+        const int stride = ivm12 ? 4 : 3;
+        double rows = 0, q1 = 0;
+        for (int k = 0; k < 3; ++k) {
+            // q' as intersectRecord forms it.
+            const float q = ivm12 ? rec[4 * k + 3] : (rec[k] + rec[stride + k]) + rec[2 * stride + k];
+            q1 += std::fabs(double(q));
+            for (int r = 0; r < 3; ++r) rows += std::fabs(double(rec[r * stride + k]));
+        }
+        if (q1 > 0 && !ivm12) kappa = std::max(kappa, rows / q1);  // IVM12 stores q' rounded once
+        for (int v = 0; v < 3; ++v) {
+            const float* p = file.positions + 3ull * file.indices[3ull * t + v];
+            reach = std::max(reach, double(std::fabs(p[0])) + std::fabs(p[1]) + std::fabs(p[2]));
+        }
+    }
+    const double scale = kPadRoundings * 0x1p-24 * (1 + kappa);
+    pad[0] = std::nextafter(static_cast<float>(scale), kInfF);
+    pad[1] = std::nextafter(static_cast<float>(reach), kInfF);
+}
+
 Tracer::Tracer(const ivm_file& file, const Settings& settings) : file_(file) {
     ivm12_ = file.record_format == IVM_RECORD_IVM12;
     path_ = choosePath(settings.path);
@@ -148,30 +175,7 @@ Tracer::Tracer(const ivm_file& file, const Settings& settings) : file_(file) {
     // The box padding of each cluster (trace_data.h): its records' largest kappa and vertex reach.
     const uint32_t bvh_clusters = static_cast<uint32_t>(own_origins_.size() / 3);
     pads_.assign(2ull * bvh_clusters, 0.0f);
-    for (uint32_t j = 0; j < bvh_clusters; ++j) {
-        const ivm_cluster& cl = file.clusters[cluster_of_.empty() ? j : cluster_of_[j]];
-        double kappa = 0, reach = 0;
-        for (uint32_t t = cl.first_triangle; t < cl.first_triangle + cl.triangle_count; ++t) {
-            if (file.triangle_flags[t] & IVM_TRI_DEGENERATE) continue;  // in no leaf
-            const float* rec = file.records + uint64_t{t} * floats;
-            const int stride = ivm12_ ? 4 : 3;
-            double rows = 0, q1 = 0;
-            for (int k = 0; k < 3; ++k) {
-                // q' as intersectRecord forms it.
-                const float q = ivm12_ ? rec[4 * k + 3] : (rec[k] + rec[stride + k]) + rec[2 * stride + k];
-                q1 += std::fabs(double(q));
-                for (int r = 0; r < 3; ++r) rows += std::fabs(double(rec[r * stride + k]));
-            }
-            if (q1 > 0 && !ivm12_) kappa = std::max(kappa, rows / q1);  // IVM12 stores q' rounded once
-            for (int v = 0; v < 3; ++v) {
-                const float* p = file.positions + 3ull * file.indices[3ull * t + v];
-                reach = std::max(reach, double(std::fabs(p[0])) + std::fabs(p[1]) + std::fabs(p[2]));
-            }
-        }
-        const double scale = kPadRoundings * 0x1p-24 * (1 + kappa);
-        pads_[2ull * j] = std::nextafter(static_cast<float>(scale), kInfF);
-        pads_[2ull * j + 1] = std::nextafter(static_cast<float>(reach), kInfF);
-    }
+    for (uint32_t j = 0; j < bvh_clusters; ++j) clusterBoxPad(file, cluster_of_.empty() ? j : cluster_of_[j], &pads_[2ull * j]);
     top_node_count_ = header.top_node_count;
     if (!top_node_count_) node_count_ = 0;
     for (int k = 0; k < 3; ++k) {

@@ -7,7 +7,8 @@
 // the ray into the cluster's frame once, o_c = float32(o_m - origin_c) with the subtraction in
 // float64; the bottom tree is traversed in float32 and its leaves' records tested with the same test
 // as the CPU. Slots are visited nearest entry first (ties by slot order); an entry beyond the closest
-// hit so far is skipped. Both slab tests are the CPU tracer's robust ones.
+// hit so far is skipped. Both slab tests are the CPU tracer's robust ones, and the bottom-level boxes grow
+// by the CPU's pad for the record test's error (tracer/trace_data.h, binding 5).
 #version 450
 #extension GL_GOOGLE_include_directive : require
 #define IVM_GLSL
@@ -22,6 +23,9 @@ layout(std430, binding = 1) readonly buffer Clusters { uint clusters[]; };  // C
 layout(std430, binding = 2) readonly buffer Bvh { uint bvh[]; };            // BVHN payload
 layout(std430, binding = 3) readonly buffer Rays { GpuRay rays[]; };
 layout(std430, binding = 4) writeonly buffer Hits { uvec4 hits[]; };  // t, u, v (bits), slot or ~0u
+// Per file cluster: scale, reach (tracer/trace_data.h clusterBoxPad, computed on the host by the CPU
+// tracer's code): the bottom-level boxes grow by pad = scale (|o_c|_1 + reach).
+layout(std430, binding = 5) readonly buffer Pads { float pads[]; };
 layout(push_constant) uniform Push {
     uint base;  // first ray of this dispatch
     uint ray_count;
@@ -107,6 +111,17 @@ void main() {
         // A cluster reference: into the cluster's frame once, then its bottom tree from `link`.
         const uint c = meta & IVM_BVH_META_INDEX_MASK;
         const vec3 o = vec3(om - ivmClusterOrigin(c));
+        // The boxes grown by the record test's error, as the CPU (tracer/traverse.h): the same float64
+        // operations in the same order, uncontracted, so the padded origins are the CPU's bits. The
+        // record test keeps the unmoved o.
+        precise double o1 = 0.0lf;
+        o1 = o1 + abs(double(o.x));
+        o1 = o1 + abs(double(o.y));
+        o1 = o1 + abs(double(o.z));
+        precise const double pad = double(pads[2u * c]) * (o1 + double(pads[2u * c + 1u]));
+        precise const dvec3 up = dvec3(o) + pad, down = dvec3(o) - pad;
+        const vec3 o_lo = vec3(roundTowardsF(up.x, true), roundTowardsF(up.y, true), roundTowardsF(up.z, true));
+        const vec3 o_hi = vec3(roundTowardsF(down.x, false), roundTowardsF(down.y, false), roundTowardsF(down.z, false));
         uint bot_link[BOTTOM_STACK], bot_meta[BOTTOM_STACK];
         float bot_entry[BOTTOM_STACK];
         int bsp = 1;
@@ -124,7 +139,7 @@ void main() {
                 for (uint s = 0u; s < IVM_BVH_WIDTH; ++s) {
                     if (nodeWord(blink, IVM_BVH_NODE_CHILD_OFFSET, s) == IVM_BVH_EMPTY) break;
                     float e;
-                    if (!slab(o, inv, slotLo(blink, s), slotHi(blink, s), ray.tnear, tfar, e)) continue;
+                    if (!slabPadded(o_lo, o_hi, inv, slotLo(blink, s), slotHi(blink, s), ray.tnear, tfar, e)) continue;
                     uint k = n++;
                     for (; k > 0u && order_entry[k - 1u] > e; --k) {
                         order_entry[k] = order_entry[k - 1u];

@@ -29,6 +29,33 @@ bool slab(vec3 o, vec3 inv, vec3 lo, vec3 hi, float tnear, float tfar, out float
     return entry <= leave;
 }
 
+// slab() with the box grown by a pad folded into the ray origin, as the CPU's bottom-level node test
+// (tracer/traverse.h): the lo planes are measured from o_lo = o + pad rounded up, the hi planes from
+// o_hi = o - pad rounded down, whatever the sign of d (the CPU's near/far choice picks the same).
+bool slabPadded(vec3 o_lo, vec3 o_hi, vec3 inv, vec3 lo, vec3 hi, float tnear, float tfar, out float entry) {
+    precise const vec3 t0 = (lo - o_lo) * inv, t1 = (hi - o_hi) * inv;
+    const vec3 tmin = min(t0, t1), tmax = max(t0, t1);
+    precise const vec3 exit = tmax + abs(tmax) * kRobust;
+    entry = max(tnear, max(tmin.x, max(tmin.y, tmin.z)));
+    const float leave = min(tfar, min(exit.x, min(exit.y, exit.z)));
+    return entry <= leave;
+}
+
+// The float32 next to f towards +inf (the CPU's std::nextafter(f, INFINITY) for finite f).
+float nextUpF(float f) {
+    if (isinf(f) && f > 0.0) return f;
+    if (f == 0.0) return uintBitsToFloat(1u);
+    return uintBitsToFloat(f > 0.0 ? floatBitsToUint(f) + 1u : floatBitsToUint(f) - 1u);
+}
+// x in float32, rounded towards +inf (up) or -inf (!up): tracer/traverse.h roundTowards. Exact
+// whatever rounding mode the double-to-float conversion uses.
+float roundTowardsF(double x, bool up) {
+    const float f = float(x);
+    if (up && double(f) < x) return nextUpF(f);
+    if (!up && double(f) > x) return -nextUpF(-f);
+    return f;
+}
+
 bool slabD(dvec3 o, dvec3 inv, dvec3 lo, dvec3 hi, double tnear, double tfar, out double entry) {
     const dvec3 t0 = (lo - o) * inv, t1 = (hi - o) * inv;
     const dvec3 tmin = min(t0, t1), tmax = max(t0, t1);
