@@ -30,9 +30,26 @@ namespace ivm::scene {
 enum class Estimator { kImportance, kCorrelated, kCombined };
 const char* estimatorName(Estimator e);
 
+// Pilot pairs for beta that are not among the samples it multiplies: (a, b) = (f/p, g/p) of extra
+// directions drawn from the pixel's own random numbers (also under dependent sampling), without a
+// shadow ray. beta = Cov(a, b) / Var(b) is then the unoccluded optimum, estimated from many pairs;
+// being independent of the light samples given the shading points, it leaves the estimate unbiased.
+struct BetaPilot {
+    Vec3 sa, sb, sab, sbb;
+    size_t n = 0;
+    void add(Vec3 a, Vec3 b) {
+        sa += a;
+        sb += b;
+        sab += a * b;
+        sbb += b * b;
+        ++n;
+    }
+};
+
 // The samples of one pixel for one kind of light.
 struct LightSamples {
     std::vector<Vec3> h, d;
+    BetaPilot pilot;  // empty: beta from the samples themselves, cross-fitted
     void add(Vec3 hi, Vec3 di) {
         h.push_back(hi);
         d.push_back(di);
@@ -40,6 +57,7 @@ struct LightSamples {
     void clear() {
         h.clear();
         d.clear();
+        pilot = BetaPilot{};
     }
 };
 

@@ -20,6 +20,9 @@ namespace ivm::scene {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
+// Pilot directions per environment light sample for the combined estimator's beta (estimator.h): no
+// shadow rays, only a map sample and an SH evaluation each; 8 x 16 samples give a pixel 128 pairs.
+constexpr uint32_t kBetaPilotsPerSample = 8;
 
 enum Effect { kPrimary, kShadow, kAreaLight, kEnvironment, kReflection, kRefraction, kAo, kVolume, kEffectCount };
 const char* const kEffectNames[kEffectCount] = {"primary",    "shadow",     "area_light",        "environment",
@@ -281,6 +284,23 @@ private:
             Vec3 h;
             if (maxComponent(f) > 0 && visible(x, dir, kInf, kEnvironment, rng, c)) h = f;
             env_samples_.add(w * h, w * (g - env.shIrradiance(n)));
+            if (o_.estimator == Estimator::kCombined) {
+                // beta's pilot pairs (estimator.h): the pixel's own random numbers, never the shared
+                // ones, so that under dependent sampling beta's error is not the same in every pixel.
+                Rng pr(o_.seed, pixel_id, s, 3 * 64 + bounce + 1);
+                for (uint32_t k = 0; k < kBetaPilotsPerSample; ++k) {
+                    const double v1 = pr.next(), v2 = pr.next();
+                    double q = 0;
+                    const Vec3 e = env.sample(v1, v2, &q);
+                    const double cos_e = dot(n, e);
+                    Vec3 a, b;
+                    if (cos_e > 0 && q > 0) {
+                        a = env.radiance(e) * (cos_e / q);
+                        b = env.shRadiance(e) * (cos_e / q);
+                    }
+                    env_samples_.pilot.add(w * a, w * b);
+                }
+            }
         }
         if (use_ao_) {
             // Cosine-weighted directions: the unoccluded fraction times the ambient radiance is the

@@ -484,6 +484,58 @@ TEST(SceneEstimators, EnvironmentMapUnbiasedOverAGroundPlane) {
     EXPECT_LT(variance[2], 0.6 * variance[0]);
 }
 
+// Issue 7's target with DEPENDENT light samples (every pixel shares the same directions) on a sky
+// with a sun the SH bands cannot represent: the combination must not be worse than the better of
+// importance and correlated sampling. Error measure: the mean squared error against the exact
+// irradiance over pixels and seeds (with dependent samples the error is shared by the pixels, so a
+// spread over seeds, not within one image, is what measures it).
+TEST(SceneEstimators, DependentSamplesOnASunSkyCombinationNotWorseThanTheBetter) {
+    TempDir dir("scene_sun_dependent");
+    const uint32_t w = 64, h = 32;
+    scene::FloatImage sky;
+    sky.width = w;
+    sky.height = h;
+    for (uint32_t y = 0; y < h; ++y)
+        for (uint32_t x = 0; x < w; ++x) {
+            const double theta = kPi * (y + 0.5) / h;
+            double l = 0.4 + 0.6 * std::max(0.0, std::cos(theta));
+            if (x >= 20 && x < 22 && y >= 6 && y < 8) l += 400;  // a ~11-degree sun, 45 degrees up
+            for (int k = 0; k < 3; ++k) sky.rgb.push_back(float(l));
+        }
+    const std::vector<uint8_t> exr = scene::encodeExr(sky);
+    dir.write("sky.exr", std::string(exr.begin(), exr.end()));
+    const GroundScene g = groundScene(dir, "ground", false, false);
+    const std::string path = test::writeSceneFile(dir.path().string(), "env", "ground.gltf", "sky.exr", 1.0, "", 0);
+    scene::Scene s;
+    ASSERT_TRUE(load(path, &s));
+    double e = 0;
+    for (uint32_t y = 0; y < h / 2; ++y) {
+        const double t0 = kPi * y / h, t1 = kPi * (y + 1) / h;
+        for (uint32_t x = 0; x < w; ++x)
+            e += sky.rgb[3 * (y * w + x)] * (2 * kPi / w) * 0.5 * (std::sin(t1) * std::sin(t1) - std::sin(t0) * std::sin(t0));
+    }
+    const double ref = g.albedo / kPi * e;
+    scene::RenderOptions o = smallOptions();
+    o.dependent = true;
+    double mse[3] = {0, 0, 0};
+    int which = 0;
+    for (scene::Estimator est : {scene::Estimator::kImportance, scene::Estimator::kCorrelated, scene::Estimator::kCombined}) {
+        o.estimator = est;
+        const SeedStatistics st = overSeeds(s, o, kSeeds);
+        for (size_t i = 0; i < st.mean.size(); ++i) {
+            EXPECT_NEAR(st.mean[i], ref, kSigmas * st.standard_error[i] + kDeterministic * ref) << scene::estimatorName(est) << " pixel " << i;
+            mse[which] += st.variance[i] + (st.mean[i] - ref) * (st.mean[i] - ref);
+        }
+        ++which;
+    }
+    std::printf("[ scene ] sun sky, dependent samples, summed pixel MSE: importance %.4g, correlated %.4g, combined %.4g\n",
+                mse[0], mse[1], mse[2]);
+    // Measured (48 seeds): combined 1.045x importance with dependent samples (0.97x with independent
+    // ones), correlated 23x; the cross-fitted per-pixel beta it replaces gave 7.6x. Bound 1.25x: the
+    // MSE over 48 seeds of one shared realisation per seed is itself noisy.
+    EXPECT_LE(mse[2], 1.25 * std::min(mse[0], mse[1]));
+}
+
 TEST(SceneEnvironment, RadianceHdrAndShOfAConstantMap) {
     TempDir dir("scene_hdr");
     const scene::FloatImage sky = testSky(16, 8);
