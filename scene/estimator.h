@@ -14,11 +14,12 @@
 // beta = 1 correlated sampling); beta comes from the pixel's own samples and is clamped to [0, 1], so
 // the result is always a convex mix of the two estimates: with a handful of samples per pixel an
 // unclamped beta (say 5, from a sample that hit a bright spot the approximation misses) costs more
-// than it saves (measured in docs/RENDERING.md). To keep it unbiased the
+// than it saves (measured in docs/RENDERING.md). For an area light, to keep it unbiased the
 // samples are split in two halves (even, odd) and each half's estimate uses the beta of the other
 // half (cross-fitting: beta is then independent of the samples it multiplies). Where nothing is
 // occluded h = g/p, so beta = 1 and the estimate is exactly G: the noise that is not due to
-// occlusion vanishes. Fewer than 4 samples, or a half without variance in d: beta = 1.
+// occlusion vanishes. Fewer than 4 samples, or a half without variance in d: beta = 1. When the
+// samples carry pilot pairs (environment maps, see BetaPilot), beta comes from those instead.
 #pragma once
 
 #include <vector>
