@@ -28,12 +28,13 @@ using VulkanTracerPtr = std::unique_ptr<gpu::VulkanTracer>;
 struct VulkanTracerPtr {};
 #endif
 
-// Makes the Vulkan tracer for `file`; on failure reports why (naming `path`) and returns false with
-// *exit_code set: 3 (kExitUnavailable) when there is no Vulkan or the backend was not built.
-inline bool openVulkanTracer(const ivm_file& file, const std::string& path, VulkanTracerPtr* out, int* exit_code) {
 #ifdef IVM_HAVE_VULKAN
+// Runs `make` (which builds a Vulkan object); on a GPU error reports why (naming `path`) and
+// returns false with *exit_code set: 3 (kExitUnavailable) without Vulkan, 1 when the backend failed.
+template <class Make>
+bool tryVulkan(const std::string& path, int* exit_code, Make make) {
     try {
-        *out = std::make_unique<gpu::VulkanTracer>(file);
+        make();
         return true;
     } catch (const gpu::GpuUnavailable& e) {
         reportError("", "the vulkan backend is unavailable", e.what(), "use --backend cpu");
@@ -43,6 +44,14 @@ inline bool openVulkanTracer(const ivm_file& file, const std::string& path, Vulk
         *exit_code = kExitFailed;
     }
     return false;
+}
+#endif
+
+// Makes the Vulkan tracer for `file`; on failure reports why (naming `path`) and returns false with
+// *exit_code set: 3 (kExitUnavailable) when there is no Vulkan or the backend was not built.
+inline bool openVulkanTracer(const ivm_file& file, const std::string& path, VulkanTracerPtr* out, int* exit_code) {
+#ifdef IVM_HAVE_VULKAN
+    return tryVulkan(path, exit_code, [&] { *out = std::make_unique<gpu::VulkanTracer>(file); });
 #else
     (void)file;
     (void)path;
@@ -62,17 +71,7 @@ inline bool makeRayQueryBackend(const std::string& backend, const ivm_file& file
         return true;
     }
 #ifdef IVM_HAVE_VULKAN
-    try {
-        *out = gpu::makeVulkanBackend(file, options);
-        return true;
-    } catch (const gpu::GpuUnavailable& e) {
-        reportError("", "the vulkan backend is unavailable", e.what(), "use --backend cpu");
-        *exit_code = kExitUnavailable;
-    } catch (const gpu::GpuError& e) {
-        reportError(path, "the vulkan backend failed", e.what());
-        *exit_code = kExitFailed;
-    }
-    return false;
+    return tryVulkan(path, exit_code, [&] { *out = gpu::makeVulkanBackend(file, options); });
 #else
     VulkanTracerPtr unused;
     return openVulkanTracer(file, path, &unused, exit_code);
