@@ -53,19 +53,27 @@ VariantHit ivmLocal12(const TriangleInputs& tri, const StudyRay& ray) {
 }
 
 VariantHit ivmLocal12Reorigin(const TriangleInputs& tri, const StudyRay& ray) {
-    // Per cluster (once per visit in a tracer): the ray's closest approach to the cluster origin,
-    // t0 = (T + C - o) . d / d . d in float64, becomes the local origin; t = t0 + t'.
-    double t0 = 0, dd = 0;
+    // Exactly the tracer's cluster entry (tracer/traverse.h enterCluster) and leaf test, with tnear = 0
+    // and tfar = inf: the mesh-frame origin o - T (float64, as toMeshFrame), d = float32(dir), the
+    // closest approach to the cluster origin t0 = -(rel . d) / (d . d) with rel = (o - T) - C, the
+    // local origin float32(rel + t0 d), the record test, and t = t0 + t' checked in float64. (The
+    // tracer's float32 filter on t' is rounded outward, so it never drops a hit this check keeps.)
+    double o_mesh[3];
+    float d[3];
     for (int k = 0; k < 3; ++k) {
-        t0 += ((tri.T[k] + tri.C[k]) - ray.o[k]) * ray.d[k];
-        dd += ray.d[k] * ray.d[k];
-    }
-    t0 /= dd;
-    float o[3], d[3];
-    for (int k = 0; k < 3; ++k) {
-        o[k] = static_cast<float>(((ray.o[k] + t0 * ray.d[k]) - tri.T[k]) - tri.C[k]);
+        o_mesh[k] = ray.o[k] - tri.T[k];
         d[k] = static_cast<float>(ray.d[k]);
     }
+    double rel[3], rd = 0, dd = 0;
+    for (int k = 0; k < 3; ++k) {
+        rel[k] = o_mesh[k] - tri.C[k];
+        rd += rel[k] * double(d[k]);
+        dd += double(d[k]) * double(d[k]);
+    }
+    double t0 = dd > 0 ? -rd / dd : 0.0;
+    if (!std::isfinite(t0)) t0 = 0.0;
+    float o[3];
+    for (int k = 0; k < 3; ++k) o[k] = static_cast<float>(rel[k] + t0 * double(d[k]));
     const float* r = tri.rec12;
     const float q[3] = {r[3], r[7], r[11]};
     // The plain test with t' allowed to be negative (the hit may lie before the closest approach).

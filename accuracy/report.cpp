@@ -343,9 +343,10 @@ std::string accuracyMarkdown(const json& doc) {
             if (v["name"] == recommended) label = v["label"];
         md << "* **Default: " << label << "** (`" << recommended << "`): the first candidate that meets both criteria above. ";
         if (recommended == "ivm12_ray_reorigin")
-            md << "It is the converter's default record (IVM12, per-cluster origins) with the ray moved, once per cluster "
+            md << "It is what the tracer does (CPU `tracer/traverse.h` enterCluster and the GPU kernels alike): the "
+                  "converter's default record (IVM12, per-cluster origins) with the ray moved, once per cluster "
                   "visit and in float64, to its closest approach to the cluster origin before it is rounded into the "
-                  "cluster frame (t = t0 + t'); the per-triangle test is unchanged. The tracer's current form "
+                  "cluster frame (t = t0 + t'); the per-triangle test is unchanged. The tracer's earlier form "
                   "(`ivm12_local`, the ray origin rounded where it is) fails the 2x criterion as shown: the float32 "
                   "rounding of a far ray origin dominates grazing rays' errors.";
         md << "\n";

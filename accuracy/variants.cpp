@@ -14,9 +14,9 @@ void runScalar(const TriangleSet& set, const std::vector<Query>& queries, const 
 
 std::vector<Variant> allVariants() {
     std::vector<Variant> v = {
-        {"ivm12_local", "IVM12, per-cluster origin (default)", 48, "r0 r1 r2 q' (12 float32)", Stored::kLocal,
+        {"ivm12_local", "IVM12, per-cluster origin, ray rounded where it is", 48, "r0 r1 r2 q' (12 float32)", Stored::kLocal,
          runScalar<ivmLocal12>},
-        {"ivm12_ray_reorigin", "IVM12, per-cluster origin, ray moved near it", 48, "r0 r1 r2 q' (12 float32)",
+        {"ivm12_ray_reorigin", "IVM12, per-cluster origin, ray at closest approach (default)", 48, "r0 r1 r2 q' (12 float32)",
          Stored::kLocal, runScalar<ivmLocal12Reorigin>},
         {"ivm9_local", "IVM9, per-cluster origin", 36, "r0 r1 r2 (9 float32)", Stored::kLocal,
          runScalar<ivmLocal9>},

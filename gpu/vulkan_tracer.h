@@ -50,10 +50,12 @@ public:
     Traversal traversal() const { return traversal_; }
 
 private:
-    struct Raw {
-        float t, u, v;
-        uint32_t slot;
+    struct Raw {  // shaders/trace_common.glsl GpuHit (std430)
+        double t;     // world ray parameter, t0 + t_local as on the CPU
+        float u, v;
+        uint32_t slot, pad;
     };
+    static_assert(sizeof(Raw) == 24, "Raw must match GpuHit in shaders/trace_common.glsl");
     void trace(const Ray* rays, size_t count, bool any_hit, std::vector<Raw>* raw, BatchTiming* stats) const;
     uint32_t clusterOf(uint32_t slot) const;
 

@@ -236,6 +236,39 @@ TEST(Tracer, FarClusterOriginsStayAccurate) {
     expectAgreement(a);
 }
 
+// Ray origins 1e6 away from a unit sphere near the world origin (directions float32-exact, so the
+// traced ray is the reference's ray): the cluster entry moves the ray to its closest approach to the
+// cluster origin before rounding it to float32 (traverse.h enterCluster), so the rounding is of a
+// point about 1 from the cluster origin, not 1e6, and the same bounds as for rays from 3 radii hold.
+// Rounded where it is, the local origin would be off by up to 2^-24 * 1e6 = 0.06: barycentric errors
+// of about 0.3 on triangles 0.1 across (the old tracer; docs/ACCURACY.md "ray rounded where it is").
+TEST(Tracer, FarRayOriginsAreAsAccurateAsNearOnes) {
+    const double c[3] = {3.25, -1.5, 0.75};
+    auto tris = test::icosphere(4, c, 1.0);
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(tris, BuildOptions{}), &lf));
+    std::vector<Ray> rays = randomRays(c, 1.0, 5000, 41, 1e6);
+    // Through a volatile: GCC 12.2 -O3 vectorises the plain `x = float(x)` loop over these rays
+    // wrongly (some components come out unrounded; reproduced outside the project), so the
+    // assertion below checks what the rays are.
+    for (Ray& r : rays)
+        for (double& x : r.dir) {
+            volatile float f = static_cast<float>(x);
+            x = f;
+        }
+    for (const Ray& r : rays)
+        for (int k = 0; k < 3; ++k) ASSERT_EQ(r.dir[k], double(static_cast<float>(r.dir[k])));
+    for (TracePath path : {TracePath::kScalar, TracePath::kAvx512}) {
+        if (!tracePathSupported(path)) continue;
+        Tracer::Settings s;
+        s.path = path;
+        const Tracer tracer(lf.file, s);
+        const Agreement a = compare(tracer, lf.file, rays);
+        print(path == TracePath::kScalar ? "far ray origins, scalar" : "far ray origins, avx512", a);
+        expectAgreement(a);
+    }
+}
+
 TEST(Tracer, DegenerateTrianglesAreNeverHit) {
     auto tris = test::icosphere(3, kZero, 1.0);
     test::insertDegenerates(&tris, 7);

@@ -36,6 +36,10 @@ struct TraceRay {
 // How far the record test's hit point can lie outside the triangle's exact box, in a cluster's frame
 // (so how much a bottom-level box must grow for the box test never to cull a record that would hit):
 //     pad = scale * (|o|_1 + reach),  o the ray origin in the cluster frame.
+// o is whatever origin the record test is given: since the tracer moves the ray to its closest
+// approach to the cluster origin (traverse.h enterCluster), |o|_1 is at most sqrt(3) times the ray's
+// distance from that origin, and t (the local parameter) may be negative; neither changes the
+// derivation, which bounds |t d| by |p - o| <= |p| + |o|.
 // The record test rounds t = (1 - q'.o) / (q'.d), p = o + t d and b_k = r_k . p; each rounding moves
 // the point it decides on by a few units of roundoff u of |o| + |p| (|p| <= reach, the largest
 // |vertex|_1 of the cluster), and an IVM9 q' summed from rows of norm up to kappa |q'| (kappa =
@@ -64,7 +68,8 @@ struct TraceData {
 };
 
 struct RawHit {
-    float t, u, v;
+    double t;  // world ray parameter: t0 + t_local (traverse.h enterCluster)
+    float u, v;
     uint32_t slot, cluster;  // in the BVH's numbering
 };
 

@@ -98,11 +98,45 @@ inline void pushHits(const ivm_bvh_node* n, uint32_t mask, const float* entry, S
     for (int i = count - 1; i >= 0; --i) stack[(*sp)++] = {n->child[order[i]], n->meta[order[i]], entry[order[i]]};
 }
 
+// Where a ray enters a cluster's frame (once per cluster reference): its closest approach to the
+// cluster origin. With rel = o_mesh - origin (float64) and d the float32 direction taken exactly,
+//     t0 = -(rel . d) / (d . d),   o_local = float32(rel + t0 d)   (float64 until the rounding),
+// and a hit at t_local in the cluster frame is at t = t0 + t_local (float64) on the world ray. Moving
+// the origin along the ray changes nothing exact, but the float32 rounding of o_local is then of a
+// point at most as far from the cluster origin as any other on the ray (the ray's distance to it),
+// not of a far origin: for a grazing ray that rounding, not the record, dominated the error
+// (docs/ACCURACY.md). Each sum is ((a0 + a1) + a2), no FMA; the GPU twin (trace_bvh.comp) does the
+// same operations. A zero direction keeps t0 = 0 (it hits nothing).
+struct ClusterEntry {
+    double t0;
+    LeafRay lr;
+};
+
+inline ClusterEntry enterCluster(const double o_mesh[3], const float d[3], const double origin[3]) {
+    ClusterEntry e;
+    double rel[3], rd = 0, dd = 0;
+    for (int k = 0; k < 3; ++k) {
+        rel[k] = o_mesh[k] - origin[k];
+        rd += rel[k] * double(d[k]);
+        dd += double(d[k]) * double(d[k]);
+    }
+    e.t0 = dd > 0 ? -rd / dd : 0.0;
+    if (!std::isfinite(e.t0)) e.t0 = 0.0;  // overflow of rel . d at absurd coordinates: the unmoved origin
+    for (int k = 0; k < 3; ++k) {
+        e.lr.o[k] = static_cast<float>(rel[k] + e.t0 * double(d[k]));
+        e.lr.d[k] = d[k];
+    }
+    return e;
+}
+
 template <class K, bool kAnyHit>
 bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounters* counters) {
     // 7 (depth - 1) + 1 entries per level suffice (SPEC.md 6.9); both levels share the array.
     StackItem stack[2 * (7 * IVM_BVH_MAX_DEPTH + 1)];
     int sp = 0;
+    // The closest hit so far as a world ray parameter (float64, t0 + t_local), and its float32
+    // rounding up for the top level's mesh-frame tests (rounding up culls nothing a hit could need).
+    double tfar_w = R.tfar;
     float tfar = R.tfar;
     bool found = false;
     float entry[IVM_BVH_WIDTH];
@@ -117,17 +151,17 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
             pushHits(n, mask, entry, stack, &sp);
             continue;
         }
-        // A cluster reference: into the cluster's frame once, then its bottom tree.
+        // A cluster reference: into the cluster's frame once (enterCluster), then its bottom tree.
         const uint32_t cluster = top.meta & IVM_BVH_META_INDEX_MASK;
-        const double* origin = D.origins + 3ull * cluster;
+        const ClusterEntry ce = enterCluster(R.o_mesh, R.d, D.origins + 3ull * cluster);
+        const LeafRay& lr = ce.lr;
+        // The ray interval in the cluster's parameter t_local = t - t0, rounded outward: the box and
+        // record tests filter with these, and a record's hit is then checked exactly in float64.
+        const float tnear_l = roundTowards(double(R.tnear) - ce.t0, -1);
+        float tfar_l = roundTowards(tfar_w - ce.t0, 1);
         NodeRay br = R.top;
-        LeafRay lr;
         double o1 = 0;
-        for (int k = 0; k < 3; ++k) {
-            lr.o[k] = static_cast<float>(R.o_mesh[k] - origin[k]);
-            lr.d[k] = R.d[k];
-            o1 += std::fabs(double(lr.o[k]));
-        }
+        for (int k = 0; k < 3; ++k) o1 += std::fabs(double(lr.o[k]));
         // The boxes grown by the record test's error (trace_data.h, TraceData::pads): moving the origin of
         // the near planes by +pad along d and that of the far planes by -pad is the same as moving
         // every plane outward by pad. Rounded outward; the record test keeps the unmoved lr.o.
@@ -140,43 +174,47 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
         }
         if (counters) ++counters->cluster_visits;
         const int base = sp;
-        stack[sp++] = {top.child, IVM_BVH_META_INNER, top.entry};
+        stack[sp++] = {top.child, IVM_BVH_META_INNER, tnear_l};
         while (sp > base) {
             const StackItem b = stack[--sp];
-            if (b.entry > tfar) continue;
+            if (b.entry > tfar_l) continue;
             if (b.meta == IVM_BVH_META_INNER) {
                 const ivm_bvh_node* n = D.nodes + b.child;
                 if (counters) ++counters->node_visits;
-                const uint32_t mask = K::node(n, br, R.tnear, tfar, entry);
+                const uint32_t mask = K::node(n, br, tnear_l, tfar_l, entry);
                 pushHits(n, mask, entry, stack, &sp);
                 continue;
             }
             float t[IVM_BVH_MAX_LEAF_TRIANGLES], u[IVM_BVH_MAX_LEAF_TRIANGLES], v[IVM_BVH_MAX_LEAF_TRIANGLES];
             if (counters) counters->triangle_tests += b.meta;
             const float* recs = D.records + static_cast<uint64_t>(b.child) * D.record_floats;
-            uint32_t mask = D.ivm12 ? K::leaf(recs, b.meta, true, lr, R.tnear, tfar, t, u, v)
-                                    : ScalarKernel::leaf(recs, b.meta, false, lr, R.tnear, tfar, t, u, v);
-            if (!mask) continue;
-            if (kAnyHit) return true;
-            // The closest lane; the lowest on ties, as a loop over the records in order would pick.
+            uint32_t mask = D.ivm12 ? K::leaf(recs, b.meta, true, lr, tnear_l, tfar_l, t, u, v)
+                                    : ScalarKernel::leaf(recs, b.meta, false, lr, tnear_l, tfar_l, t, u, v);
+            // The closest lane with tnear < t0 + t_local < tfar in float64; the lowest on ties, as a
+            // loop over the records in order would pick.
             int best = -1;
-            float best_t = tfar;
+            double best_t = tfar_w;
             while (mask) {
                 const int i = __builtin_ctz(mask);
                 mask &= mask - 1;
-                if (t[i] < best_t) {
-                    best_t = t[i];
+                const double tw = ce.t0 + double(t[i]);
+                if (tw > double(R.tnear) && tw < best_t) {
+                    best_t = tw;
                     best = i;
+                    if (kAnyHit) break;
                 }
             }
             if (best < 0) continue;
             found = true;
-            tfar = best_t;
+            tfar_w = best_t;
+            tfar = roundTowards(tfar_w, 1);
+            tfar_l = roundTowards(tfar_w - ce.t0, 1);
             hit->t = best_t;
             hit->u = u[best];
             hit->v = v[best];
             hit->slot = b.child + static_cast<uint32_t>(best);
             hit->cluster = cluster;
+            if (kAnyHit) return true;
         }
     }
     return found;

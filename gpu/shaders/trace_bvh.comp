@@ -4,9 +4,10 @@
 //
 // As the SPEC's "Tracing it": the top level in the mesh frame (here in float64: the ray's mesh-frame
 // origin as the host computed it, float32 boxes widened exactly to float64); a cluster reference moves
-// the ray into the cluster's frame once, o_c = float32(o_m - origin_c) with the subtraction in
-// float64; the bottom tree is traversed in float32 and its leaves' records tested with the same test
-// as the CPU. Slots are visited nearest entry first (ties by slot order); an entry beyond the closest
+// the ray into the cluster's frame once, to its closest approach to the cluster origin, as the CPU
+// (trace_common.glsl enterCluster: t0 and o_c in float64, o_c rounded once); the bottom tree is
+// traversed in float32 in the cluster's parameter t - t0 and its leaves' records tested with the same
+// test as the CPU, each hit's t0 + t_local checked against the ray interval in float64. Slots are visited nearest entry first (ties by slot order); an entry beyond the closest
 // hit so far is skipped. Both slab tests are the CPU tracer's robust ones, and the bottom-level boxes grow
 // by the CPU's pad for the record test's error (tracer/trace_data.h, binding 5).
 #version 450
@@ -22,7 +23,7 @@ layout(std430, binding = 0) readonly buffer Records { float records[]; };   // I
 layout(std430, binding = 1) readonly buffer Clusters { uint clusters[]; };  // CLUS payload
 layout(std430, binding = 2) readonly buffer Bvh { uint bvh[]; };            // BVHN payload
 layout(std430, binding = 3) readonly buffer Rays { GpuRay rays[]; };
-layout(std430, binding = 4) writeonly buffer Hits { uvec4 hits[]; };  // t, u, v (bits), slot or ~0u
+layout(std430, binding = 4) writeonly buffer Hits { GpuHit hits[]; };
 // Per file cluster: scale, reach (tracer/trace_data.h clusterBoxPad, computed on the host by the CPU
 // tracer's code): the bottom-level boxes grow by pad = scale (|o_c|_1 + reach).
 layout(std430, binding = 5) readonly buffer Pads { float pads[]; };
@@ -59,7 +60,7 @@ void main() {
     const uint i = pc.base + gl_GlobalInvocationID.x;
     if (i >= pc.ray_count) return;
     const GpuRay ray = rays[i];
-    uvec4 result = uvec4(0u, 0u, 0u, kNoHit);
+    GpuHit result = GpuHit(0.0lf, 0.0, 0.0, kNoHit, 0u);
     if (ray.valid == 0u || pc.top_node_count == 0u) {
         hits[i] = result;
         return;
@@ -68,7 +69,7 @@ void main() {
     const dvec3 invD = dvec3(safeInverseD(d.x), safeInverseD(d.y), safeInverseD(d.z));
     const vec3 inv = vec3(invD);
     const dvec3 om = ray.origin.xyz;
-    float tfar = ray.tfar;
+    double tfar = double(ray.tfar);  // the closest hit so far, world ray parameter (float64)
 
     uint top_link[TOP_STACK], top_meta[TOP_STACK];
     double top_entry[TOP_STACK];
@@ -79,7 +80,7 @@ void main() {
     tsp = 1;
     while (tsp > 0) {
         --tsp;
-        if (top_entry[tsp] > double(tfar)) continue;
+        if (top_entry[tsp] > tfar) continue;
         const uint link = top_link[tsp], meta = top_meta[tsp];
         if (meta == IVM_BVH_META_INNER) {
             // Test the used slots, then push them farthest first (so the nearest is popped next).
@@ -89,7 +90,7 @@ void main() {
             for (uint s = 0u; s < IVM_BVH_WIDTH; ++s) {
                 if (nodeWord(link, IVM_BVH_NODE_CHILD_OFFSET, s) == IVM_BVH_EMPTY) break;  // used slots come first
                 double e;
-                if (!slabD(om, invD, dvec3(slotLo(link, s)), dvec3(slotHi(link, s)), double(ray.tnear), double(tfar), e))
+                if (!slabD(om, invD, dvec3(slotLo(link, s)), dvec3(slotHi(link, s)), double(ray.tnear), tfar, e))
                     continue;
                 uint k = n++;
                 for (; k > 0u && order_entry[k - 1u] > e; --k) {  // insertion: ties keep slot order
@@ -110,7 +111,14 @@ void main() {
         }
         // A cluster reference: into the cluster's frame once, then its bottom tree from `link`.
         const uint c = meta & IVM_BVH_META_INDEX_MASK;
-        const vec3 o = vec3(om - ivmClusterOrigin(c));
+        double t0;
+        vec3 o;
+        enterCluster(om, d, ivmClusterOrigin(c), t0, o);
+        // The ray interval in t_local = t - t0, rounded outward, as the CPU.
+        precise const double tnear_d = double(ray.tnear) - t0;
+        precise double tfar_d = tfar - t0;
+        const float tnear_l = roundTowardsF(tnear_d, false);
+        float tfar_l = roundTowardsF(tfar_d, true);
         // The boxes grown by the record test's error, as the CPU (tracer/traverse.h): the same float64
         // operations in the same order, uncontracted, so the padded origins are the CPU's bits. The
         // record test keeps the unmoved o.
@@ -127,10 +135,10 @@ void main() {
         int bsp = 1;
         bot_link[0] = link;
         bot_meta[0] = IVM_BVH_META_INNER;
-        bot_entry[0] = ray.tnear;
+        bot_entry[0] = tnear_l;
         while (bsp > 0) {
             --bsp;
-            if (bot_entry[bsp] > tfar) continue;
+            if (bot_entry[bsp] > tfar_l) continue;
             const uint blink = bot_link[bsp], bmeta = bot_meta[bsp];
             if (bmeta == IVM_BVH_META_INNER) {
                 uint order_slot[8];
@@ -139,7 +147,7 @@ void main() {
                 for (uint s = 0u; s < IVM_BVH_WIDTH; ++s) {
                     if (nodeWord(blink, IVM_BVH_NODE_CHILD_OFFSET, s) == IVM_BVH_EMPTY) break;
                     float e;
-                    if (!slabPadded(o_lo, o_hi, inv, slotLo(blink, s), slotHi(blink, s), ray.tnear, tfar, e)) continue;
+                    if (!slabPadded(o_lo, o_hi, inv, slotLo(blink, s), slotHi(blink, s), tnear_l, tfar_l, e)) continue;
                     uint k = n++;
                     for (; k > 0u && order_entry[k - 1u] > e; --k) {
                         order_entry[k] = order_entry[k - 1u];
@@ -162,9 +170,13 @@ void main() {
                 vec3 r0, r1, r2, q;
                 ivmLoadRecord(slot, pc.record_floats, r0, r1, r2, q);
                 float t, b1, b2;
-                if (ivmIntersectRecord(r0, r1, r2, q, o, d, ray.tnear, tfar, t, b1, b2) != IVM_RECORD_HIT) continue;
-                tfar = t;
-                result = uvec4(floatBitsToUint(t), floatBitsToUint(b1), floatBitsToUint(b2), slot);
+                if (ivmIntersectRecord(r0, r1, r2, q, o, d, tnear_l, tfar_l, t, b1, b2) != IVM_RECORD_HIT) continue;
+                precise const double tw = t0 + double(t);
+                if (!(tw > double(ray.tnear) && tw < tfar)) continue;
+                tfar = tw;
+                tfar_d = tfar - t0;
+                tfar_l = roundTowardsF(tfar_d, true);
+                result = GpuHit(tw, b1, b2, slot, 0u);
                 if (pc.any_hit != 0u) {
                     hits[i] = result;
                     return;

@@ -14,6 +14,35 @@ struct GpuRay {
 
 const uint kNoHit = 0xFFFFFFFFu;
 
+// gpu/vulkan_tracer.h VulkanTracer::Raw (24 bytes, std430): the world ray parameter in float64 (the
+// CPU's t0 + t_local), the weights of vertices 1 and 2, the file slot or kNoHit.
+struct GpuHit {
+    double t;
+    float u, v;
+    uint slot, pad;
+};
+
+// The CPU's cluster entry (tracer/traverse.h enterCluster), the same float64 operations in the same
+// order, uncontracted: rel = o_m - origin, t0 = -(rel . d) / (d . d) (0 for a zero direction or an
+// overflow), o_c = float32(rel + t0 d). A hit at t_local in the cluster frame is at t0 + t_local.
+void enterCluster(dvec3 om, vec3 d, dvec3 origin, out double t0, out vec3 o) {
+    precise const dvec3 rel = om - origin;
+    const dvec3 dd3 = dvec3(d);
+    precise double rd = 0.0lf;
+    rd = rd + rel.x * dd3.x;
+    rd = rd + rel.y * dd3.y;
+    rd = rd + rel.z * dd3.z;
+    precise double dd = 0.0lf;
+    dd = dd + dd3.x * dd3.x;
+    dd = dd + dd3.y * dd3.y;
+    dd = dd + dd3.z * dd3.z;
+    precise double t = dd > 0.0lf ? -rd / dd : 0.0lf;
+    if (isnan(t) || isinf(t)) t = 0.0lf;
+    t0 = t;
+    precise const dvec3 moved = rel + t * dd3;
+    o = vec3(moved);
+}
+
 // Robust slab tests as on the CPU (Ize 2013): exit distances grow by 2 gamma(3) of their magnitude,
 // so that rounding in (bound - o) * inv can never cull a box the exact ray enters.
 const float kRobust = 2.0 * (3.0 * 5.9604644775390625e-8 / (1.0 - 3.0 * 5.9604644775390625e-8));
