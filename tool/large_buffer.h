@@ -11,6 +11,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include <sys/mman.h>
@@ -57,5 +58,25 @@ void resizeLarge(std::vector<T>* v, size_t n) {
     }
     v->resize(n);
 }
+
+// Scratch bytes that are never zero-filled: new[] of unsigned char leaves them uninitialised, and a
+// large one is advised for huge pages before its first touch. For data that is written before it is
+// read (a stage's temporary copy of an array); reserve() keeps the old allocation when it is large
+// enough, and its contents are then whatever was last written.
+class UninitBuffer {
+public:
+    void reserve(size_t bytes) {
+        if (bytes <= capacity_) return;
+        data_.reset();
+        data_.reset(new unsigned char[bytes]);
+        capacity_ = bytes;
+        if (bytes >= kLargeBufferBytes) adviseHugePages(data_.get(), bytes);
+    }
+    unsigned char* data() { return data_.get(); }
+
+private:
+    std::unique_ptr<unsigned char[]> data_;
+    size_t capacity_ = 0;
+};
 
 }  // namespace ivm

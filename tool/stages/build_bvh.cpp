@@ -4,31 +4,106 @@
 // top level references them. Runs last, on final records: moving a whole cluster or a triangle within
 // its cluster changes no local coordinate, so every record, bound and flag moves unchanged, and
 // TSRC/VSRC keep the source numbering.
+//
+// The move is pure data movement over arrays of tens of megabytes (the records alone are 48 bytes a
+// triangle), so it is done in place and in parallel: each array is copied once into one scratch
+// buffer (uninitialised, huge pages, reused for every array) and gathered back cluster by cluster.
+// No array is reallocated, so no zero fill and no fresh page faults beyond the scratch's own, and
+// every output slot is written by exactly one task from inputs nobody writes: same bytes for any
+// thread count.
+#include <algorithm>
 #include <cstring>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include "large_buffer.h"
 #include "stages/stages.h"
 #include "wide_bvh.h"
 
 namespace ivm {
 namespace {
 
-template <typename T>
-void permuteRuns(std::vector<T>* v, size_t per_item, const std::vector<std::pair<uint64_t, uint64_t>>& runs) {
-    if (v->empty()) return;
-    std::vector<T> out;
-    out.reserve(v->size());
-    for (const auto& r : runs) out.insert(out.end(), v->begin() + r.first * per_item, v->begin() + (r.first + r.second) * per_item);
-    v->swap(out);
-}
+// Clusters per task: a cluster is a few kilobytes of records, too little to schedule on its own.
+constexpr uint32_t kClustersPerTask = 256;
 
-template <typename T>
-void permuteItems(std::vector<T>* v, size_t per_item, const std::vector<uint32_t>& order) {
-    if (v->empty()) return;
-    std::vector<T> out(v->size());
-    for (size_t i = 0; i < order.size(); ++i)
-        std::memcpy(&out[i * per_item], &(*v)[size_t{order[i]} * per_item], per_item * sizeof(T));
-    v->swap(out);
-}
+// Where new cluster j's triangles and vertices come from and go to.
+struct ClusterMove {
+    uint32_t old_first_triangle, new_first_triangle, triangle_count;
+    uint32_t old_first_vertex, new_first_vertex, vertex_count;
+};
+
+class Reorder {
+public:
+    Reorder(const std::vector<ClusterMove>& moves, const std::vector<uint32_t>& triangle_order)
+        : moves_(moves), triangle_order_(triangle_order) {}
+
+    // Triangle arrays, `per` elements per triangle: new slot i takes old triangle triangle_order[i].
+    template <typename T>
+    void triangles(std::vector<T>* v, size_t per) {
+        if (v->empty()) return;
+        const T* old = stash(*v);
+        T* dst = v->data();
+        forEachCluster([&](const ClusterMove& m) {
+            for (uint32_t i = m.new_first_triangle; i < m.new_first_triangle + m.triangle_count; ++i)
+                std::memcpy(dst + i * per, old + size_t{triangle_order_[i]} * per, per * sizeof(T));
+        });
+    }
+
+    // TRIS: as triangles(), each index rebased from its cluster's old vertex run to the new one.
+    void indices(std::vector<uint32_t>* v) {
+        const uint32_t* old = stash(*v);
+        uint32_t* dst = v->data();
+        forEachCluster([&](const ClusterMove& m) {
+            const uint32_t shift = m.new_first_vertex - m.old_first_vertex;  // modulo 2^32, exact after the add
+            for (uint32_t i = m.new_first_triangle; i < m.new_first_triangle + m.triangle_count; ++i) {
+                const uint32_t* from = old + 3 * size_t{triangle_order_[i]};
+                for (int k = 0; k < 3; ++k) dst[3 * size_t{i} + k] = from[k] + shift;
+            }
+        });
+    }
+
+    // Vertex arrays, `per` elements per vertex: each cluster's run moves whole.
+    template <typename T>
+    void vertices(std::vector<T>* v, size_t per) {
+        if (v->empty()) return;
+        const T* old = stash(*v);
+        T* dst = v->data();
+        forEachCluster([&](const ClusterMove& m) {
+            std::memcpy(dst + size_t{m.new_first_vertex} * per, old + size_t{m.old_first_vertex} * per,
+                        size_t{m.vertex_count} * per * sizeof(T));
+        });
+    }
+
+private:
+    template <typename F>
+    void forEachCluster(const F& f) const {
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, moves_.size(), kClustersPerTask),
+                          [&](const tbb::blocked_range<size_t>& r) {
+                              for (size_t j = r.begin(); j != r.end(); ++j) f(moves_[j]);
+                          });
+    }
+
+    // A copy of v's contents in the scratch buffer (grown when v is larger than any before).
+    template <typename T>
+    const T* stash(const std::vector<T>& v) {
+        const size_t bytes = v.size() * sizeof(T);
+        scratch_.reserve(bytes);
+        unsigned char* dst = scratch_.data();
+        const unsigned char* src = reinterpret_cast<const unsigned char*>(v.data());
+        constexpr size_t kChunk = size_t{1} << 20;
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, (bytes + kChunk - 1) / kChunk),
+                          [&](const tbb::blocked_range<size_t>& r) {
+                              const size_t begin = r.begin() * kChunk, end = std::min(bytes, r.end() * kChunk);
+                              std::memcpy(dst + begin, src + begin, end - begin);
+                          });
+        return reinterpret_cast<const T*>(dst);
+    }
+
+    const std::vector<ClusterMove>& moves_;
+    const std::vector<uint32_t>& triangle_order_;
+    UninitBuffer scratch_;
+};
 
 }  // namespace
 
@@ -43,42 +118,33 @@ void buildStoredBvh(const ConvertSettings& settings, PreparedMesh* out) {
     (void)settings;
     WideBvh bvh = buildWideBvh(in, WideBvhSettings{});
 
-    // Vertices move with their cluster, as whole runs; indices are rebased to the new runs.
-    std::vector<std::pair<uint64_t, uint64_t>> vertex_runs;
-    std::vector<ivm_cluster> clusters;
-    std::vector<uint32_t> vertex_shift(out->clusters.size());  // by old cluster: new first - old first
+    // New cluster j is old cluster cluster_order[j]: its triangles and vertices move as one run each
+    // (the triangles also reordered within the run by triangle_order).
+    std::vector<ClusterMove> moves(out->clusters.size());
+    std::vector<ivm_cluster> clusters(out->clusters.size());
     uint32_t next_triangle = 0, next_vertex = 0;
-    for (const uint32_t c : bvh.cluster_order) {
-        ivm_cluster cl = out->clusters[c];
-        vertex_runs.emplace_back(cl.first_vertex, cl.vertex_count);
-        vertex_shift[c] = next_vertex - cl.first_vertex;  // modulo 2^32, undone below
+    for (size_t j = 0; j < bvh.cluster_order.size(); ++j) {
+        ivm_cluster cl = out->clusters[bvh.cluster_order[j]];
+        moves[j] = ClusterMove{cl.first_triangle, next_triangle, cl.triangle_count,
+                               cl.first_vertex,   next_vertex,   cl.vertex_count};
         cl.first_triangle = next_triangle;
         cl.first_vertex = next_vertex;
         next_triangle += cl.triangle_count;
         next_vertex += cl.vertex_count;
-        clusters.push_back(cl);
+        clusters[j] = cl;
     }
-    // Old triangle -> old cluster, for rebasing its indices.
-    std::vector<uint32_t> cluster_of(out->triangleCount());
-    for (uint32_t c = 0; c < out->clusters.size(); ++c)
-        for (uint32_t t = out->clusters[c].first_triangle; t < out->clusters[c].first_triangle + out->clusters[c].triangle_count; ++t)
-            cluster_of[t] = c;
-    std::vector<uint32_t> indices(out->indices.size());
-    for (size_t i = 0; i < bvh.triangle_order.size(); ++i) {
-        const uint32_t t = bvh.triangle_order[i];
-        for (int k = 0; k < 3; ++k) indices[3 * i + k] = out->indices[3ull * t + k] + vertex_shift[cluster_of[t]];
-    }
-    out->indices.swap(indices);
     out->clusters.swap(clusters);
-    const uint32_t floats = out->recordFloats();
-    permuteItems(&out->records, floats, bvh.triangle_order);
-    permuteItems(&out->triangle_flags, 1, bvh.triangle_order);
-    permuteItems(&out->source_triangles, 1, bvh.triangle_order);
-    permuteItems(&out->error_bounds, 1, bvh.triangle_order);
-    permuteRuns(&out->positions, 3, vertex_runs);
-    permuteRuns(&out->source_vertices, 1, vertex_runs);
-    permuteRuns(&out->normals, 3, vertex_runs);
-    permuteRuns(&out->texcoords, 2, vertex_runs);
+
+    Reorder reorder(moves, bvh.triangle_order);
+    reorder.triangles(&out->records, out->recordFloats());
+    reorder.indices(&out->indices);
+    reorder.triangles(&out->triangle_flags, 1);
+    reorder.triangles(&out->source_triangles, 1);
+    reorder.triangles(&out->error_bounds, 1);
+    reorder.vertices(&out->positions, 3);
+    reorder.vertices(&out->source_vertices, 1);
+    reorder.vertices(&out->normals, 3);
+    reorder.vertices(&out->texcoords, 2);
     out->bvh.swap(bvh.elements);
 }
 
