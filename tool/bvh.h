@@ -2,8 +2,9 @@
 // levels of the 8-wide BVH (wide_bvh.h collapses its trees), clusters in the mesh frame and triangles
 // in a cluster's local frame.
 //
-// The build is sequential and uses no randomness or addresses, so the same boxes always give the same
-// tree, on any machine and with any number of threads around it.
+// The build uses no randomness or addresses, so the same boxes always give the same tree, on any
+// machine and with any number of threads: large sets have their two halves built in parallel (TBB),
+// each into its own nodes, joined in the sequential build's order.
 #pragma once
 
 #include <cstdint>
