@@ -10,6 +10,7 @@
 #include <tbb/task_arena.h>
 
 #include "bvh.h"
+#include "large_buffer.h"
 
 namespace ivm {
 namespace {
@@ -157,10 +158,11 @@ WideBvh buildWideBvh(const BvhInput& in, const WideBvhSettings& settings) {
     // A SIMD leaf tests up to eight records for about the price of one node visit, so splitting a set
     // that fits one leaf never pays: with a node costing as much as a full leaf, SAH keeps such sets whole.
     bottom.traversal_cost = static_cast<float>(bottom.max_leaf_size);
-    auto buildCluster = [&](uint32_t c) {
+    // boxes/slots: one allocation per task, reused cluster after cluster.
+    auto buildCluster = [&](uint32_t c, std::vector<Box>& boxes, std::vector<uint32_t>& slots) {
         const ivm_cluster& cl = in.clusters[c];
-        std::vector<Box> boxes;
-        std::vector<uint32_t> slots;
+        boxes.clear();
+        slots.clear();
         for (uint32_t t = cl.first_triangle; t < cl.first_triangle + cl.triangle_count; ++t) {
             if (in.triangle_flags[t] & IVM_TRI_DEGENERATE) continue;  // never hit: in no leaf
             boxes.push_back(triangleBox(in, t));
@@ -169,11 +171,13 @@ WideBvh buildWideBvh(const BvhInput& in, const WideBvhSettings& settings) {
         trees[c] = collapse(buildBvh(boxes, bottom));
         for (uint32_t& o : trees[c].order) o = slots[o];  // local primitive -> input triangle
     };
+    tbb::task_arena arena(settings.threads ? static_cast<int>(settings.threads) : tbb::task_arena::automatic);
     {
-        tbb::task_arena arena(settings.threads ? static_cast<int>(settings.threads) : tbb::task_arena::automatic);
         arena.execute([&] {
             tbb::parallel_for(tbb::blocked_range<uint32_t>(0, nc), [&](const tbb::blocked_range<uint32_t>& r) {
-                for (uint32_t c = r.begin(); c != r.end(); ++c) buildCluster(c);
+                std::vector<Box> boxes;
+                std::vector<uint32_t> slots;
+                for (uint32_t c = r.begin(); c != r.end(); ++c) buildCluster(c, boxes, slots);
             });
         });
     }
@@ -234,8 +238,7 @@ WideBvh buildWideBvh(const BvhInput& in, const WideBvhSettings& settings) {
         bottom_depth = std::max(bottom_depth, t.depth);
         max_leaf = std::max(max_leaf, t.max_leaf);
     }
-    out.elements.resize(top_count ? cursor : 1);
-    std::memset(out.elements.data(), 0, out.elements.size() * sizeof(ivm_bvh_node));
+    resizeLarge(&out.elements, top_count ? cursor : 1);  // zeroed: every unused byte stays 0
 
     auto emit = [&](const WideTree& t, uint32_t base, bool top_level, uint32_t cluster_new) {
         for (uint32_t i = 0; i < t.nodes.size(); ++i) {
@@ -267,7 +270,14 @@ WideBvh buildWideBvh(const BvhInput& in, const WideBvhSettings& settings) {
     };
     if (top_count) {
         emit(top, 1, true, 0);
-        for (uint32_t j = 0; j < top.order.size(); ++j) emit(trees[out.cluster_order[j]], tree_base[j], false, j);
+        // Each bottom tree fills its own elements: in parallel, the same bytes.
+        arena.execute([&] {
+            tbb::parallel_for(tbb::blocked_range<uint32_t>(0, static_cast<uint32_t>(top.order.size()), 256),
+                              [&](const tbb::blocked_range<uint32_t>& r) {
+                                  for (uint32_t j = r.begin(); j != r.end(); ++j)
+                                      emit(trees[out.cluster_order[j]], tree_base[j], false, j);
+                              });
+        });
     }
 
     ivm_bvh_header h;
