@@ -52,6 +52,14 @@ struct Builder {
         return x * y + y * z + z * x;
     }
 
+    // Every split costs at least traversal_cost (the SAH term added to it is >= 0), so a set that
+    // may be a leaf and costs no more as one is a leaf whatever the bins would say: skipping them
+    // gives the same tree. With the bottom level's traversal_cost = max_leaf_size that is every set
+    // that fits a leaf, most of a small cluster's nodes.
+    static bool isLeafSet(uint32_t n, const BvhSettings& settings) {
+        return n == 1 || (n <= settings.max_leaf_size && double(settings.traversal_cost) >= double(n));
+    }
+
     uint32_t emitLeaf(const Box& box, uint32_t begin, uint32_t end) {
         BvhNode node;
         node.box = box;
@@ -81,11 +89,7 @@ struct Builder {
             grow(cbox, c);
         }
         const uint32_t n = end - begin;
-        // Every split costs at least traversal_cost (the SAH term added to it is >= 0), so a set that
-        // may be a leaf and costs no more as one is a leaf whatever the bins would say: skipping them
-        // gives the same tree. With the bottom level's traversal_cost = max_leaf_size that is every
-        // set that fits a leaf, most of a small cluster's nodes.
-        if (n == 1 || (n <= settings.max_leaf_size && double(settings.traversal_cost) >= double(n))) {
+        if (isLeafSet(n, settings)) {
             emitLeaf(box, begin, end);
             return;
         }
@@ -223,10 +227,23 @@ struct Builder {
 
 BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings) {
     if (boxes.empty()) return {};
+    BvhBuild out;
+    if (Builder::isLeafSet(static_cast<uint32_t>(boxes.size()), settings)) {
+        // The root is the one leaf (Builder::build's first test): no centroids, bins or scratch. Most
+        // of a mesh's clusters are this small.
+        BvhNode leaf;
+        leaf.box = Builder::empty();
+        for (const Box& b : boxes) Builder::grow(leaf.box, b);
+        leaf.first_or_second = 0;
+        leaf.count = static_cast<uint32_t>(boxes.size());
+        out.nodes.push_back(leaf);
+        out.order.resize(boxes.size());
+        for (size_t i = 0; i < boxes.size(); ++i) out.order[i] = static_cast<uint32_t>(i);
+        return out;
+    }
     std::vector<float> centroids(boxes.size() * 3);
     for (size_t i = 0; i < boxes.size(); ++i)
         for (int k = 0; k < 3; ++k) centroids[3 * i + k] = 0.5f * boxes[i].lo[k] + 0.5f * boxes[i].hi[k];
-    BvhBuild out;
     out.order.resize(boxes.size());
     for (size_t i = 0; i < boxes.size(); ++i) out.order[i] = static_cast<uint32_t>(i);
     Builder b(boxes, settings, centroids.data(), out.order.data());
