@@ -8,7 +8,8 @@
 //
 // Each RMSE is the root of the mean squared error over --seeds renders with different seeds (one
 // realisation is a noisy statistic, especially with dependent samples, whose error is one shared
-// sample set); times are the median of --runs renders of the first seed.
+// sample set); times are the median of --runs renders of the first seed, the three estimators
+// taking turns.
 //
 // Usage: bench_scenes [--size W H] [--samples N] [--reference-samples N] [--runs R] [--seeds K] [--images DIR]
 #include <algorithm>
@@ -90,24 +91,6 @@ double rmse(const scene::FloatImage& a, const scene::FloatImage& ref) {
     double s = 0;
     for (size_t i = 0; i < a.rgb.size(); ++i) s += (double(a.rgb[i]) - ref.rgb[i]) * (double(a.rgb[i]) - ref.rgb[i]);
     return std::sqrt(s / a.rgb.size());
-}
-
-struct Timed {
-    scene::FloatImage image;
-    double seconds;
-};
-// Median time of `runs` renders (same seed: the same image each time).
-Timed timedRender(const scene::Scene& s, const scene::RenderOptions& o, int runs) {
-    std::vector<double> t;
-    Timed r;
-    for (int k = 0; k < runs; ++k) {
-        const auto start = std::chrono::steady_clock::now();
-        r.image = scene::renderScene(s, o);
-        t.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
-    }
-    std::sort(t.begin(), t.end());
-    r.seconds = t[t.size() / 2];
-    return r;
 }
 
 // RMSE over `seeds` seeds (1, 2, ...): sqrt of the mean of the per-seed mean squared errors; the
@@ -223,27 +206,42 @@ int main(int argc, char** argv) {
                 double rmse, seconds;
             };
             std::vector<Row> rows;
+            std::vector<scene::FloatImage> first;
             for (Estimator e : {Estimator::kImportance, Estimator::kCorrelated, Estimator::kCombined}) {
                 o.estimator = e;
-                o.samples = samples;
-                const Timed t = timedRender(s, o, runs);
-                rows.push_back({e, rmseOverSeeds(s, o, t.image, reference, seeds), t.seconds});
-                if (e == Estimator::kCombined) t_combined = t.seconds;
+                first.push_back(scene::renderScene(s, o));
+                rows.push_back({e, rmseOverSeeds(s, o, first.back(), reference, seeds), 0});
                 if (e == Estimator::kImportance) rmse_importance = rows.back().rmse;
                 if (!images.empty() && !dependent && (e != Estimator::kCorrelated))
-                    writePng(t.image, images + "/" + slug + "_" + scene::estimatorName(e) + ".png");
+                    writePng(first.back(), images + "/" + slug + "_" + scene::estimatorName(e) + ".png");
+            }
+            // Times: the three estimators round-robin, `runs` times, median each, so that a burst of
+            // load on the shared machine hits all three alike.
+            std::vector<std::vector<double>> times(rows.size());
+            for (int k = 0; k < runs; ++k)
+                for (size_t r = 0; r < rows.size(); ++r) {
+                    o.estimator = rows[r].e;
+                    const auto start = std::chrono::steady_clock::now();
+                    (void)scene::renderScene(s, o);
+                    times[r].push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+                }
+            for (size_t r = 0; r < rows.size(); ++r) {
+                std::sort(times[r].begin(), times[r].end());
+                rows[r].seconds = times[r][times[r].size() / 2];
+                if (rows[r].e == Estimator::kCombined) t_combined = rows[r].seconds;
             }
             for (const Row& r : rows) {
                 // Equal time: the sample count this estimator can afford in the combined estimator's time.
                 o.estimator = r.e;
-                o.samples = std::max(1u, uint32_t(std::lround(samples * t_combined / r.seconds)));
-                const Timed t = timedRender(s, o, runs);
-                const double eq = rmseOverSeeds(s, o, t.image, reference, seeds);
+                const uint32_t eq_samples = std::max(1u, uint32_t(std::lround(samples * t_combined / r.seconds)));
+                o.samples = eq_samples;
+                const double eq = rmseOverSeeds(s, o, scene::renderScene(s, o), reference, seeds);
+                o.samples = samples;
                 nlohmann::ordered_json jr = {{"estimator", scene::estimatorName(r.e)},
                                              {"light_samples", dependent ? "dependent" : "independent"},
                                              {"rmse_equal_samples", r.rmse},
                                              {"seconds", r.seconds},
-                                             {"equal_time_samples", o.samples},
+                                             {"equal_time_samples", eq_samples},
                                              {"rmse_equal_time", eq}};
                 jc["results"].push_back(jr);
                 char line[512], ratio[32];
@@ -252,7 +250,7 @@ int main(int argc, char** argv) {
                 else
                     std::snprintf(ratio, sizeof ratio, "exact");
                 std::snprintf(line, sizeof line, "| %s | %s | %s | %.4g | %.3f | %u | %.4g | %s |\n", c.name,
-                              dependent ? "dependent" : "independent", scene::estimatorName(r.e), r.rmse, r.seconds, o.samples, eq,
+                              dependent ? "dependent" : "independent", scene::estimatorName(r.e), r.rmse, r.seconds, eq_samples, eq,
                               ratio);
                 table += line;
             }

@@ -63,9 +63,11 @@ Environment::Environment(FloatImage image) : image_(std::move(image)) {
     for (uint32_t y = 0; y < h; ++y)
         for (uint32_t x = 0; x < w; ++x) texel_pdf_[size_t(y) * w + x] = weight[size_t(y) * w + x] / total / texelSolidAngle(y);
 
-    // SH projection: each texel's radiance times the basis at the texel centre times its solid angle
-    // (midpoint quadrature). The estimator stays unbiased however rough this is: it only needs the
-    // exact integral of the approximation it samples against, which shIrradiance gives.
+    findBrightTexels();
+    // SH projection: each texel's radiance (a bright texel's row mean instead) times the basis at the
+    // texel centre times its solid angle (midpoint quadrature). The estimator stays unbiased however
+    // rough this is: it only needs the exact integral of the approximation it samples against, which
+    // shIrradiance gives.
     for (uint32_t y = 0; y < h; ++y) {
         const double theta = kPi * (y + 0.5) / h;
         for (uint32_t x = 0; x < w; ++x) {
@@ -73,11 +75,105 @@ Environment::Environment(FloatImage image) : image_(std::move(image)) {
             const Vec3 d{std::sin(theta) * std::sin(phi), std::cos(theta), -std::sin(theta) * std::cos(phi)};
             const auto basis = shBasis(d);
             const size_t i = size_t(y) * w + x;
-            const Vec3 l{image_.rgb[3 * i], image_.rgb[3 * i + 1], image_.rgb[3 * i + 2]};
+            Vec3 l{image_.rgb[3 * i], image_.rgb[3 * i + 1], image_.rgb[3 * i + 2]};
+            if (!bright_of_texel_.empty() && bright_of_texel_[i] >= 0) l = l - bright_[bright_of_texel_[i]].excess;
             const double dw = texelSolidAngle(y);
             for (int k = 0; k < 9; ++k) sh_[k] += l * (basis[k] * dw);
         }
     }
+}
+
+void Environment::findBrightTexels() {
+    const uint32_t w = image_.width, h = image_.height;
+    const size_t count = size_t(w) * h;
+    std::vector<double> lum(count);
+    for (size_t i = 0; i < count; ++i) lum[i] = luminance({image_.rgb[3 * i], image_.rgb[3 * i + 1], image_.rgb[3 * i + 2]});
+    std::vector<double> sorted = lum;
+    std::nth_element(sorted.begin(), sorted.begin() + count / 2, sorted.end());
+    const double threshold = kBrightOverMedian * sorted[count / 2];
+    std::vector<size_t> bright;
+    for (size_t i = 0; i < count; ++i)
+        if (lum[i] > threshold && lum[i] > 0) bright.push_back(i);
+    if (bright.empty()) return;
+    if (bright.size() > kMaxBrightTexels) {
+        // The brightest ones (ties by index, so the choice is deterministic).
+        std::sort(bright.begin(), bright.end(), [&](size_t a, size_t b) { return lum[a] != lum[b] ? lum[a] > lum[b] : a < b; });
+        bright.resize(kMaxBrightTexels);
+        std::sort(bright.begin(), bright.end());
+    }
+    bright_of_texel_.assign(count, -1);
+    for (size_t k = 0; k < bright.size(); ++k) bright_of_texel_[bright[k]] = int32_t(k);
+    // Row means of the texels that are not bright: what the smooth part (SH) carries in their place.
+    std::vector<Vec3> row_mean(h);
+    for (uint32_t y = 0; y < h; ++y) {
+        size_t n = 0;
+        for (uint32_t x = 0; x < w; ++x) {
+            const size_t i = size_t(y) * w + x;
+            if (bright_of_texel_[i] >= 0) continue;
+            row_mean[y] += Vec3{image_.rgb[3 * i], image_.rgb[3 * i + 1], image_.rgb[3 * i + 2]};
+            ++n;
+        }
+        if (n) row_mean[y] = row_mean[y] * (1.0 / n);
+    }
+    const double dtheta = kPi / h, dphi = 2 * kPi / w;
+    Vec3 axis;
+    for (size_t i : bright) {
+        const uint32_t y = uint32_t(i / w), x = uint32_t(i % w);
+        const double t0 = dtheta * y, t1 = dtheta * (y + 1), p0 = dphi * x - kPi, p1 = dphi * (x + 1) - kPi;
+        const double tc = dtheta * (y + 0.5), pc = dphi * (x + 0.5) - kPi;
+        BrightTexel b;
+        b.excess = Vec3{image_.rgb[3 * i], image_.rgb[3 * i + 1], image_.rgb[3 * i + 2]} - row_mean[y];
+        b.centre = {std::sin(tc) * std::sin(pc), std::cos(tc), -std::sin(tc) * std::cos(pc)};
+        // w = (sin t sin p, cos t, -sin t cos p), dw = sin t dt dp.
+        const double a = 0.5 * ((t1 - std::sin(t1) * std::cos(t1)) - (t0 - std::sin(t0) * std::cos(t0)));  // int sin^2 t
+        const double c = 0.5 * (std::sin(t1) * std::sin(t1) - std::sin(t0) * std::sin(t0));               // int sin t cos t
+        b.moment = {a * (std::cos(p0) - std::cos(p1)), c * (p1 - p0), -a * (std::sin(p1) - std::sin(p0))};
+        // From the centre, along the meridian (at most dtheta / 2), then along the latitude circle (at
+        // most sin t * dphi / 2, longer than the great circle): a bound on the angle to any point.
+        const double widest = (t0 <= kPi / 2 && t1 >= kPi / 2) ? 1.0 : std::max(std::sin(t0), std::sin(t1));
+        const double reach = 0.5 * dtheta + 0.5 * widest * dphi;
+        b.sin_reach = reach < kPi / 2 ? std::sin(reach) : 2.0;
+        bright_.push_back(b);
+        axis += b.centre;
+        for (int k = 0; k < 3; ++k) bright_moment_[k] += b.moment * b.excess[k];
+    }
+    if (length(axis) > 0) {
+        cone_axis_ = normalized(axis);
+        double half = 0;
+        for (const BrightTexel& b : bright_)
+            half = std::max(half, std::acos(std::clamp(dot(cone_axis_, b.centre), -1.0, 1.0)) + std::asin(std::min(1.0, b.sin_reach)));
+        // A margin of 1e-9 rad covers the rounding of the angles above.
+        if (half + 1e-9 < kPi / 2) cone_sin_ = std::sin(half + 1e-9);
+    }
+}
+
+int Environment::coneSide(Vec3 n) const {
+    if (cone_sin_ > 1) return 0;
+    const double c = dot(n, cone_axis_);
+    return c > cone_sin_ ? 1 : c < -cone_sin_ ? -1 : 0;
+}
+
+bool Environment::brightCounts(const BrightTexel& b, Vec3 n, int cone) const {
+    return cone > 0 || (cone == 0 && dot(n, b.centre) > b.sin_reach);
+}
+
+Vec3 Environment::approxRadiance(Vec3 dir, Vec3 n) const {
+    Vec3 r = shRadiance(dir);
+    if (bright_of_texel_.empty()) return r;
+    const int32_t k = bright_of_texel_[texelOf(dir)];
+    if (k >= 0 && brightCounts(bright_[k], n, coneSide(n))) r += bright_[k].excess;
+    return r;
+}
+
+Vec3 Environment::approxIrradiance(Vec3 n) const {
+    Vec3 e = shIrradiance(n);
+    if (bright_.empty()) return e;
+    const int cone = coneSide(n);
+    if (cone > 0) return e + Vec3{dot(n, bright_moment_[0]), dot(n, bright_moment_[1]), dot(n, bright_moment_[2])};
+    if (cone < 0) return e;
+    for (const BrightTexel& b : bright_)
+        if (brightCounts(b, n, 0)) e += b.excess * dot(n, b.moment);
+    return e;
 }
 
 size_t Environment::texelOf(Vec3 d) const {

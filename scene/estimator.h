@@ -32,8 +32,8 @@ enum class Estimator { kImportance, kCorrelated, kCombined };
 const char* estimatorName(Estimator e);
 
 // Pilot pairs for beta that are not among the samples it multiplies: (a, b) = (f/p, g/p) of extra
-// directions drawn from the pixel's own random numbers (also under dependent sampling), without a
-// shadow ray. beta = Cov(a, b) / Var(b) is then the unoccluded optimum, estimated from many pairs;
+// directions independent of the light samples (renderer.cpp: a table drawn once per render, read
+// from an offset of the pixel's own, also under dependent sampling), without a shadow ray. beta = Cov(a, b) / Var(b) is then the unoccluded optimum, estimated from many pairs;
 // being independent of the light samples given the shading points, it leaves the estimate unbiased.
 struct BetaPilot {
     Vec3 sa, sb, sab, sbb;

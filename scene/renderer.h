@@ -5,7 +5,7 @@
 //   area_light        emissive triangles exist: one light sample per diffuse shading point, combined
 //                     importance/correlated estimator (estimator.h)
 //   environment       an environment map exists: one direction sample per diffuse shading point, same
-//                     estimator with the map's spherical-harmonic approximation
+//                     estimator with the map's approximation (band-2 SH plus its bright texels)
 //   reflection        some material is a smooth metal: mirror rays
 //   refraction        some material has transmission: Fresnel-split reflection/refraction rays
 //   ambient_occlusion only when asked (RenderOptions::ao)

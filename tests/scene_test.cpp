@@ -478,10 +478,13 @@ TEST(SceneEstimators, EnvironmentMapUnbiasedOverAGroundPlane) {
     }
     std::printf("[ scene ] environment over a plane, summed pixel variance: importance %.4g, correlated %.4g, combined %.4g\n",
                 variance[0], variance[1], variance[2]);
-    // Measured: correlated 0.51 and combined 0.37 of importance sampling's variance (the bright block is
-    // beyond the SH bands, so the difference still carries it); bounds with a margin of ~1.5x.
-    EXPECT_LT(variance[1], 0.75 * variance[0]);
-    EXPECT_LT(variance[2], 0.6 * variance[0]);
+    // Measured: correlated 0.0038 and combined 0.0036 of importance sampling's variance (the bright
+    // block is a bright-texel term of the approximation, exact per texel; with band-2 SH alone it was
+    // 0.51 and 0.37); bounds with a margin of ~5x, and combined within 1.15x of correlated (measured
+    // 0.95x).
+    EXPECT_LT(variance[1], 0.02 * variance[0]);
+    EXPECT_LT(variance[2], 0.02 * variance[0]);
+    EXPECT_LT(variance[2], 1.15 * variance[1]);
 }
 
 // Issue 7's target with DEPENDENT light samples (every pixel shares the same directions) on a sky
@@ -530,10 +533,12 @@ TEST(SceneEstimators, DependentSamplesOnASunSkyCombinationNotWorseThanTheBetter)
     }
     std::printf("[ scene ] sun sky, dependent samples, summed pixel MSE: importance %.4g, correlated %.4g, combined %.4g\n",
                 mse[0], mse[1], mse[2]);
-    // Measured (48 seeds): combined 1.045x importance with dependent samples (0.97x with independent
-    // ones), correlated 23x; the cross-fitted per-pixel beta it replaces gave 7.6x. Bound 1.25x: the
-    // MSE over 48 seeds of one shared realisation per seed is itself noisy.
+    // Measured (48 seeds): importance 2.35, correlated 0.00196 (the sun is the approximation's
+    // bright-texel term; with band-2 SH alone correlated was 23x WORSE than importance), combined
+    // 0.00207 = 1.055x correlated. Bound 1.25x: the MSE over 48 seeds of one shared realisation per
+    // seed is itself noisy. Correlated below 1 % of importance (measured 0.08 %).
     EXPECT_LE(mse[2], 1.25 * std::min(mse[0], mse[1]));
+    EXPECT_LT(mse[1], 0.01 * mse[0]);
 }
 
 TEST(SceneEnvironment, RadianceHdrAndShOfAConstantMap) {
@@ -568,6 +573,58 @@ TEST(SceneEnvironment, RadianceHdrAndShOfAConstantMap) {
             total += env.pdf(d) * (2 * kPi / 16) * (std::cos(kPi * y / 8) - std::cos(kPi * (y + 1) / 8));
         }
     EXPECT_NEAR(total, 1.0, 1e-12);
+}
+
+// The approximation the correlated estimator integrates (environment.h): band-2 SH plus the bright
+// texels' excess, leaving out for each normal the texels that may straddle its horizon. Its claimed
+// integral approxIrradiance(n) must be the integral of approxRadiance(w, n) max(0, n.w) dw, for
+// normals with the sun overhead, on the horizon (texels left out, the per-texel path), grazing, and
+// below. Reference: midpoint quadrature on 8 x 8 cells of equal solid angle per texel.
+TEST(SceneEnvironment, BrightTexelTermIsIntegratedExactly) {
+    const uint32_t w = 48, h = 24;
+    scene::FloatImage sky;
+    sky.width = w;
+    sky.height = h;
+    const Vec3 sun = scene::normalized({0.3, 1.0, -0.5});
+    for (uint32_t y = 0; y < h; ++y)
+        for (uint32_t x = 0; x < w; ++x) {
+            const double theta = kPi * (y + 0.5) / h, phi = 2 * kPi * (x + 0.5) / w - kPi;
+            const Vec3 d{std::sin(theta) * std::sin(phi), std::cos(theta), -std::sin(theta) * std::cos(phi)};
+            Vec3 c{0.3 + 0.4 * std::max(0.0, d.y), 0.4 + 0.4 * std::max(0.0, d.y), 0.6 + 0.5 * std::max(0.0, d.y)};
+            if (scene::dot(d, sun) > std::cos(15 * kPi / 180)) c = c + Vec3{30, 28, 20};
+            sky.rgb.push_back(float(c.x));
+            sky.rgb.push_back(float(c.y));
+            sky.rgb.push_back(float(c.z));
+        }
+    const scene::Environment env(sky);
+    ASSERT_GT(env.brightTexels(), 10u);
+    Vec3 t, b;
+    scene::basisAround(sun, &t, &b);
+    const double tilt[] = {0, 60, 88, 90, 95, 120, 180};  // degrees between the normal and the sun
+    for (const double deg : tilt) {
+        const double a = deg * kPi / 180;
+        const Vec3 n = scene::normalized(sun * std::cos(a) + t * std::sin(a));
+        constexpr uint32_t kCells = 8;
+        Vec3 quadrature;
+        for (uint32_t y = 0; y < h; ++y) {
+            const double c0 = std::cos(kPi * y / h), c1 = std::cos(kPi * (y + 1) / h);
+            const double cell = (2 * kPi / w / kCells) * (c0 - c1) / kCells;
+            for (uint32_t x = 0; x < w; ++x)
+                for (uint32_t i = 0; i < kCells; ++i)
+                    for (uint32_t j = 0; j < kCells; ++j) {
+                        const double ct = c0 + (c1 - c0) * (i + 0.5) / kCells, st = std::sqrt(1 - ct * ct);
+                        const double phi = 2 * kPi * (x + (j + 0.5) / kCells) / w - kPi;
+                        const Vec3 d{st * std::sin(phi), ct, -st * std::cos(phi)};
+                        const double cosine = scene::dot(n, d);
+                        if (cosine > 0) quadrature += env.approxRadiance(d, n) * (cosine * cell);
+                    }
+        }
+        const Vec3 exact = env.approxIrradiance(n);
+        // Measured worst relative difference 3.1e-5 (the quadrature's own error); bound 5e-4.
+        // Deciding by the texel centre alone (straddling texels counted whole) measured 3.7e-3.
+        for (int k = 0; k < 3; ++k)
+            EXPECT_NEAR(exact[k], quadrature[k], 5e-4 * std::max(1.0, quadrature[k])) << deg << " degrees, channel " << k;
+    }
 }
 
 // A cube of density 1 over index voxels [0, 15]^3, voxel size 0.1.
