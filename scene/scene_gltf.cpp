@@ -137,10 +137,13 @@ struct Loader {
         Mesh mesh;
         if (gm.extras.IsObject() && gm.extras.Has("ivm") && gm.extras.Get("ivm").IsString()) {
             if (!openMesh(directory + gm.extras.Get("ivm").Get<std::string>(), &mesh, error)) return false;
+            const uint32_t mat = gm.primitives.empty() || gm.primitives[0].material < 0 ? 0u : uint32_t(gm.primitives[0].material + 1);
             mesh.first_source_triangle = {0};
-            mesh.primitive_material = {gm.primitives.empty() || gm.primitives[0].material < 0
-                                           ? 0u
-                                           : uint32_t(gm.primitives[0].material + 1)};
+            mesh.primitive_material = {mat};
+            // An emissive .ivm: its triangles become area lights like a converted mesh's, so its
+            // positions (float64: frame + cluster origin + VPOS) and indices are kept for
+            // addAreaLights. Only then: a big non-emissive .ivm is never copied.
+            if (mat < scene->materials.size() && scene->materials[mat].emissive()) ivmTriangles(mesh.file, m, mat);
         } else {
             std::vector<double> positions;
             std::vector<uint32_t> indices, materials;
@@ -227,6 +230,21 @@ struct Loader {
         return true;
     }
 
+    // The triangles of a (validated) .ivm in its mesh coordinates, in TRIS order and winding, which
+    // is the tracer's (its hit normal is (v1 - v0) x (v2 - v0) of these vertices).
+    void ivmTriangles(const ivm_file& f, int m, uint32_t material) {
+        std::vector<double>& positions = positions_of[m];
+        positions.resize(3 * size_t(f.vertex_count));
+        for (uint32_t c = 0; c < f.cluster_count; ++c) {
+            const ivm_cluster& cl = f.clusters[c];
+            for (uint32_t v = cl.first_vertex; v < cl.first_vertex + cl.vertex_count; ++v)
+                for (int k = 0; k < 3; ++k)
+                    positions[3 * size_t(v) + k] = f.frame->translation[k] + cl.origin[k] + double(f.positions[3 * size_t(v) + k]);
+        }
+        indices_of[m].assign(f.indices, f.indices + 3 * size_t(f.triangle_count));
+        triangle_material[m].assign(f.triangle_count, material);
+    }
+
     bool visit(int n, const Affine& parent, std::vector<bool>* seen, std::string* error) {
         if (n < 0 || size_t(n) >= model.nodes.size()) {
             *error = "node index " + std::to_string(n) + " is out of range";
@@ -283,7 +301,7 @@ struct Loader {
         return true;
     }
 
-    // Emissive triangles of a converted mesh become area lights in world space (glTF emission is
+    // Emissive triangles of a converted mesh or an emissive .ivm become area lights in world space (glTF emission is
     // from the front side, counter-clockwise, unless the material is double-sided).
     void addAreaLights(int m, const Affine& world) {
         if (!indices_of.count(m)) return;

@@ -679,6 +679,68 @@ TEST(SceneVolume, AVolumeSceneRunsTheVolumeEffect) {
 namespace ivm {
 namespace {
 
+// Emissive triangles inside a referenced .ivm are area lights exactly when the mesh's material is
+// emissive: the ground scene's light as a converted .ivm (the ground too) gives two area lights, one
+// light sample (shadow ray) per pixel sample, and the correlated estimate is the rectangle formula at
+// every pixel (nothing is occluded: that checks the light's place, winding and radiance); the same
+// .ivm with a plain material gives no area light and no area-light rays.
+TEST(SceneGltf, EmissiveReferencedIvmIsAnAreaLight) {
+    TempDir dir("scene_ivm_light");
+    std::string error;
+    scene::Mesh ground, light;
+    ASSERT_TRUE(scene::makeMesh("ground", {-4, 0, -4, -4, 0, 4, 4, 0, 4, 4, 0, -4}, {0, 1, 2, 0, 2, 3}, &ground, &error)) << error;
+    // Front side (v1 - v0) x (v2 - v0) = -y: facing the ground.
+    ASSERT_TRUE(scene::makeMesh("light", {-0.5, 1, -0.5, 0.5, 1, -0.5, 0.5, 1, 0.5, -0.5, 1, 0.5}, {0, 1, 2, 0, 2, 3}, &light, &error))
+        << error;
+    dir.write("ground.ivm", std::string(ground.bytes.begin(), ground.bytes.end()));
+    dir.write("light.ivm", std::string(light.bytes.begin(), light.bytes.end()));
+    const auto gltf = [&](int light_material) {
+        return dir.write("ivm_light_" + std::to_string(light_material) + ".gltf",
+                         R"({"asset": {"version": "2.0"}, "extensionsUsed": ["KHR_materials_emissive_strength"],
+        "materials": [{"pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.5, 0.5, 1]}},
+                      {"pbrMetallicRoughness": {"baseColorFactor": [0, 0, 0, 1]}, "emissiveFactor": [1, 1, 1],
+                       "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 5}}}],
+        "meshes": [{"primitives": [{"attributes": {}, "material": 0}], "extras": {"ivm": "ground.ivm"}},
+                   {"primitives": [{"attributes": {}, "material": )" +
+                             std::to_string(light_material) + R"(}], "extras": {"ivm": "light.ivm"}}],
+        "cameras": [{"type": "perspective", "perspective": {"yfov": 0.6981317007977318, "znear": 0.01}}],
+        "nodes": [{"mesh": 0}, {"mesh": 1}, {"camera": 0, "translation": [0, 0.25, 0], "rotation": [-0.7071067811865476, 0, 0, 0.7071067811865476]}],
+        "scenes": [{"nodes": [0, 1, 2]}], "scene": 0})");
+    };
+    scene::RenderOptions o = smallOptions();
+    o.estimator = scene::Estimator::kCorrelated;
+    {
+        scene::Scene s;
+        ASSERT_TRUE(load(gltf(1), &s));
+        ASSERT_EQ(s.area_lights.size(), 2u);
+        EXPECT_NEAR(s.area_lights[0].area + s.area_lights[1].area, 1.0, 1e-12);
+        EXPECT_EQ(s.area_lights[0].normal.y, -1.0);
+        scene::RenderStats st;
+        const scene::FloatImage img = scene::renderScene(s, o, &st);
+        EXPECT_TRUE(st.effects.at("area_light").ran);
+        // Every pixel sample hits the ground, which sees the light: one shadow ray each.
+        EXPECT_EQ(st.effects.at("area_light").rays, uint64_t(o.width) * o.height * o.samples);
+        EXPECT_EQ(st.effects.at("shadow").rays, 0u);
+        for (uint32_t y = 0; y < o.height; ++y)
+            for (uint32_t x = 0; x < o.width; ++x) {
+                const Vec3 p = groundPoint(s, o, x, y);
+                ASSERT_NEAR(p.y, 0.0, 1e-12) << "the camera looks straight down";
+                const double ref = 0.5 / kPi * rectangleIrradiance(5, 1, -0.5 - p.x, 0.5 - p.x, -0.5 - p.z, 0.5 - p.z);
+                EXPECT_NEAR(img.rgb[3 * (size_t(y) * o.width + x)], ref, kDeterministic * ref) << x << "," << y;
+            }
+    }
+    {
+        scene::Scene s;
+        ASSERT_TRUE(load(gltf(0), &s));
+        EXPECT_TRUE(s.area_lights.empty());
+        scene::RenderStats st;
+        const scene::FloatImage img = scene::renderScene(s, o, &st);
+        EXPECT_FALSE(st.effects.at("area_light").ran);
+        EXPECT_EQ(st.effects.at("area_light").rays, 0u);
+        EXPECT_EQ(img.rgb[3 * (4 * 8 + 4)], 0.0f) << "no light, no lighting";
+    }
+}
+
 TEST(SceneGltf, InstancesShareOneMeshAndExtrasNameAnIvmFile) {
     TempDir dir("scene_instances");
     SceneBuilder b;
