@@ -6,7 +6,7 @@
 //   d_i = g_i / p_i - G            the analytic approximation g sampled at the same point, minus its
 //                                  exact integral G (so E[d_i] = 0)
 // For a polygonal light g = f (G from Lambert's formula); for an environment map g is its
-// spherical-harmonic approximation times the cosine (G from the SH irradiance formula).
+// approximation (band-2 SH plus its bright texels, environment.h) times the cosine (G its exact integral).
 //   importance sampling:  mean(h)
 //   correlated sampling:  mean(h - d)         (= G + mean(h - g): only the difference is sampled)
 //   combined:             mean(h) - beta mean(d), beta = Cov(h, d) / Var(d)
