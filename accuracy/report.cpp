@@ -297,6 +297,62 @@ std::string accuracyMarkdown(const json& doc) {
         md << "\n";
     }
 
+    // ---- self-intersection ----
+    if (!doc["scales"].empty() && doc["scales"][0].contains("self_intersection")) {
+        const json& o0 = doc["scales"][0]["self_intersection"];
+        md << "\n## Self-intersection: rays spawned from hit points (pbrt-v4's re-intersection protocol)\n\n"
+           << "Per scale, " << opt.value("self_primaries", 0) << " primary rays aim at random points of random terrain "
+              "triangles from distances drawn log-uniformly in 1e-8 .. 1e8 s (pbrt-v4 draws its origins' coordinates "
+              "there); from every hit, " << opt.value("self_rays_per_hit", 0) << " rays are spawned, half with directions "
+              "uniform on the sphere (pbrt's SpawnRay), half as segments to targets 1e-8 .. 1e8 s away (SpawnRayTo, "
+              "t < 1 - 1e-4), and each is tested against the triangle it left by the same variant. Each variant spawns "
+              "with its own rule (`accuracy/self_intersection.cpp`): the IVM forms recompute their hit point "
+              "p = o + t d in the cluster frame and move it along the normal by twice a first-order bound on its "
+              "distance from the tested plane (the rounding of N, D, t and p, the record's and corners' rounding, the "
+              "spawned ray's move back into the frame and its own N and D); the world-space forms use pbrt-v4's rule "
+              "(p from the barycentrics, offset by gamma_7 sum |b_i v_i| along |n|). The origin is then rounded away from "
+              "the point. A self-hit is a spawned ray the variant reports hitting its own triangle at t > 0 (t < 1 - 1e-4 "
+              "for segments); every one is wrong, since the triangle is flat. For comparison, the same rays started at "
+              "the computed hit point itself (*raw*).\n\n"
+           << "Self-hits with the derived offset / raw, of the spawned rays (primary hits in brackets: a primary that "
+              "misses spawns nothing):\n\n| variant |";
+        for (const json& s : doc["scales"]) md << " R/s " << ratioLabel(s["ratio"].get<double>()) << " |";
+        md << "\n|---|";
+        for (size_t i = 0; i < doc["scales"].size(); ++i) md << "---:|";
+        md << "\n";
+        for (const json& v : doc["variants"]) {
+            const std::string n = v["name"];
+            if (!o0.contains(n)) continue;
+            md << "| " << v["label"].get<std::string>() << " |";
+            for (const json& s : doc["scales"]) {
+                const json& r = s["self_intersection"][n];
+                md << " " << r["self_hits"] << " / " << r["self_hits_raw"] << " of " << r["spawned"] << " (" << r["hits"]
+                   << ") |";
+            }
+            md << "\n";
+        }
+        md << "\nThe derived offset, median (max), in units of the triangle size s: how far from its surface a "
+              "spawned ray starts (what it costs: contact shadows and thin gaps narrower than this are lost):\n\n| variant |";
+        for (const json& s : doc["scales"]) md << " R/s " << ratioLabel(s["ratio"].get<double>()) << " |";
+        md << "\n|---|";
+        for (size_t i = 0; i < doc["scales"].size(); ++i) md << "---:|";
+        md << "\n";
+        for (const json& v : doc["variants"]) {
+            const std::string n = v["name"];
+            if (!o0.contains(n)) continue;
+            md << "| " << v["label"].get<std::string>() << " |";
+            for (const json& s : doc["scales"]) {
+                const json& off = s["self_intersection"][n]["offset"];
+                md << " " << num(off["median"].get<double>()) << " (" << num(off["max"].get<double>()) << ") |";
+            }
+            md << "\n";
+        }
+        md << "\nThe IVM forms' offsets stay at the cluster frame's scale at every R/s; the world-space forms' grow "
+              "as gamma_7 R. The plain IVM12's maximum is set by primary rays that start far away: it rounds the ray "
+              "origin into the frame where it is, so its hit point is off by u |o|; moving the ray to its closest "
+              "approach first keeps it small.\n";
+    }
+
     // ---- criteria ----
     md << "\n## The issue's acceptance criteria, checked on these numbers\n\n"
        << "| candidate default | max, p99.9, median of t and barycentric errors within 2x of Moller-Trumbore at every R/s | "

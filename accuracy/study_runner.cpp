@@ -6,6 +6,7 @@
 #include <random>
 
 #include "convert.h"
+#include "self_intersection.h"
 #include "simd_kernels.h"
 #include "study.h"
 #include "tracer.h"
@@ -31,6 +32,13 @@ json toJson(const SetResult& r) {
             {"t_rel_cos", toJson(r.t_rel_cos)},
             {"t_rel_own", toJson(r.t_rel_own)},
             {"bary_own", toJson(r.bary_own)}};
+}
+
+json toJson(const SelfIntersectionResult& r) {
+    return {{"primaries", r.primaries},         {"hits", r.hits},
+            {"spawned", r.spawned},             {"self_hits", r.self_hits},
+            {"self_hits_raw", r.self_hits_raw}, {"not_reproduced", r.not_reproduced},
+            {"offset", toJson(r.offset)}};
 }
 
 // All variants over one ray set; the exact references are computed once for all of them.
@@ -177,7 +185,8 @@ json runAccuracyStudy(const StudyOptions& o, const Progress& progress) {
                       {"grazing", o.grazing},      {"parallel", o.parallel},
                       {"terrain_cells", o.terrain_cells}, {"sphere_subdivisions", o.sphere_subdivisions},
                       {"edge_rays", o.edge_rays},  {"far_subdivisions", o.far_subdivisions},
-                      {"far_edge_rays", o.far_edge_rays}};
+                      {"far_edge_rays", o.far_edge_rays}, {"self_primaries", o.self_primaries},
+                      {"self_rays_per_hit", o.self_rays_per_hit}};
     doc["scales"] = json::array();
     for (size_t i = 0; i < o.ratios.size(); ++i) {
         const Scale scale{o.ratios[i], 1.0};
@@ -199,6 +208,14 @@ json runAccuracyStudy(const StudyOptions& o, const Progress& progress) {
         const double centre[3] = {R * 0.48, R * 0.6, R * -0.64};  // sphereAt's centre
         s["sets"]["edges"] = runSet(variants, sphere, edgeRays(sphere, centre, o.edge_rays, 4000 + i), false);
         s["sets"]["vertices"] = runSet(variants, sphere, vertexRays(sphere, centre), false);
+        {  // re-intersection from hit points (pbrt-v4's protocol), every variant with its own spawn rule
+            const RaySet primaries = spawnPrimaries(terrain, o.self_primaries, 6000 + i);
+            SelfIntersectionOptions so;
+            so.rays_per_hit = o.self_rays_per_hit;
+            so.seed = 7000 + i;
+            json& si = s["self_intersection"];
+            for (const Variant& v : variants) si[v.name] = toJson(measureSelfIntersection(v, terrain, primaries, so));
+        }
         doc["scales"].push_back(s);
     }
     {

@@ -18,6 +18,8 @@ struct StudyOptions {
     int edge_rays = 2;             // rays per shared edge
     int far_subdivisions = 6;      // the far sphere: 81920 triangles
     int far_edge_rays = 1;
+    size_t self_primaries = 1000;   // self-intersection: primary rays per scale (self_intersection.h)
+    int self_rays_per_hit = 128;    // rays spawned from each hit, per offset mode
     bool timing = true;
     size_t timing_pairs = 1 << 16;  // (ray, triangle) pairs per timed batch
     int repeats = 7;                // timings are the median of this many runs

@@ -15,28 +15,28 @@ void runScalar(const TriangleSet& set, const std::vector<Query>& queries, const 
 std::vector<Variant> allVariants() {
     std::vector<Variant> v = {
         {"ivm12_local", "IVM12, per-cluster origin, ray rounded where it is", 48, "r0 r1 r2 q' (12 float32)", Stored::kLocal,
-         runScalar<ivmLocal12>},
+         runScalar<ivmLocal12>, Spawn::kIvmLocal},
         {"ivm12_ray_reorigin", "IVM12, per-cluster origin, ray at closest approach (default)", 48, "r0 r1 r2 q' (12 float32)",
-         Stored::kLocal, runScalar<ivmLocal12Reorigin>},
+         Stored::kLocal, runScalar<ivmLocal12Reorigin>, Spawn::kIvmReorigin},
         {"ivm9_local", "IVM9, per-cluster origin", 36, "r0 r1 r2 (9 float32)", Stored::kLocal,
-         runScalar<ivmLocal9>},
-        {"ivm12_global", "IVM12, one global origin", 48, "r0 r1 r2 q' (12 float32), world frame", Stored::kWorld32, runScalar<ivmGlobal12>},
+         runScalar<ivmLocal9>, Spawn::kIvmLocal9},
+        {"ivm12_global", "IVM12, one global origin", 48, "r0 r1 r2 q' (12 float32), world frame", Stored::kWorld32, runScalar<ivmGlobal12>, Spawn::kWorld32},
         {"ivm_double", "IVM in float64, per-cluster origin", 96, "r0 r1 r2 q' (12 float64)", Stored::kLocal64,
-         runScalar<ivmDouble>},
+         runScalar<ivmDouble>, Spawn::kIvmLocal64},
         {"ivm12_watertight", "IVM12 watertight, per-cluster origin", 48 + 4, "IVM12 + the cluster's extent",
-         Stored::kLocal, runScalar<ivmWatertight12>},
+         Stored::kLocal, runScalar<ivmWatertight12>, Spawn::kIvmLocal},
         {"moller_trumbore", "Moller-Trumbore (float32 world)", 36, "3 corners (9 float32)", Stored::kWorld32,
-         runScalar<mollerTrumbore>},
+         runScalar<mollerTrumbore>, Spawn::kWorld32},
         {"woop_watertight", "Woop-Benthin-Wald watertight", 36, "3 corners (9 float32)", Stored::kWorld32,
-         runScalar<woopBenthinWald>},
+         runScalar<woopBenthinWald>, Spawn::kWorld32},
         {"baldwin_weber", "Baldwin-Weber (12-float affine)", 48, "affine map (12 float32)", Stored::kWorld32,
-         runScalar<baldwinWeber>},
+         runScalar<baldwinWeber>, Spawn::kWorld32},
     };
     if (haveEmbree()) {
     v.push_back({"embree_default", "Embree 3 default", 36, "3 corners (9 float32) + BVH", Stored::kWorld32,
-                 runEmbreeDefault});
+                 runEmbreeDefault, Spawn::kWorld32});
     v.push_back({"embree_robust", "Embree 3 robust", 36, "3 corners (9 float32) + BVH", Stored::kWorld32,
-                 runEmbreeRobust});
+                 runEmbreeRobust, Spawn::kWorld32});
     }
     return v;
 }

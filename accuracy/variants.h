@@ -37,6 +37,16 @@ enum class Stored {
     kLocal64,  // the same corners; ray origin (o - T) - C and direction in float64
 };
 
+// How a ray is spawned off a variant's hit (self_intersection.h): which hit point it recomputes and
+// which derived bound of that point's error it offsets by.
+enum class Spawn {
+    kWorld32,          // pbrt-v4's rule: p from the barycentrics and float32 corners, offset by gamma_7 sum|b_i v_i|
+    kIvmLocal,         // p = o + t d in float32 in the cluster frame (ray moved to float32((o - T) - C))
+    kIvmLocal9,        // the same with the IVM9 record (q' summed)
+    kIvmReorigin,      // the same with the ray moved to its closest approach to the cluster origin
+    kIvmLocal64,       // p = o + t d in float64 in the cluster frame
+};
+
 struct Variant {
     std::string name;        // stable id (JSON key)
     std::string label;       // for tables
@@ -45,6 +55,7 @@ struct Variant {
     Stored stored;
     void (*run)(const TriangleSet& set, const std::vector<Query>& queries, const std::vector<uint32_t>& candidates,
                 std::vector<VariantHit>* out);  // out: one per candidate entry
+    Spawn spawn;
 };
 
 // Every variant available in this build (Embree's two only when linked).

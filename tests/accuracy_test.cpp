@@ -13,6 +13,7 @@
 #include <random>
 
 #include "convert.h"
+#include "self_intersection.h"
 #include "simd_kernels.h"
 #include "study.h"
 #include "study_runner.h"
@@ -183,8 +184,8 @@ TEST(AccuracyHardCases, ErrorBoundHoldsAtEveryScale) {
 
 // Slivers, needles and caps; tiny triangles far away; coordinates near 1e8 and near 1e-8; planes
 // through the world origin and a hair from it.
-TEST(AccuracyHardCases, ErrorBoundHoldsOnBadlyShapedAndPlacedTriangles) {
-    const std::vector<std::array<double, 9>> tris = {
+std::vector<std::array<double, 9>> badlyShapedAndPlacedTriangles() {
+    return {
         {0, 0, 0, 1, 0, 0, 0.5, 1e-6, 0},           // sliver (cap: angle near 180 degrees)
         {0, 0, 0, 1, 1e-6, 0, 1, -1e-6, 0.5e-6},    // needle
         {0, 0, 0, 1e-3, 0, 0, 0.5e-3, 1, 0},        // needle, long and thin the other way
@@ -194,6 +195,10 @@ TEST(AccuracyHardCases, ErrorBoundHoldsOnBadlyShapedAndPlacedTriangles) {
         {1, 0, 0, 0, 1, 0, -1, -1, 0},               // plane exactly through the world origin
         {1, 0, 1e-7, 0, 1, 1e-7, -1, -1, 1e-7},      // a hair from it
     };
+}
+
+TEST(AccuracyHardCases, ErrorBoundHoldsOnBadlyShapedAndPlacedTriangles) {
+    const std::vector<std::array<double, 9>> tris = badlyShapedAndPlacedTriangles();
     // Each in a mesh of its own (a cluster of its own, as spatially coherent clustering gives them).
     for (size_t i = 0; i < tris.size(); ++i) {
         SCOPED_TRACE("triangle " + std::to_string(i));
@@ -330,6 +335,82 @@ TEST(AccuracyCommand, QuickRunWritesTheReport) {
     EXPECT_EQ(test::runCommand({test::ivmBinary(), "bench", "accuracy", "--quick", "--no-timing", "--json", json_path})
                   .exit_code,
               4);
+}
+
+}  // namespace
+}  // namespace ivm::accuracy
+
+
+namespace ivm::accuracy {
+namespace {
+
+// The IVM variants' spawn rules (self_intersection.cpp: the offset is twice a first-order bound on the
+// hit point's distance from the plane the test evaluates, plus the spawned ray's move back into the
+// cluster frame and the evaluation of its own N and D). The claim is exact: a spawned ray never hits
+// the triangle it left (pbrt-v4's re-intersection protocol). World-space peers use pbrt-v4's own rule,
+// derived for its triangle test, not theirs; they are measured by `ivm bench accuracy`, not asserted.
+std::vector<const Variant*> ivmFamily() {
+    static const std::vector<Variant> all = allVariants();
+    std::vector<const Variant*> out;
+    for (const Variant& v : all)
+        if (v.spawn != Spawn::kWorld32) out.push_back(&v);
+    return out;
+}
+
+void expectNoSelfHits(const TriangleSet& set, const RaySet& primaries, const std::string& where) {
+    SelfIntersectionOptions o;
+    o.rays_per_hit = 32;
+    for (const Variant* v : ivmFamily()) {
+        const SelfIntersectionResult r = measureSelfIntersection(*v, set, primaries, o);
+        // Spawning from something (IVM9 on the needle hits only a few: its q' is summed from rounded rows).
+        EXPECT_GT(r.hits, 0u) << v->name << " " << where;
+        EXPECT_EQ(r.not_reproduced, 0u) << v->name << " " << where;  // the rule redoes the variant's arithmetic
+        EXPECT_EQ(r.self_hits, 0u) << v->name << " " << where;
+    }
+}
+
+TEST(AccuracySelfIntersection, DerivedOffsetLeavesNoSelfHitsAtEveryScale) {
+    for (const double ratio : {1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7}) {
+        const TriangleSet set = terrainAt({ratio, 1.0}, 8);
+        const RaySet primaries = spawnPrimaries(set, 150, 61 + static_cast<uint64_t>(std::log10(ratio)));
+        expectNoSelfHits(set, primaries, "at R/s " + std::to_string(ratio));
+        // The metric has teeth: from the computed hit point itself, and with a hundredth of the derived
+        // offset, the float32 IVM forms do hit their own triangle (thousands of times at these sizes in
+        // `ivm bench accuracy`'s exploration; at 1/10 the plain IVM12 still had none: the bound is within
+        // 10x to 100x of what these rays need).
+        SelfIntersectionOptions small;
+        small.rays_per_hit = 32;
+        small.offset_scale = 0.01;
+        const SelfIntersectionResult r = measureSelfIntersection(variant("ivm12_local"), set, primaries, small);
+        EXPECT_GT(r.self_hits_raw, 0u) << ratio;
+        EXPECT_GT(r.self_hits, 0u) << ratio;
+    }
+}
+
+TEST(AccuracySelfIntersection, DerivedOffsetOnBadlyShapedAndPlacedTriangles) {
+    const std::vector<std::array<double, 9>> tris = badlyShapedAndPlacedTriangles();
+    for (size_t i = 0; i < tris.size(); ++i) {
+        const TriangleSet set = fromTriangles({tris[i]});
+        expectNoSelfHits(set, spawnPrimaries(set, 150, 71 + i), "triangle " + std::to_string(i));
+    }
+}
+
+// What the offset costs: the IVM's bound scales with the cluster frame, pbrt-v4's world-space bound with
+// the coordinates (gamma_7 |p|), so far from the origin a ray spawned with the closest-approach IVM rule
+// starts orders of magnitude nearer its surface. (At R/s = 1 it is the other way round: the cluster
+// frame's extent exceeds the world coordinates there.)
+TEST(AccuracySelfIntersection, IvmOffsetStaysSmallFarFromTheOrigin) {
+    for (const double ratio : {1e3, 1e5, 1e7}) {
+        const TriangleSet set = terrainAt({ratio, 1.0}, 8);
+        const RaySet primaries = spawnPrimaries(set, 100, 81);
+        SelfIntersectionOptions o;
+        o.rays_per_hit = 2;
+        const SelfIntersectionResult ivm = measureSelfIntersection(variant("ivm12_ray_reorigin"), set, primaries, o);
+        const SelfIntersectionResult mt = measureSelfIntersection(variant("moller_trumbore"), set, primaries, o);
+        // gamma_7 R is 4.2e-7 R: at R = 1e3, 4.2e-4 s; the IVM offset is ~2e-5 s at every scale.
+        EXPECT_LT(ivm.offset.max, mt.offset.median) << ratio;
+        EXPECT_LT(ivm.offset.max, 1e-4) << ratio;
+    }
 }
 
 }  // namespace

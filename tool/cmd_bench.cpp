@@ -42,6 +42,8 @@ int runAccuracy(const AccuracyOptions& o) {
         so.far_subdivisions = 4;
         so.timing_pairs = 1 << 13;
         so.repeats = 3;
+        so.self_primaries = 100;
+        so.self_rays_per_hit = 16;
     }
     so.timing = !o.no_timing;
     nlohmann::json doc = accuracy::runAccuracyStudy(so, [](const std::string& what) {
