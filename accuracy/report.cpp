@@ -30,10 +30,12 @@ std::string ratioLabel(double r) {
     return r == 1 ? "1" : b;
 }
 
-// ns per test of a variant's kernel; the ray re-origin variant's per-triangle work is ivm12_local's
-// (its extra step is once per cluster), so it is timed by that kernel.
+// ns per test of a variant's kernel. The ray re-origin variant has its own kernels (the moved ray given,
+// as the move is once per cluster visit; t = t0 + t' per test); documents from before they existed
+// timed it by ivm12_local's.
 double nsPerTest(const json& doc, std::string variant, const std::string& width, const std::string& rate) {
-    if (variant == "ivm12_ray_reorigin") variant = "ivm12_local";
+    if (variant == "ivm12_ray_reorigin" && doc.contains("timing") && !doc["timing"].contains(variant))
+        variant = "ivm12_local";
     if (!doc.contains("timing") || !doc["timing"].contains(variant) || !doc["timing"][variant].contains(width))
         return NAN;
     return doc["timing"][variant][width][rate]["ns_per_test"].get<double>();

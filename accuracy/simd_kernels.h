@@ -24,6 +24,15 @@ struct PairBatch {
     std::vector<double> lo64[3], ld64[3];
     std::vector<WatertightRay> wray;     // watertight: local ray with its error bounds
     std::vector<float> ivm12_aos;        // watertight: records, 12 floats per pair
+    // The closest-approach move (ivm12_ray_reorigin), done once per cluster visit in a tracer: the
+    // moved local origin and the ray parameter t0 of the closest approach.
+    std::vector<float> ro[3];
+    std::vector<double> t0;
+    // Woop-Benthin-Wald's per-ray set-up (once per ray in a tracer): the axes (kx, ky, kz), the shear
+    // (Sx, Sy, Sz), and whether the direction is usable (d[kz] != 0).
+    std::vector<int32_t> wbw_k[3];
+    std::vector<float> wbw_s[3];
+    std::vector<int32_t> wbw_ok;
 };
 
 // Pairs (rays[i], tris[targets[i]]).

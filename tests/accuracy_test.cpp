@@ -299,13 +299,58 @@ TEST(AccuracyKernels, SimdKernelsAgreeWithScalar) {
         EXPECT_EQ(k.run(batch).hits, scalar_hits[k.variant]) << k.variant << " " << k.width;
     }
     // And the scalar kernels agree with the variants they time.
-    uint64_t ivm = 0, mt = 0;
-    for (size_t i = 0; i < batch.n; ++i) {
-        ivm += ivmLocal12(set.tris[targets[i]], rays[i]).hit;
-        mt += mollerTrumbore(set.tris[targets[i]], rays[i]).hit;
+    const std::vector<std::pair<std::string, VariantHit (*)(const TriangleInputs&, const StudyRay&)>> timed = {
+        {"ivm12_local", ivmLocal12},          {"ivm9_local", ivmLocal9},
+        {"ivm12_ray_reorigin", ivmLocal12Reorigin}, {"ivm12_watertight", ivmWatertight12},
+        {"moller_trumbore", mollerTrumbore},  {"woop_watertight", woopBenthinWald},
+        {"baldwin_weber", baldwinWeber},      {"ivm_double", ivmDouble}};
+    for (const auto& [name, fn] : timed) {
+        uint64_t hits = 0;
+        for (size_t i = 0; i < batch.n; ++i) hits += fn(set.tris[targets[i]], rays[i]).hit;
+        EXPECT_EQ(scalar_hits[name], hits) << name;
+        EXPECT_GT(hits, batch.n / 4) << name;  // half the pairs are a ray and its own triangle
     }
-    EXPECT_EQ(scalar_hits["ivm12_local"], ivm);
-    EXPECT_EQ(scalar_hits["moller_trumbore"], mt);
+    // Every variant compared for speed has an AVX2 kernel (when the CPU has AVX2), except IVM in float64.
+    if (cpuHasAvx2())
+        for (const auto& [name, fn] : timed) {
+            if (name == "ivm_double") continue;
+            bool found = false;
+            for (const Kernel& k : allKernels()) found |= k.variant == name && k.width == "avx2x8";
+            EXPECT_TRUE(found) << name;
+        }
+}
+
+// The SIMD kernels lane by lane on the hard pairs: edge- and vertex-aimed rays (zero edge functions for
+// Woop-Benthin-Wald, negative weights a hair below zero for the watertight test), grazing and parallel
+// rays, at the scales where float32 rounding is coarse. Same hit count as the scalar kernel on each.
+TEST(AccuracyKernels, SimdKernelsAgreeWithScalarOnHardPairs) {
+    for (const double ratio : {1.0, 1e4, 1e7}) {
+        const TriangleSet sphere = sphereAt({ratio, 1.0}, 2);
+        const double c[3] = {ratio * 0.48, ratio * 0.6, ratio * -0.64};
+        const TriangleSet terrain = terrainAt({ratio, 1.0}, 8);
+        for (int which = 0; which < 4; ++which) {
+            const TriangleSet& set = which < 2 ? sphere : terrain;
+            const RaySet rs = which == 0   ? edgeRays(sphere, c, 2, 5)
+                              : which == 1 ? vertexRays(sphere, c)
+                              : which == 2 ? grazingRays(terrain, 800, 6, 1e-7, 1e-1)
+                                           : parallelRays(terrain, 400, 7);
+            std::vector<StudyRay> rays;
+            std::vector<uint32_t> targets;
+            for (const Query& q : rs.queries)
+                for (uint32_t j = q.first; j < q.first + q.count; ++j) {
+                    rays.push_back(q.ray);
+                    targets.push_back(rs.candidates[j]);
+                }
+            const PairBatch batch = makePairBatch(set, rays, targets);
+            std::map<std::string, KernelResult> scalar;
+            for (const Kernel& k : allKernels())
+                if (k.width == "scalar") scalar[k.variant] = k.run(batch);
+            for (const Kernel& k : allKernels()) {
+                if (k.width == "scalar") continue;
+                EXPECT_EQ(k.run(batch).hits, scalar[k.variant].hits) << k.variant << " set " << which << " R/s " << ratio;
+            }
+        }
+    }
 }
 
 }  // namespace
