@@ -52,14 +52,11 @@ VariantHit ivmLocal12(const TriangleInputs& tri, const StudyRay& ray) {
     return ivmTest<float>(r, r + 4, r + 8, q, o, d);
 }
 
-VariantHit ivmLocal12Reorigin(const TriangleInputs& tri, const StudyRay& ray) {
-    // Exactly the tracer's cluster entry (tracer/traverse.h enterCluster) and leaf test, with tnear = 0
-    // and tfar = inf: the mesh-frame origin o - T (float64, as toMeshFrame), d = float32(dir), the
-    // closest approach to the cluster origin t0 = -(rel . d) / (d . d) with rel = (o - T) - C, the
-    // local origin float32(rel + t0 d), the record test, and t = t0 + t' checked in float64. (The
-    // tracer's float32 filter on t' is rounded outward, so it never drops a hit this check keeps.)
+void closestApproachRay(const TriangleInputs& tri, const StudyRay& ray, float o[3], float d[3], double* t0_out) {
+    // Exactly the tracer's cluster entry (tracer/traverse.h enterCluster): the mesh-frame origin o - T
+    // (float64, as toMeshFrame), d = float32(dir), the closest approach to the cluster origin
+    // t0 = -(rel . d) / (d . d) with rel = (o - T) - C, and the local origin float32(rel + t0 d).
     double o_mesh[3];
-    float d[3];
     for (int k = 0; k < 3; ++k) {
         o_mesh[k] = ray.o[k] - tri.T[k];
         d[k] = static_cast<float>(ray.d[k]);
@@ -72,8 +69,17 @@ VariantHit ivmLocal12Reorigin(const TriangleInputs& tri, const StudyRay& ray) {
     }
     double t0 = dd > 0 ? -rd / dd : 0.0;
     if (!std::isfinite(t0)) t0 = 0.0;
-    float o[3];
     for (int k = 0; k < 3; ++k) o[k] = static_cast<float>(rel[k] + t0 * double(d[k]));
+    *t0_out = t0;
+}
+
+VariantHit ivmLocal12Reorigin(const TriangleInputs& tri, const StudyRay& ray) {
+    // The tracer's cluster entry (closestApproachRay) and leaf test, with tnear = 0 and tfar = inf:
+    // the record test, and t = t0 + t' checked in float64. (The tracer's float32 filter on t' is
+    // rounded outward, so it never drops a hit this check keeps.)
+    float o[3], d[3];
+    double t0;
+    closestApproachRay(tri, ray, o, d, &t0);
     const float* r = tri.rec12;
     const float q[3] = {r[3], r[7], r[11]};
     // The plain test with t' allowed to be negative (the hit may lie before the closest approach).

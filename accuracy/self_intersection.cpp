@@ -180,18 +180,9 @@ bool spawnPoint(Spawn rule, const TriangleInputs& tri, const StudyRay& ray, cons
             return ivmPoint<float>(tri, r, r + 3, r + 6, q, q_err, o, d, kU32, kU32, false, hit, hit.t, sp);
         }
         case Spawn::kIvmReorigin: {
-            // The same move as ivmLocal12Reorigin (ivm_variants.cpp): t0 of the closest approach in float64.
-            double t0 = 0, dd = 0;
-            for (int k = 0; k < 3; ++k) {
-                t0 += ((tri.T[k] + tri.C[k]) - ray.o[k]) * ray.d[k];
-                dd += ray.d[k] * ray.d[k];
-            }
-            t0 /= dd;
             float o[3], d[3];
-            for (int k = 0; k < 3; ++k) {
-                o[k] = static_cast<float>(((ray.o[k] + t0 * ray.d[k]) - tri.T[k]) - tri.C[k]);
-                d[k] = static_cast<float>(ray.d[k]);
-            }
+            double t0;
+            closestApproachRay(tri, ray, o, d, &t0);
             const float* r = tri.rec12;
             const float q[3] = {r[3], r[7], r[11]};
             double q_err[3];

@@ -537,14 +537,9 @@ PairBatch makePairBatch(const TriangleSet& set, const std::vector<StudyRay>& ray
             b.wd[k][i] = static_cast<float>(ray.d[k]);
         }
         b.wray[i] = watertightRay(ray.o, ray.d, t.T, t.C, t.cluster_extent);
-        double t0 = 0, dd = 0;  // as ivmLocal12Reorigin
-        for (int k = 0; k < 3; ++k) {
-            t0 += ((t.T[k] + t.C[k]) - ray.o[k]) * ray.d[k];
-            dd += ray.d[k] * ray.d[k];
-        }
-        t0 /= dd;
-        b.t0[i] = t0;
-        for (int k = 0; k < 3; ++k) b.ro[k][i] = static_cast<float>(((ray.o[k] + t0 * ray.d[k]) - t.T[k]) - t.C[k]);
+        float ro[3], rd[3];
+        closestApproachRay(t, ray, ro, rd, &b.t0[i]);
+        for (int k = 0; k < 3; ++k) b.ro[k][i] = ro[k];
         // As woopBenthinWald: the dominant axis of the float32 direction, the winding kept.
         const float dv[3] = {b.wd[0][i], b.wd[1][i], b.wd[2][i]};
         int kz = 0;

@@ -66,6 +66,9 @@ const Variant* findVariant(const std::vector<Variant>& variants, const std::stri
 VariantHit ivmLocal12(const TriangleInputs& tri, const StudyRay& ray);
 // The same record, the ray moved first (in float64) to its closest approach to the cluster origin.
 VariantHit ivmLocal12Reorigin(const TriangleInputs& tri, const StudyRay& ray);
+// Its ray move (the tracer's cluster entry): local origin and direction in float32, and t0 (world t =
+// t0 + local t).
+void closestApproachRay(const TriangleInputs& tri, const StudyRay& ray, float o[3], float d[3], double* t0);
 VariantHit ivmLocal9(const TriangleInputs& tri, const StudyRay& ray);
 VariantHit ivmGlobal12(const TriangleInputs& tri, const StudyRay& ray);
 VariantHit ivmDouble(const TriangleInputs& tri, const StudyRay& ray);
