@@ -299,6 +299,37 @@ std::string accuracyMarkdown(const json& doc) {
         md << "\n";
     }
 
+    // ---- against each ray's condition ----
+    if (!doc["scales"].empty() && doc["scales"][0]["sets"]["generic"]["moller_trumbore"].contains("by_condition")) {
+        const char* bins[] = {"1 .. 10", "10 .. 100", "100 .. 1e3", ">= 1e3"};
+        md << "\n## Errors against each ray's condition\n\n"
+           << "The generic rays binned by their condition 1 / cos (cos: between the ray and the triangle's normal, from "
+              "the exact reference). t's error grows as 1 / cos for every method (a ray nearly parallel to the plane "
+              "moves far along itself for a small error across it), so the maxima of the tables above are set by the "
+              "few most grazing rays; here each bin compares the methods on equally hard rays. Cells: worst over all "
+              "scales of the max t error / max barycentric error (rays in the bin over all scales, both hit).\n\n| variant |";
+        for (const char* b : bins) md << " 1/cos " << b << " |";
+        md << "\n|---|";
+        for (size_t i = 0; i < 4; ++i) md << "---:|";
+        md << "\n";
+        for (const json& v : doc["variants"]) {
+            const std::string n = v["name"];
+            md << "| " << v["label"].get<std::string>() << " |";
+            for (size_t b = 0; b < 4; ++b) {
+                double t = 0, br = 0;
+                uint64_t count = 0;
+                for (const json& s : doc["scales"]) {
+                    const json& c = s["sets"]["generic"][n]["by_condition"][b];
+                    t = std::max(t, c["t_rel"]["max"].get<double>());
+                    br = std::max(br, c["bary"]["max"].get<double>());
+                    count += c["t_rel"]["count"].get<uint64_t>();
+                }
+                md << " " << num(t) << " / " << num(br) << " (" << count << ") |";
+            }
+            md << "\n";
+        }
+    }
+
     // ---- self-intersection ----
     if (!doc["scales"].empty() && doc["scales"][0].contains("self_intersection")) {
         const json& o0 = doc["scales"][0]["self_intersection"];

@@ -262,6 +262,11 @@ std::vector<ExactRefs> exactReferences(const TriangleSet& set, const RaySet& ray
     return out;
 }
 
+int conditionBin(double cosine) {
+    const double condition = cosine > 0 ? 1 / cosine : INFINITY;
+    return condition < 10 ? 0 : condition < 100 ? 1 : condition < 1e3 ? 2 : 3;
+}
+
 SetResult evaluate(const Variant& variant, const TriangleSet& set, const RaySet& rays,
                    const std::vector<ExactRefs>* refs) {
     SetResult r;
@@ -269,6 +274,7 @@ SetResult evaluate(const Variant& variant, const TriangleSet& set, const RaySet&
     std::vector<VariantHit> hits;
     variant.run(set, rays.queries, rays.candidates, &hits);
     std::vector<double> t_rel, bary, t_cos, t_own, bary_own;
+    std::vector<double> t_bin[SetResult::kConditionBins], bary_bin[SetResult::kConditionBins];
     for (size_t i = 0; i < rays.queries.size(); ++i) {
         const Query& q = rays.queries[i];
         size_t n_hit = 0;
@@ -301,6 +307,9 @@ SetResult evaluate(const Variant& variant, const TriangleSet& set, const RaySet&
         t_rel.push_back(tr);
         t_cos.push_back(tr * ref.truth.cosine);
         bary.push_back(baryErr(ref.truth));
+        const int bin = conditionBin(ref.truth.cosine);
+        t_bin[bin].push_back(tr);
+        bary_bin[bin].push_back(bary.back());
         const ExactHit& own = variant.stored == Stored::kWorld32 ? ref.world32
                               : variant.stored == Stored::kLocal ? ref.local
                                                                  : ref.local64;
@@ -314,6 +323,10 @@ SetResult evaluate(const Variant& variant, const TriangleSet& set, const RaySet&
     r.t_rel_cos = summarize(std::move(t_cos));
     r.t_rel_own = summarize(std::move(t_own));
     r.bary_own = summarize(std::move(bary_own));
+    for (int b = 0; b < SetResult::kConditionBins; ++b) {
+        r.t_rel_by_condition[b] = summarize(std::move(t_bin[b]));
+        r.bary_by_condition[b] = summarize(std::move(bary_bin[b]));
+    }
     return r;
 }
 

@@ -69,7 +69,13 @@ struct SetResult {
     size_t non_finite = 0;     // a hit with a NaN or infinite t, u or v
     ErrorStats t_rel, bary, t_rel_cos;  // against the float64 truth (end to end)
     ErrorStats t_rel_own, bary_own;     // against the exact result on the variant's own stored values
+    // The end-to-end errors again, binned by each ray's condition 1 / cos (cos between ray and normal,
+    // exact): t's error grows as 1 / cos for every method, so a bin compares methods on equally hard rays.
+    static constexpr int kConditionBins = 4;  // [1, 10), [10, 100), [100, 1e3), [1e3, inf)
+    ErrorStats t_rel_by_condition[kConditionBins], bary_by_condition[kConditionBins];
 };
+// The bin of a ray with this exact cosine (SetResult::kConditionBins).
+int conditionBin(double cosine);
 
 // The exact reference of one query's first candidate: against the truth and against each stored form.
 struct ExactRefs {

@@ -20,7 +20,11 @@ using nlohmann::json;
 json toJson(const ErrorStats& s) { return {{"count", s.count}, {"max", s.max}, {"p999", s.p999}, {"median", s.median}}; }
 
 json toJson(const SetResult& r) {
+    json by_condition = json::array();
+    for (int b = 0; b < SetResult::kConditionBins; ++b)
+        by_condition.push_back({{"t_rel", toJson(r.t_rel_by_condition[b])}, {"bary", toJson(r.bary_by_condition[b])}});
     return {{"rays", r.rays},
+            {"by_condition", by_condition},
             {"expected_hits", r.expected_hits},
             {"false_misses", r.false_misses},
             {"false_hits", r.false_hits},

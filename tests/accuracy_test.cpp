@@ -125,6 +125,35 @@ TEST(AccuracyStudy, RecommendedDefaultWithinTwiceMollerTrumbore) {
     }
 }
 
+// The errors binned by each ray's condition (docs/ACCURACY.md's table) partition the generic rays' errors:
+// every ray in exactly one bin, the bins' maxima the overall maximum.
+TEST(AccuracyStudy, ConditionBinsPartitionTheErrors) {
+    const TriangleSet set = terrainAt({1e3, 1.0}, 8);
+    const RaySet rays = genericRays(set, 2000, 17);
+    const std::vector<ExactRefs> refs = exactReferences(set, rays);
+    for (const char* name : {"moller_trumbore", "ivm12_ray_reorigin"}) {
+        const SetResult r = evaluate(variant(name), set, rays, &refs);
+        size_t count = 0;
+        double t_max = 0, b_max = 0;
+        for (int b = 0; b < SetResult::kConditionBins; ++b) {
+            count += r.t_rel_by_condition[b].count;
+            EXPECT_EQ(r.t_rel_by_condition[b].count, r.bary_by_condition[b].count);
+            t_max = std::max(t_max, r.t_rel_by_condition[b].max);
+            b_max = std::max(b_max, r.bary_by_condition[b].max);
+        }
+        EXPECT_EQ(count, r.t_rel.count) << name;
+        EXPECT_EQ(t_max, r.t_rel.max) << name;
+        EXPECT_EQ(b_max, r.bary.max) << name;
+        // Directions uniform on the sphere: |cos| is uniform, so about 90% of rays fall in [1, 10).
+        EXPECT_GT(r.t_rel_by_condition[0].count, r.t_rel.count * 8 / 10) << name;
+        EXPECT_GT(r.t_rel_by_condition[1].count, 0u) << name;
+    }
+    EXPECT_EQ(conditionBin(1.0), 0);
+    EXPECT_EQ(conditionBin(0.05), 1);
+    EXPECT_EQ(conditionBin(0.005), 2);
+    EXPECT_EQ(conditionBin(0.0), 3);
+}
+
 // The criterion: zero false misses for generic rays on a terrain at 1e5 from the origin.
 TEST(AccuracyStudy, NoFalseMissesOnTerrainFarFromTheOrigin) {
     const TriangleSet set = terrainAt({1e5, 1.0}, 16);
