@@ -330,6 +330,32 @@ std::string accuracyMarkdown(const json& doc) {
         }
     }
 
+    // The 2x criterion, bin by bin: each candidate's max error over Moller-Trumbore's on the same
+    // rays, worst over scales (bins where MT has no ray or zero error are skipped).
+    if (!doc["scales"].empty() && doc["scales"][0]["sets"]["generic"]["moller_trumbore"].contains("by_condition")) {
+        md << "\nThe same bins as ratios to Moller-Trumbore's max error on the same rays (t / barycentric), worst over "
+              "all scales: the issue's 2x criterion on equally conditioned rays.\n\n| candidate | 1/cos 1 .. 10 | "
+              "1/cos 10 .. 100 | 1/cos 100 .. 1e3 | 1/cos >= 1e3 |\n|---|---:|---:|---:|---:|\n";
+        for (const char* cand : {"ivm12_local", "ivm12_ray_reorigin", "ivm9_local", "ivm_double"}) {
+            std::string label;
+            for (const json& v : doc["variants"])
+                if (v["name"] == cand) label = v["label"];
+            md << "| " << label << " |";
+            for (size_t b = 0; b < 4; ++b) {
+                double rt = 0, rb = 0;
+                for (const json& s : doc["scales"]) {
+                    const json& a = s["sets"]["generic"][cand]["by_condition"][b];
+                    const json& m = s["sets"]["generic"]["moller_trumbore"]["by_condition"][b];
+                    const double mt = m["t_rel"]["max"].get<double>(), mb = m["bary"]["max"].get<double>();
+                    if (mt > 0) rt = std::max(rt, a["t_rel"]["max"].get<double>() / mt);
+                    if (mb > 0) rb = std::max(rb, a["bary"]["max"].get<double>() / mb);
+                }
+                md << " " << fixed(rt, 2) << " / " << fixed(rb, 2) << " |";
+            }
+            md << "\n";
+        }
+    }
+
     // ---- self-intersection ----
     if (!doc["scales"].empty() && doc["scales"][0].contains("self_intersection")) {
         const json& o0 = doc["scales"][0]["self_intersection"];
