@@ -6,19 +6,14 @@
 #include <utility>
 
 #include "variants.h"
+#include "vec3.h"
 
 namespace ivm::accuracy {
 namespace {
 
-inline void sub(const float* a, const float* b, float* out) {
-    for (int k = 0; k < 3; ++k) out[k] = a[k] - b[k];
-}
-inline void cross(const float* a, const float* b, float* out) {
-    out[0] = a[1] * b[2] - a[2] * b[1];
-    out[1] = a[2] * b[0] - a[0] * b[2];
-    out[2] = a[0] * b[1] - a[1] * b[0];
-}
-inline float dot(const float* a, const float* b) { return (a[0] * b[0] + a[1] * b[1]) + a[2] * b[2]; }
+using vec3::cross;
+using vec3::dot;
+using vec3::sub;
 
 inline void worldRay(const StudyRay& ray, float o[3], float d[3]) {
     for (int k = 0; k < 3; ++k) {

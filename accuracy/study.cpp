@@ -4,21 +4,18 @@
 #include <cmath>
 #include <random>
 
+#include "vec3.h"
+
 namespace ivm::accuracy {
 namespace {
 
 // Direction from the world origin to every generated case: no coordinate axis is special.
 constexpr double kAway[3] = {0.48, 0.6, -0.64};
 
-void sub(const double* a, const double* b, double* o) {
-    for (int k = 0; k < 3; ++k) o[k] = a[k] - b[k];
-}
-void cross(const double* a, const double* b, double* o) {
-    o[0] = a[1] * b[2] - a[2] * b[1];
-    o[1] = a[2] * b[0] - a[0] * b[2];
-    o[2] = a[0] * b[1] - a[1] * b[0];
-}
-double dot(const double* a, const double* b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+using vec3::cross;
+using vec3::dot;
+using vec3::sub;
+
 void normalize(double* a) {
     const double l = std::sqrt(dot(a, a));
     for (int k = 0; k < 3; ++k) a[k] /= l;

@@ -9,7 +9,7 @@
 
 #include <gtest/gtest.h>
 
-#include "support/ray_records.h"
+#include "support/random_rays.h"
 #include "support/tracer_meshes.h"
 
 namespace ivm {

@@ -25,7 +25,7 @@
 #include "record_intersect.h"
 #include "record_pairs.h"
 #include "render.h"
-#include "support/ray_records.h"
+#include "support/random_rays.h"
 #include "support/run_command.h"
 #include "support/simple_bvh.h"
 #include "support/temp_dir.h"
@@ -328,49 +328,7 @@ TEST(GpuRecordTest, Ivm9IsBitIdenticalToCpuOnHardCases) { pairsAgree(IVM_RECORD_
 
 // ---- whole traversals, GPU tracer against CPU tracer ------------------------------------------------
 
-// Rays from a sphere of `spread` x radius around `center`: half of them at points on random
-// non-degenerate triangles (nearly all hit), half at random points of a box around the mesh.
-std::vector<Ray> testRays(const ivm_file& f, const double center[3], double radius, size_t count, uint32_t seed) {
-    std::mt19937_64 rng(seed);
-    std::uniform_real_distribution<double> uni(-1, 1), unit(0, 1);
-    std::vector<uint32_t> slots, clusters;
-    for (uint32_t c = 0; c < f.cluster_count; ++c)
-        for (uint32_t s = f.clusters[c].first_triangle; s < f.clusters[c].first_triangle + f.clusters[c].triangle_count; ++s)
-            if (!(f.triangle_flags[s] & IVM_TRI_DEGENERATE)) {
-                slots.push_back(s);
-                clusters.push_back(c);
-            }
-    std::vector<Ray> rays(count);
-    for (size_t i = 0; i < count; ++i) {
-        Ray& r = rays[i];
-        double o[3], l2;
-        do {
-            for (double& x : o) x = uni(rng);
-            l2 = o[0] * o[0] + o[1] * o[1] + o[2] * o[2];
-        } while (l2 > 1 || l2 < 1e-3);
-        double target[3];
-        if (i % 2 == 0 && !slots.empty()) {
-            const size_t j = std::min(slots.size() - 1, static_cast<size_t>(unit(rng) * slots.size()));
-            double p[3][3], a = unit(rng), b = unit(rng);
-            if (a + b > 1) {
-                a = 1 - a;
-                b = 1 - b;
-            }
-            for (int v = 0; v < 3; ++v) test::worldVertex(f, clusters[j], f.indices[3ull * slots[j] + v], p[v]);
-            for (int k = 0; k < 3; ++k) target[k] = (1 - a - b) * p[0][k] + a * p[1][k] + b * p[2][k];
-        } else {
-            for (int k = 0; k < 3; ++k) target[k] = center[k] + 1.3 * radius * uni(rng);
-        }
-        double dl = 0;
-        for (int k = 0; k < 3; ++k) {
-            r.origin[k] = center[k] + 3 * radius * o[k] / std::sqrt(l2);
-            r.dir[k] = target[k] - r.origin[k];
-            dl += r.dir[k] * r.dir[k];
-        }
-        for (double& x : r.dir) x /= std::sqrt(dl);
-    }
-    return rays;
-}
+using test::raysHalfAtTriangles;
 
 struct Agreement {
     size_t rays = 0, same = 0, hits = 0, ties = 0, bit_differences = 0, occlusion_differences = 0;
@@ -459,7 +417,7 @@ void tracersAgree(const std::string& name, const LoadedFile& lf, size_t ray_coun
     const Tracer cpu(lf.file);
     double c[3], radius;
     boundsOf(cpu, c, &radius);
-    const std::vector<Ray> rays = testRays(lf.file, c, radius, ray_count, seed);
+    const std::vector<Ray> rays = raysHalfAtTriangles(lf.file, c, radius, ray_count, seed);
     if (with_clusters) {
         gpu::VulkanTracer::Settings clusters;
         clusters.traversal = gpu::Traversal::kClusters;
@@ -588,7 +546,7 @@ TEST(GpuTracer, StagedTransfersGiveTheSameHits) {
     const Tracer cpu(lf.file);
     double c[3], radius;
     boundsOf(cpu, c, &radius);
-    const std::vector<Ray> rays = testRays(lf.file, c, radius, 3000, 21);
+    const std::vector<Ray> rays = raysHalfAtTriangles(lf.file, c, radius, 3000, 21);
     ::setenv("IVM_VULKAN_STAGING", "1", 1);
     std::unique_ptr<gpu::VulkanTracer> staged;
     try {

@@ -11,7 +11,7 @@
 #include <limits>
 
 #include "batch.h"
-#include "support/ray_records.h"
+#include "support/random_rays.h"
 #include "support/run_command.h"
 #include "support/tracer_meshes.h"
 

@@ -13,6 +13,7 @@
 #include <tbb/parallel_for.h>
 
 #include "convert.h"
+#include "support/random_rays.h"
 #include "support/simple_bvh.h"
 #include "support/tracer_meshes.h"
 #include "writer.h"
@@ -24,61 +25,8 @@ using test::BuildOptions;
 using test::LoadedFile;
 using test::RefHit;
 
-// Random rays from a sphere around the mesh (radius `spread` x the mesh's) towards random points of
-// an enlarged box around it, so that about half of them miss.
-std::vector<Ray> randomRays(const double center[3], double radius, size_t count, uint32_t seed, double spread = 3.0) {
-    std::mt19937_64 rng(seed);
-    std::uniform_real_distribution<double> uni(-1.0, 1.0);
-    std::vector<Ray> rays(count);
-    for (Ray& r : rays) {
-        double o[3], l2;
-        do {
-            for (double& x : o) x = uni(rng);
-            l2 = o[0] * o[0] + o[1] * o[1] + o[2] * o[2];
-        } while (l2 > 1 || l2 < 1e-3);
-        const double l = std::sqrt(l2);
-        for (int k = 0; k < 3; ++k) {
-            r.origin[k] = center[k] + spread * radius * o[k] / l;
-            const double target = center[k] + 1.3 * radius * uni(rng);
-            r.dir[k] = target - r.origin[k];
-        }
-        const double dl = std::sqrt(r.dir[0] * r.dir[0] + r.dir[1] * r.dir[1] + r.dir[2] * r.dir[2]);
-        for (double& x : r.dir) x /= dl;
-    }
-    return rays;
-}
-
-// Rays from a sphere around the mesh towards random points inside random non-degenerate triangles:
-// nearly all of them hit something.
-std::vector<Ray> raysAtTriangles(const ivm_file& f, const double center[3], double radius, size_t count,
-                                 uint32_t seed) {
-    std::mt19937_64 rng(seed);
-    std::uniform_real_distribution<double> uni(0.0, 1.0);
-    std::vector<uint32_t> slots, clusters;
-    for (uint32_t c = 0; c < f.cluster_count; ++c)
-        for (uint32_t s = f.clusters[c].first_triangle; s < f.clusters[c].first_triangle + f.clusters[c].triangle_count; ++s)
-            if (!(f.triangle_flags[s] & IVM_TRI_DEGENERATE)) {
-                slots.push_back(s);
-                clusters.push_back(c);
-            }
-    std::vector<Ray> rays = randomRays(center, radius, count, seed);
-    for (Ray& r : rays) {
-        const size_t i = std::min(slots.size() - 1, static_cast<size_t>(uni(rng) * slots.size()));
-        double p[3][3], a = uni(rng), b = uni(rng);
-        if (a + b > 1) {
-            a = 1 - a;
-            b = 1 - b;
-        }
-        for (int j = 0; j < 3; ++j) test::worldVertex(f, clusters[i], f.indices[3ull * slots[i] + j], p[j]);
-        double l = 0;
-        for (int k = 0; k < 3; ++k) {
-            r.dir[k] = ((1 - a - b) * p[0][k] + a * p[1][k] + b * p[2][k]) - r.origin[k];
-            l += r.dir[k] * r.dir[k];
-        }
-        for (double& x : r.dir) x /= std::sqrt(l);
-    }
-    return rays;
-}
+using test::randomRays;
+using test::raysAtTriangles;
 
 struct Agreement {
     size_t rays = 0, agree_hit = 0, both_hit = 0, same_triangle = 0, edge_differences = 0;

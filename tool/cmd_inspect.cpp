@@ -177,10 +177,7 @@ CLI::App* addInspectCommand(CLI::App& app, int* exit_code) {
         ->excludes("--json");
     cmd->callback([=]() {
         OpenedIvm opened;
-        Finding finding;
-        std::string io_error;
-        if (!openIvm(*path, 0, &opened, &finding, &io_error)) {
-            reportError(*path, io_error.empty() ? formatFinding(finding) : io_error);
+        if (!openIvmOrReport(*path, 0, &opened)) {
             *exit_code = kExitFailed;
             return;
         }

@@ -191,12 +191,7 @@ int run(const RenderOptions& o) {
                                               o.up.empty() ? nullptr : up);
 
     OpenedIvm opened;
-    Finding finding;
-    std::string io_error;
-    if (!openIvm(o.input, IVM_CHECK_ALL, &opened, &finding, &io_error)) {
-        reportError(o.input, io_error.empty() ? formatFinding(finding) : io_error);
-        return kExitFailed;
-    }
+    if (!openIvmOrReport(o.input, IVM_CHECK_ALL, &opened)) return kExitFailed;
     // The CPU tracer frames the default camera (its world bounds) for either backend.
     const Tracer tracer(opened.file);
 

@@ -66,12 +66,7 @@ int run(const TraceOptions& o) {
 
     const auto load_start = std::chrono::steady_clock::now();
     OpenedIvm opened;
-    Finding finding;
-    std::string io_error;
-    if (!openIvm(o.input, IVM_CHECK_ALL, &opened, &finding, &io_error)) {
-        reportError(o.input, io_error.empty() ? formatFinding(finding) : io_error);
-        return kExitFailed;
-    }
+    if (!openIvmOrReport(o.input, IVM_CHECK_ALL, &opened)) return kExitFailed;
     BackendOptions backend_options;
     backend_options.threads = o.threads;
     std::unique_ptr<RayQueryBackend> backend;

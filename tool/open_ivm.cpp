@@ -1,5 +1,7 @@
 #include "open_ivm.h"
 
+#include "diagnostics.h"
+
 namespace ivm {
 
 Finding describe(const ivm_diagnostic& diag) {
@@ -40,6 +42,14 @@ bool openIvm(const std::string& path, uint32_t checks, OpenedIvm* out, Finding* 
         return false;
     }
     return true;
+}
+
+bool openIvmOrReport(const std::string& path, uint32_t checks, OpenedIvm* out) {
+    Finding finding;
+    std::string io_error;
+    if (openIvm(path, checks, out, &finding, &io_error)) return true;
+    reportError(path, io_error.empty() ? formatFinding(finding) : io_error);
+    return false;
 }
 
 }  // namespace ivm

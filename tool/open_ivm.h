@@ -33,4 +33,8 @@ struct OpenedIvm {
 // `io_error` is set when the file could not be read at all, otherwise `finding` says what is wrong.
 bool openIvm(const std::string& path, uint32_t checks, OpenedIvm* out, Finding* finding, std::string* io_error);
 
+// openIvm for the commands that only use the file: on failure reports the problem as an error line
+// naming `path` (the I/O error, else the finding) and returns false.
+bool openIvmOrReport(const std::string& path, uint32_t checks, OpenedIvm* out);
+
 }  // namespace ivm

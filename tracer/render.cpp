@@ -10,20 +10,17 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include "vec3.h"
+
 namespace ivm {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-void sub(const double* a, const double* b, double* o) {
-    for (int k = 0; k < 3; ++k) o[k] = a[k] - b[k];
-}
-void cross(const double* a, const double* b, double* o) {
-    o[0] = a[1] * b[2] - a[2] * b[1];
-    o[1] = a[2] * b[0] - a[0] * b[2];
-    o[2] = a[0] * b[1] - a[1] * b[0];
-}
-double dot(const double* a, const double* b) { return (a[0] * b[0] + a[1] * b[1]) + a[2] * b[2]; }
+using vec3::cross;
+using vec3::dot;
+using vec3::sub;
+
 double normalize(double* v) {
     const double l = std::sqrt(dot(v, v));
     if (l > 0)

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include "vec3.h"
 #include "writer.h"
 
 namespace ivm::test {
@@ -13,20 +14,9 @@ namespace {
 
 using LD = long double;
 
-void sub(const double* a, const double* b, double* out) {
-    for (int k = 0; k < 3; ++k) out[k] = a[k] - b[k];
-}
-void cross(const double* a, const double* b, double* out) {
-    out[0] = a[1] * b[2] - a[2] * b[1];
-    out[1] = a[2] * b[0] - a[0] * b[2];
-    out[2] = a[0] * b[1] - a[1] * b[0];
-}
-double dot(const double* a, const double* b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-void crossL(const LD* a, const LD* b, LD* out) {
-    out[0] = a[1] * b[2] - a[2] * b[1];
-    out[1] = a[2] * b[0] - a[0] * b[2];
-    out[2] = a[0] * b[1] - a[1] * b[0];
-}
+using vec3::cross;  // on double and, for the references, long double
+using vec3::dot;
+using vec3::sub;
 
 // Distance from `o` to the plane of triangle `t` over its longest edge; large is well conditioned.
 double planeClearance(const Triangle& t, const double o[3]) {
@@ -129,14 +119,14 @@ PreparedMesh buildMesh(const std::vector<Triangle>& tris, const BuildOptions& op
                     e1[k] = v[1][k] - v[0][k];
                     e2[k] = v[2][k] - v[0][k];
                 }
-                crossL(e1, e2, nn);
+                cross(e1, e2, nn);
                 if (nn[0] == 0 && nn[1] == 0 && nn[2] == 0) flags = IVM_TRI_DEGENERATE | IVM_TRI_ZERO_AREA;
             }
             if (!flags) {
                 LD c12[3], c20[3], c01[3];
-                crossL(v[1], v[2], c12);
-                crossL(v[2], v[0], c20);
-                crossL(v[0], v[1], c01);
+                cross(v[1], v[2], c12);
+                cross(v[2], v[0], c20);
+                cross(v[0], v[1], c01);
                 const LD det = v[0][0] * c12[0] + v[0][1] * c12[1] + v[0][2] * c12[2];
                 if (det == 0) {
                     flags = IVM_TRI_DEGENERATE | IVM_TRI_UNREPRESENTABLE;

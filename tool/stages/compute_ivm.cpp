@@ -34,6 +34,7 @@
 
 #include "stages/stages.h"
 #include "large_buffer.h"
+#include "vec3.h"
 
 namespace ivm {
 namespace {
@@ -42,11 +43,7 @@ using Real = long double;
 
 constexpr double kIllConditioned = 1e-5;
 
-inline void cross(const Real* a, const Real* b, Real* out) {
-    out[0] = a[1] * b[2] - a[2] * b[1];
-    out[1] = a[2] * b[0] - a[0] * b[2];
-    out[2] = a[0] * b[1] - a[1] * b[0];
-}
+using vec3::cross;
 
 }  // namespace
 

@@ -39,6 +39,7 @@
 
 #include "stages/stages.h"
 #include "large_buffer.h"
+#include "vec3.h"
 
 namespace ivm {
 namespace {
@@ -58,11 +59,7 @@ struct TriangleGeometry {
 
 inline bool finite3(const double* p) { return std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]); }
 
-inline void cross(const double* a, const double* b, double* r) {
-    r[0] = a[1] * b[2] - a[2] * b[1];
-    r[1] = a[2] * b[0] - a[0] * b[2];
-    r[2] = a[0] * b[1] - a[1] * b[0];
-}
+using vec3::cross;
 inline double norm(const double* a) { return std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]); }
 
 bool triangleGeometry(const double* a, const double* b, const double* c, const double* T, TriangleGeometry* g) {
