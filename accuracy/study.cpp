@@ -48,10 +48,20 @@ double logUniform(std::mt19937_64& rng, double lo, double hi) {
     return std::exp(u(rng));
 }
 void addQuery(RaySet* set, const double o[3], const double d[3], std::initializer_list<uint32_t> cands) {
+    // A ray reaches a tracer as float32 values (`ivm trace`'s RAYS, Embree's RTCRay), so the study's
+    // rays are float32 too, and the exact reference is computed on those same float inputs: an error
+    // is then the method's own, not the rounding of a float64 ray that no tracer is ever given. The
+    // rounded values go through float storage first (GCC 12's vectorizer was seen dropping an in-place
+    // double -> float -> double rounding).
+    float o32[3], d32[3];
+    for (int k = 0; k < 3; ++k) {
+        o32[k] = static_cast<float>(o[k]);
+        d32[k] = static_cast<float>(d[k]);
+    }
     Query q;
     for (int k = 0; k < 3; ++k) {
-        q.ray.o[k] = o[k];
-        q.ray.d[k] = d[k];
+        q.ray.o[k] = o32[k];
+        q.ray.d[k] = d32[k];
     }
     q.first = static_cast<uint32_t>(set->candidates.size());
     q.count = static_cast<uint32_t>(cands.size());

@@ -161,7 +161,11 @@ TEST(AccuracyStudy, NoFalseMissesOnTerrainFarFromTheOrigin) {
     const std::vector<ExactRefs> refs = exactReferences(set, rays);
     for (const char* name : {"ivm12_local", "ivm9_local", "ivm12_watertight"}) {
         const SetResult r = evaluate(variant(name), set, rays, &refs);
-        EXPECT_EQ(r.expected_hits, rays.queries.size()) << name;  // every aim point is inside
+        // Every ray is aimed at least 1e-3 s inside its triangle, but the study's rays are float32 (as a
+        // tracer gets them), and at 1e5 from the origin rounding the origin moves a ray by up to about
+        // |o| * 2^-24 = 6e-3 s, so ~1% of them (40 of 4000 measured) truly miss: the exact reference on
+        // the rounded ray decides, and most rays must still be hits for the count below to mean much.
+        EXPECT_GE(r.expected_hits, rays.queries.size() * 95 / 100) << name;
         EXPECT_EQ(r.false_misses, 0u) << name;
     }
 }
