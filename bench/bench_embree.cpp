@@ -571,6 +571,7 @@ struct SetResult {
     size_t rays = 0;
     Timing t1, t2;
     Agreement agreement;
+    TraceCounters work;  // our traversal's work over the whole set (one untimed pass)
 };
 
 struct MeshResult {
@@ -709,6 +710,11 @@ bool runMesh(const MeshSource& src, const Options& opt, RTCDevice device, MeshRe
             Timing& tm = threads == 1 ? sr.t1 : sr.t2;
             tm = {median(a), median(b), median(c)};
         }
+        // What our traversal did, per ray (an untimed pass; the counts are the same on every path).
+        for (size_t i = 0; i < n; ++i) {
+            if (set.occlusion) tracer->occluded(toRay(rays[i]), &sr.work);
+            else tracer->intersect(toRay(rays[i]), &sr.work);
+        }
         // Agreement (results are the same for any thread count; these are the last run's).
         Agreement& ag = sr.agreement;
         for (size_t i = 0; i < n; ++i) {
@@ -745,9 +751,10 @@ bool runMesh(const MeshSource& src, const Options& opt, RTCDevice device, MeshRe
         }
         std::fprintf(stderr,
                      "bench_embree: %s / %s: %zu rays, 1T ours %.2f Embree %.2f (x16 %.2f), 2T ours %.2f Embree %.2f "
-                     "Mrays/s, agreement %.4f %%\n",
+                     "Mrays/s, agreement %.4f %%; per ray %.1f nodes, %.1f clusters, %.1f triangle tests\n",
                      m.name.c_str(), sr.name.c_str(), n, sr.t1.ours, sr.t1.embree1, sr.t1.embree16, sr.t2.ours,
-                     sr.t2.embree1, 100 * ag.fraction());
+                     sr.t2.embree1, 100 * ag.fraction(), double(sr.work.node_visits) / n,
+                     double(sr.work.cluster_visits) / n, double(sr.work.triangle_tests) / n);
         m.sets.push_back(std::move(sr));
     }
     return true;
@@ -933,6 +940,10 @@ int run(int argc, char** argv) {
                                 {"count", s.rays},
                                 {"mrays_s_1_thread", timing(s.t1)},
                                 {"mrays_s_2_threads", timing(s.t2)},
+                                {"ours_per_ray",
+                                 {{"node_visits", double(s.work.node_visits) / s.rays},
+                                  {"cluster_visits", double(s.work.cluster_visits) / s.rays},
+                                  {"triangle_tests", double(s.work.triangle_tests) / s.rays}}},
                                 {"agreement",
                                  {{"fraction", a.fraction()},
                                   {"agree", a.agree},

@@ -70,9 +70,11 @@ VulkanTracer::VulkanTracer(const ivm_file& file, const Settings& settings)
         bvh_ = context_->createBuffer(bvh_bytes);
         bvh_->upload(file.bvh_elements, bvh_bytes);
         // The bottom-level box padding, computed by the CPU tracer's own code: not part of the file,
-        // a small extra buffer beside the unrepacked sections (one entry even for no cluster).
-        std::vector<float> pads(2ull * std::max(file.cluster_count, 1u), 0.0f);
+        // a small extra buffer beside the unrepacked sections; then the top level's two numbers
+        // (topBoxPad) at index 2 * cluster_count.
+        std::vector<float> pads(2ull * file.cluster_count + 2, 0.0f);
         for (uint32_t c = 0; c < file.cluster_count; ++c) clusterBoxPad(file, c, &pads[2ull * c]);
+        topBoxPad(file, pads.data(), &pads[2ull * file.cluster_count]);
         pads_ = context_->createBuffer(pads.size() * sizeof(float));
         pads_->upload(pads.data(), pads.size() * sizeof(float));
     }

@@ -534,13 +534,18 @@ TEST(TracerPaths, AllPathsAndBothBvhsGiveTheSameHitsIvm9) { pathsAgree(IVM_RECOR
 // per-cluster loop, testing every record, found it.) Every path, on the BVH built at load and on a
 // stored one, must hit the near face: within 1e-4 of the float64 reference's t, a bound of 2x the
 // record test's measured t error here (6e-5, the grazing plane shift).
-TEST(Tracer, GrazingRayIsNotCulledNextToAnEdge) {
+// The grazing ray of GrazingRayIsNotCulledNextToAnEdge with clusters of `cluster_triangles`: 50 puts
+// the near face's hit in a flat bottom-level leaf (the bottom-level pad), 2 makes each cluster a flat
+// patch of a face, so its top-level box is flat as well and the top-level pad (topBoxPad) is on the
+// path. Unlike 50, 2 passes without that pad too: the builder's one-ulp outward rounding of top-level
+// boxes happens to cover this ray; the top-level pad is what guarantees it for any ray.
+void expectGrazingRayHitsTheNearFace(uint32_t cluster_triangles) {
     const double c[3] = {0.2, -0.3, 0.4};
     auto tris = test::tessellatedCube(12, c, 1.0);
     test::insertDegenerates(&tris, 7);
     BuildOptions opt;
     opt.record_format = IVM_RECORD_IVM9;
-    opt.cluster_triangles = 50;
+    opt.cluster_triangles = cluster_triangles;
     LoadedFile lf, stored;
     ASSERT_TRUE(test::load(test::buildMesh(tris, opt), &lf));
     std::string error;
@@ -576,6 +581,10 @@ TEST(Tracer, GrazingRayIsNotCulledNextToAnEdge) {
     }
     EXPECT_GE(traced, 2);
 }
+
+TEST(Tracer, GrazingRayIsNotCulledNextToAnEdge) { expectGrazingRayHitsTheNearFace(50); }
+
+TEST(Tracer, GrazingRayIsNotCulledAtAClusterBorder) { expectGrazingRayHitsTheNearFace(2); }
 
 TEST(Tracer, TIsTheParameterOfAnUnnormalisedDirection) {
     auto tris = test::icosphere(3, kZero, 1.0);

@@ -2,7 +2,9 @@
 // structure is the BVHN of format/SPEC.md 6.9, from the file or built at load; see tracer.h.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
+#include <cstring>
 
 #include "ivm.h"
 #include "tracer.h"
@@ -56,6 +58,40 @@ inline constexpr double kPadRoundings = 16.0;
 // The two numbers above (scale, reach) of one file cluster, as float32 rounded up: what the CPU
 // tracer keeps per cluster (TraceData::pads) and the GPU kernel trace_bvh.comp is given.
 void clusterBoxPad(const ivm_file& file, uint32_t cluster, float pad[2]);
+
+// The top-level boxes grow too (a hit may lie outside a cluster's top-level box as much as outside
+// its bottom boxes), by one pad per ray that covers every cluster's:
+//     pad_top = scale * ((|o_m|_1 + reach) * 2),  o_m the ray origin in the mesh frame,
+// with scale the largest clusterBoxPad scale and reach the largest |origin_c|_1 + reach_c: the
+// cluster-frame origin (the closest approach, traverse.h enterCluster, rounded to float32) has
+// |o_c|_1 <= sqrt(3) |o_c|_2 <= sqrt(3) |o_m - origin_c|_2 (1 + 2^-24) <= sqrt(3)(1 + 2^-24)(|o_m|_1 +
+// |origin_c|_1), and 2 covers sqrt(3) with the float64 roundings of the sums. Both float32, rounded
+// up; the GPU kernel gets them after the clusters' pads.
+void topBoxPad(const ivm_file& file, const float* cluster_pads, float pad[2]);
+inline constexpr double kTopPadMargin = 2.0;
+
+namespace {  // internal linkage: each instruction-set path compiles its own copy
+// std::nextafter(f, +inf) without the library call (it ran once per plane per ray and cluster and
+// was a tenth of a primary ray's time): the same result for every float, -0 and infinities included.
+inline float nextUp(float f) {
+    if (!(f < INFINITY)) return f;       // +inf, NaN
+    if (f == 0.0f) return 0x1p-149f;     // from either zero: the smallest subnormal
+    uint32_t bits;
+    std::memcpy(&bits, &f, 4);
+    bits += f > 0.0f ? 1u : 0xFFFFFFFFu;  // away from zero when positive, towards it when negative
+    std::memcpy(&f, &bits, 4);
+    return f;
+}
+inline float nextDown(float f) { return -nextUp(-f); }
+
+// x in float32, rounded towards +inf when dir > 0, towards -inf otherwise.
+inline float roundTowards(double x, double dir) {
+    const float f = static_cast<float>(x);
+    if (dir > 0 && double(f) < x) return nextUp(f);
+    if (dir <= 0 && double(f) > x) return nextDown(f);
+    return f;
+}
+}  // namespace
 
 struct TraceData {
     const ivm_bvh_node* nodes = nullptr;  // element index = node index (element 0, the header, unused)

@@ -59,7 +59,7 @@ bool toMeshFrame(const Ray& ray, const double translation[3], MeshFrameRay* out)
     // hit reported has t < tfar in float64 too.
     out->tnear = static_cast<float>(ray.tnear);
     out->tfar = static_cast<float>(ray.tfar);
-    if (double(out->tfar) > ray.tfar) out->tfar = std::nextafter(out->tfar, -std::numeric_limits<float>::infinity());
+    if (double(out->tfar) > ray.tfar) out->tfar = nextDown(out->tfar);
     return true;
 }
 
@@ -116,6 +116,17 @@ void clusterBoxPad(const ivm_file& file, uint32_t cluster, float pad[2]) {
     }
     const double scale = kPadRoundings * 0x1p-24 * (1 + kappa);
     pad[0] = std::nextafter(static_cast<float>(scale), kInfF);
+    pad[1] = std::nextafter(static_cast<float>(reach), kInfF);
+}
+
+void topBoxPad(const ivm_file& file, const float* cluster_pads, float pad[2]) {
+    double scale = 0, reach = 0;
+    for (uint32_t c = 0; c < file.cluster_count; ++c) {
+        const double* o = file.clusters[c].origin;
+        scale = std::max(scale, double(cluster_pads[2ull * c]));
+        reach = std::max(reach, std::fabs(o[0]) + std::fabs(o[1]) + std::fabs(o[2]) + double(cluster_pads[2ull * c + 1]));
+    }
+    pad[0] = static_cast<float>(scale);  // already a float32
     pad[1] = std::nextafter(static_cast<float>(reach), kInfF);
 }
 
@@ -176,6 +187,11 @@ Tracer::Tracer(const ivm_file& file, const Settings& settings) : file_(file) {
     const uint32_t bvh_clusters = static_cast<uint32_t>(own_origins_.size() / 3);
     pads_.assign(2ull * bvh_clusters, 0.0f);
     for (uint32_t j = 0; j < bvh_clusters; ++j) clusterBoxPad(file, cluster_of_.empty() ? j : cluster_of_[j], &pads_[2ull * j]);
+    {
+        std::vector<float> file_pads(2ull * file.cluster_count);  // in file order, as the GPU gets them
+        for (uint32_t c = 0; c < file.cluster_count; ++c) clusterBoxPad(file, c, &file_pads[2ull * c]);
+        topBoxPad(file, file_pads.data(), top_pad_);
+    }
     top_node_count_ = header.top_node_count;
     if (!top_node_count_) node_count_ = 0;
     for (int k = 0; k < 3; ++k) {
@@ -207,17 +223,21 @@ bool Tracer::trace(const Ray& ray, Hit* hit, TraceCounters* counters) const {
     MeshFrameRay mr;
     if (!toMeshFrame(ray, file_.frame->translation, &mr)) return false;
     TraceRay r;
+    double o1 = 0;
+    for (int k = 0; k < 3; ++k) o1 += std::fabs(mr.origin[k]);
+    // The top-level pad (trace_data.h, topBoxPad).
+    const double pad = double(top_pad_[0]) * ((o1 + double(top_pad_[1])) * kTopPadMargin);
     for (int k = 0; k < 3; ++k) {
         r.o_mesh[k] = mr.origin[k];
         r.d[k] = mr.dir[k];
         const float inv = safeInverse(r.d[k]);
         r.top.inv[k] = inv;
-        // Planes by the sign of d: lo is near when d >= 0. The mesh-frame origin in float32, rounded
-        // towards the near planes for entries and away from them for exits, so that its rounding can
-        // only widen the interval (SPEC.md 6.9, step 4).
-        const float o = static_cast<float>(r.o_mesh[k]);
-        const float up = double(o) < r.o_mesh[k] ? std::nextafter(o, kInfF) : o;
-        const float down = double(o) > r.o_mesh[k] ? std::nextafter(o, -kInfF) : o;
+        // Planes by the sign of d: lo is near when d >= 0. The mesh-frame origin moved by the pad
+        // (towards +d for the near planes, -d for the far ones: every box grows by pad) in float32,
+        // rounded towards the near planes for entries and away from them for exits, so that its
+        // rounding can only widen the interval (SPEC.md 6.9, step 4).
+        const float up = roundTowards(r.o_mesh[k] + pad, 1.0);
+        const float down = roundTowards(r.o_mesh[k] - pad, -1.0);
         const uint32_t lo_off = 8u * k, hi_off = 24u + 8u * k;
         if (inv >= 0) {
             r.top.near_off[k] = lo_off;

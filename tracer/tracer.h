@@ -127,6 +127,7 @@ private:
     const float* records_ = nullptr;       // file's IVMR (stored BVH) or own_records_
     const double* origins_ = nullptr;      // 3 per cluster in the BVH's numbering
     std::vector<float> pads_;              // 2 per cluster in the BVH's numbering (trace_data.h)
+    float top_pad_[2] = {0, 0};            // scale, reach of the top-level pad (trace_data.h topBoxPad)
     std::vector<ivm_bvh_node> own_nodes_;
     std::vector<float> own_records_;
     std::vector<double> own_origins_;

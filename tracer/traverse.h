@@ -67,14 +67,6 @@ struct ScalarKernel {
     }
 };
 
-// x in float32, rounded towards +inf when dir > 0, towards -inf otherwise.
-inline float roundTowards(double x, double dir) {
-    const float f = static_cast<float>(x);
-    if (dir > 0 && double(f) < x) return std::nextafter(f, INFINITY);
-    if (dir <= 0 && double(f) > x) return std::nextafter(f, -INFINITY);
-    return f;
-}
-
 struct StackItem {
     uint32_t child, meta;
     float entry;

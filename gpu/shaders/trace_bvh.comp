@@ -25,7 +25,9 @@ layout(std430, binding = 2) readonly buffer Bvh { uint bvh[]; };            // B
 layout(std430, binding = 3) readonly buffer Rays { GpuRay rays[]; };
 layout(std430, binding = 4) writeonly buffer Hits { GpuHit hits[]; };
 // Per file cluster: scale, reach (tracer/trace_data.h clusterBoxPad, computed on the host by the CPU
-// tracer's code): the bottom-level boxes grow by pad = scale (|o_c|_1 + reach).
+// tracer's code): the bottom-level boxes grow by pad = scale (|o_c|_1 + reach). After the clusters'
+// (index 2 * cluster count) the top level's scale and reach (topBoxPad): its boxes grow by
+// scale 2 (|o_m|_1 + reach), the CPU's top-level pad.
 layout(std430, binding = 5) readonly buffer Pads { float pads[]; };
 layout(push_constant) uniform Push {
     uint base;  // first ray of this dispatch
@@ -70,6 +72,11 @@ void main() {
     const vec3 inv = vec3(invD);
     const dvec3 om = ray.origin.xyz;
     double tfar = double(ray.tfar);  // the closest hit so far, world ray parameter (float64)
+    // The top-level pad (tracer/trace_data.h topBoxPad); the boxes are float64 here, so they grow
+    // directly (each sum rounded to nearest in float64, far below the pad's margin).
+    const uint top_pad = pads.length() - 2;
+    precise const double top_o1 = (abs(om.x) + abs(om.y)) + abs(om.z);
+    precise const double pad_top = double(pads[top_pad]) * ((top_o1 + double(pads[top_pad + 1u])) * 2.0lf);
 
     uint top_link[TOP_STACK], top_meta[TOP_STACK];
     double top_entry[TOP_STACK];
@@ -90,7 +97,8 @@ void main() {
             for (uint s = 0u; s < IVM_BVH_WIDTH; ++s) {
                 if (nodeWord(link, IVM_BVH_NODE_CHILD_OFFSET, s) == IVM_BVH_EMPTY) break;  // used slots come first
                 double e;
-                if (!slabD(om, invD, dvec3(slotLo(link, s)), dvec3(slotHi(link, s)), double(ray.tnear), tfar, e))
+                if (!slabD(om, invD, dvec3(slotLo(link, s)) - pad_top, dvec3(slotHi(link, s)) + pad_top, double(ray.tnear),
+                           tfar, e))
                     continue;
                 uint k = n++;
                 for (; k > 0u && order_entry[k - 1u] > e; --k) {  // insertion: ties keep slot order
