@@ -16,6 +16,7 @@
 #include "support/random_rays.h"
 #include "support/simple_bvh.h"
 #include "support/tracer_meshes.h"
+#include "trace_data.h"
 #include "writer.h"
 
 namespace ivm {
@@ -580,6 +581,27 @@ void expectGrazingRayHitsTheNearFace(uint32_t cluster_triangles) {
         }
     }
     EXPECT_GE(traced, 2);
+}
+
+// roundTowards steps with nextUp / nextDown (trace_data.h) instead of std::nextafter: the same bits
+// for the special values and for 200,000 random bit patterns (every exponent, both signs).
+TEST(Tracer, NextUpAndDownAreNextafter) {
+    std::vector<float> values = {0.0f, -0.0f, 0x1p-149f, -0x1p-149f, FLT_MIN, -FLT_MIN, FLT_MAX, -FLT_MAX,
+                                 INFINITY, -INFINITY, 1.0f, -1.0f};
+    std::mt19937 rng(5);
+    for (int i = 0; i < 200000; ++i) {
+        const uint32_t bits = static_cast<uint32_t>(rng());
+        float f;
+        std::memcpy(&f, &bits, 4);
+        if (!std::isnan(f)) values.push_back(f);
+    }
+    for (const float f : values) {
+        const float up = nextUp(f), down = nextDown(f), up_ref = std::nextafter(f, INFINITY),
+                    down_ref = std::nextafter(f, -INFINITY);
+        ASSERT_EQ(0, std::memcmp(&up, &up_ref, 4)) << f;
+        ASSERT_EQ(0, std::memcmp(&down, &down_ref, 4)) << f;
+    }
+    EXPECT_TRUE(std::isnan(nextUp(NAN)) && std::isnan(nextDown(NAN)));
 }
 
 TEST(Tracer, GrazingRayIsNotCulledNextToAnEdge) { expectGrazingRayHitsTheNearFace(50); }
