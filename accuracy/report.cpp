@@ -216,8 +216,9 @@ std::string accuracyMarkdown(const json& doc) {
           "all scales.\n\n"
        << "| variant | bytes/tri | ns/test scalar (0 / 0.5 / 1 hit) | ns/test AVX2 (0 / 0.5 / 1) | t err max / p99.9 / median | "
           "bary err max / p99.9 / median | t x cos max | generic false misses | edge cracks | vertex cracks | "
-          "edge double hits | grazing false hits | near-parallel false hits | far sphere misses (edges / vertices) |\n"
-       << "|---|---:|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---|\n";
+          "edge double hits | grazing false hits | near-parallel false hits | far sphere misses (edges / vertices) | "
+          "self-hits of spawned rays (derived offset / raw) |\n"
+       << "|---|---:|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---|---|\n";
     for (const json& v : doc["variants"]) {
         const std::string n = v["name"];
         const auto times = [&](const char* width) {
@@ -239,7 +240,16 @@ std::string accuracyMarkdown(const json& doc) {
            << " | " << sumOverScales(doc, "edges", n, "cracks") << " | " << sumOverScales(doc, "vertices", n, "cracks") << " | "
            << sumOverScales(doc, "edges", n, "multiple_hits") << " | " << sumOverScales(doc, "grazing", n, "false_hits") << " | "
            << sumOverScales(doc, "near_parallel", n, "false_hits") << " | " << far["edges"][n]["cracks"] << " / "
-           << far["vertices"][n]["cracks"] << " |\n";
+           << far["vertices"][n]["cracks"] << " | ";
+        uint64_t self = 0, raw = 0;
+        bool measured = false;
+        for (const json& s : doc["scales"])
+            if (s.contains("self_intersection") && s["self_intersection"].contains(n)) {
+                measured = true;
+                self += s["self_intersection"][n]["self_hits"].get<uint64_t>();
+                raw += s["self_intersection"][n]["self_hits_raw"].get<uint64_t>();
+            }
+        md << (measured ? std::to_string(self) + " / " + std::to_string(raw) : std::string("-")) << " |\n";
     }
     const uint64_t generic_total = doc["scales"].size() * opt["generic"].get<uint64_t>();
     md << "\nRays per column over all scales: generic " << generic_total << ", edges "
@@ -248,8 +258,14 @@ std::string accuracyMarkdown(const json& doc) {
        << sumOverScales(doc, "grazing", "moller_trumbore", "rays") << ", near-parallel "
        << sumOverScales(doc, "near_parallel", "moller_trumbore", "rays") << "; far sphere "
        << doc["far_sphere"]["sets"]["edges"]["moller_trumbore"]["rays"] << " edge and "
-       << doc["far_sphere"]["sets"]["vertices"]["moller_trumbore"]["rays"] << " vertex rays.\n\n"
-       << "![error against time](accuracy_frontier.svg)\n\n";
+       << doc["far_sphere"]["sets"]["vertices"]["moller_trumbore"]["rays"] << " vertex rays";
+    if (!doc["scales"].empty() && doc["scales"][0].contains("self_intersection")) {
+        uint64_t spawned = 0;
+        for (const json& s : doc["scales"]) spawned += s["self_intersection"]["moller_trumbore"]["spawned"].get<uint64_t>();
+        md << "; self-hits: " << spawned << " spawned rays for Moller-Trumbore (each variant spawns from its own hits, "
+           << "so the counts differ; per scale below)";
+    }
+    md << ".\n\n![error against time](accuracy_frontier.svg)\n\n";
 
     // ---- whole traces ----
     if (doc.contains("whole_trace") && doc["whole_trace"].contains("plain")) {
