@@ -18,16 +18,29 @@ constexpr uint32_t kSahDepthLimit = 30;
 // thousands of clusters); below it a task would cost more than it saves.
 constexpr uint32_t kParallelPrimitives = 4096;
 
+// Scratch of one split decision: bins and the partition's right side. One per thread, kept over
+// every build that thread runs (a converter builds one tree per cluster, tens of thousands), so the
+// bins are allocated once, not per tree. Safe to share between the builds a thread interleaves
+// (TBB runs other tasks while parallel_invoke waits): a node uses it only between its first loop
+// and its recursion, never after, and no task switch happens in between.
+struct SplitScratch {
+    std::vector<Box> bin_box;
+    std::vector<uint32_t> bin_count, right_count;
+    std::vector<double> right_area;
+    std::vector<uint32_t> partition;
+};
+
+SplitScratch& threadScratch() {
+    thread_local SplitScratch scratch;
+    return scratch;
+}
+
 struct Builder {
     const std::vector<Box>& boxes;
     const BvhSettings& settings;
     const float* centroids;  // 3 per primitive
     uint32_t* order;         // the build's primitive order, shared: a builder owns [begin, end) of it
     std::vector<BvhNode> nodes;  // depth-first; inner links index this vector
-    std::vector<Box> bin_box;
-    std::vector<uint32_t> bin_count, right_count;
-    std::vector<double> right_area;
-    std::vector<uint32_t> partition_scratch;
 
     Builder(const std::vector<Box>& b, const BvhSettings& s, const float* c, uint32_t* o)
         : boxes(b), settings(s), centroids(c), order(o) {}
@@ -105,7 +118,12 @@ struct Builder {
         int best_axis = -1;
         uint32_t best_bin = 0;  // the split is between bins best_bin-1 and best_bin
         const double parent_area = halfArea(box);
-        // Scratch shared by all levels: it is only used before the recursion.
+        SplitScratch& sc = threadScratch();
+        std::vector<Box>& bin_box = sc.bin_box;
+        std::vector<uint32_t>& bin_count = sc.bin_count;
+        std::vector<uint32_t>& right_count = sc.right_count;
+        std::vector<double>& right_area = sc.right_area;
+        std::vector<uint32_t>& partition_scratch = sc.partition;
         bin_box.resize(3 * nb);
         bin_count.resize(3 * nb);
         right_area.resize(nb);
@@ -167,8 +185,8 @@ struct Builder {
 
         uint32_t mid;
         if (best_axis >= 0) {
-            // A stable partition (left side first, each side in its old order) through one scratch
-            // array kept for the whole build, where std::stable_partition allocates on every call.
+            // A stable partition (left side first, each side in its old order) through the kept
+            // scratch array, where std::stable_partition allocates on every call.
             const float lo = cbox.lo[best_axis];
             const double sc = scale[best_axis];
             partition_scratch.resize(n);

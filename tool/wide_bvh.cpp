@@ -50,6 +50,7 @@ struct WideTree {
 WideTree collapse(const BvhBuild& bin) {
     WideTree w;
     if (bin.nodes.empty()) return w;
+    w.order.reserve(bin.order.size());
     std::vector<uint32_t> queue{0}, level{1};  // binary node of each wide node, its level
     for (size_t qi = 0; qi < queue.size(); ++qi) {
         const uint32_t b = queue[qi];
@@ -163,6 +164,8 @@ WideBvh buildWideBvh(const BvhInput& in, const WideBvhSettings& settings) {
         const ivm_cluster& cl = in.clusters[c];
         boxes.clear();
         slots.clear();
+        boxes.reserve(cl.triangle_count);
+        slots.reserve(cl.triangle_count);
         for (uint32_t t = cl.first_triangle; t < cl.first_triangle + cl.triangle_count; ++t) {
             if (in.triangle_flags[t] & IVM_TRI_DEGENERATE) continue;  // never hit: in no leaf
             boxes.push_back(triangleBox(in, t));
