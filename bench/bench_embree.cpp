@@ -481,13 +481,34 @@ struct Exact {
 
 bool sameT(double a, double b) { return std::fabs(a - b) <= 1e-4 * std::max(std::fabs(a), std::fabs(b)); }
 
+// The additional criterion, in units of float32 rounding: t within kRoundingUlps units of roundoff of
+// the ray's largest world coordinate (origin or hit point), along the ray: |a - b| <= kRoundingUlps u
+// max_k(|o_k|, |o_k + t d_k|) / |d|. A ray that starts a hair off a surface hits it at a t far below
+// what rounding the coordinates to float32 (either tracer's, or Embree's world-space vertices) moves
+// the hit point by, so 1e-4 of t cannot hold there for either tracer. 4: both tracers' roundings of
+// the point (about one unit each) with a margin of 2; it does not cover grazing rays (the error
+// grows with 1 / cos there).
+constexpr double kRoundingUlps = 4;
+bool sameTWithinRounding(double a, double b, const RayRecord& r) {
+    if (sameT(a, b)) return true;
+    double m = 0, d2 = 0;
+    const double t = std::max(std::fabs(a), std::fabs(b));
+    for (int k = 0; k < 3; ++k) {
+        m = std::max({m, std::fabs(double(r.origin[k])), std::fabs(double(r.origin[k]) + t * double(r.dir[k]))});
+        d2 += double(r.dir[k]) * double(r.dir[k]);
+    }
+    return d2 > 0 && std::fabs(a - b) <= kRoundingUlps * 0x1p-24 * m / std::sqrt(d2);
+}
+
 struct Agreement {
     uint64_t rays = 0, agree = 0, same_triangle = 0, both_hit = 0;
+    uint64_t agree_within_rounding = 0;  // agree, or both hit with t within sameTWithinRounding
     uint64_t disagree = 0, ours_confirmed = 0, embree_confirmed = 0;
     uint64_t ours_nearer = 0, embree_nearer = 0;  // of disagreements: whose t is nearer the exact one
     uint64_t packets_equal_single = 0;  // rtcIntersect16 gives rtcIntersect1's record
     nlohmann::json examples = nlohmann::json::array();  // the first few disagreements, in full
     double fraction() const { return rays ? double(agree) / rays : 1.0; }
+    double fractionWithinRounding() const { return rays ? double(agree_within_rounding) / rays : 1.0; }
 };
 
 // Which answers the long-double re-check of the candidate triangles confirms. A candidate is a
@@ -730,9 +751,11 @@ bool runMesh(const MeshSource& src, const Options& opt, RTCDevice device, MeshRe
                 ++ag.both_hit;
                 ag.same_triangle += ours[i].prim == theirs.prim;
                 agree = sameT(ours[i].t, theirs.t);
+                ag.agree_within_rounding += !agree && sameTWithinRounding(ours[i].t, theirs.t, rays[i]);
             }
             if (agree) {
                 ++ag.agree;
+                ++ag.agree_within_rounding;
                 continue;
             }
             ++ag.disagree;
@@ -878,15 +901,16 @@ int run(int argc, char** argv) {
                     m.oursBytesPerTriangle() / m.embreeBytesPerTriangle());
     std::fprintf(md, "\nMrays/s (ratio = ours / Embree rtcIntersect1 or rtcOccluded1, same run):\n\n");
     std::fprintf(md, "| mesh | rays | 1T ours | 1T Embree | 1T ratio | 2T ours | 2T Embree | 2T ratio | Embree x16 1T / 2T | "
-                "agreement | disagreements: ours / Embree confirmed; same triangle, t nearer: ours / Embree |\n");
-    std::fprintf(md, "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+                "agreement | agreement, t also within 4 u of the coordinates | disagreements: ours / Embree confirmed; same triangle, t nearer: ours / Embree |\n");
+    std::fprintf(md, "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
     std::vector<std::string> low, favours_embree;
     for (const MeshResult& m : results)
         for (const SetResult& s : m.sets) {
             const Agreement& a = s.agreement;
-            std::fprintf(md, "| %s | %s | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f / %.2f | %.4f %% | %llu: %llu / %llu; %llu / %llu |\n",
+            std::fprintf(md, "| %s | %s | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f / %.2f | %.4f %% | %.4f %% | %llu: %llu / %llu; %llu / %llu |\n",
                         m.name.c_str(), s.name.c_str(), s.t1.ours, s.t1.embree1, s.t1.ours / s.t1.embree1, s.t2.ours,
                         s.t2.embree1, s.t2.ours / s.t2.embree1, s.t1.embree16, s.t2.embree16, 100 * a.fraction(),
+                        100 * a.fractionWithinRounding(),
                         (unsigned long long)a.disagree, (unsigned long long)a.ours_confirmed,
                         (unsigned long long)a.embree_confirmed, (unsigned long long)a.ours_nearer,
                         (unsigned long long)a.embree_nearer);
@@ -946,6 +970,7 @@ int run(int argc, char** argv) {
                                   {"triangle_tests", double(s.work.triangle_tests) / s.rays}}},
                                 {"agreement",
                                  {{"fraction", a.fraction()},
+                                  {"fraction_t_within_4u_of_coordinates", a.fractionWithinRounding()},
                                   {"agree", a.agree},
                                   {"both_hit", a.both_hit},
                                   {"same_triangle", a.same_triangle},

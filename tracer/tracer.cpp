@@ -187,9 +187,12 @@ Tracer::Tracer(const ivm_file& file, const Settings& settings) : file_(file) {
     const uint32_t bvh_clusters = static_cast<uint32_t>(own_origins_.size() / 3);
     pads_.assign(2ull * bvh_clusters, 0.0f);
     for (uint32_t j = 0; j < bvh_clusters; ++j) clusterBoxPad(file, cluster_of_.empty() ? j : cluster_of_[j], &pads_[2ull * j]);
-    {
-        std::vector<float> file_pads(2ull * file.cluster_count);  // in file order, as the GPU gets them
-        for (uint32_t c = 0; c < file.cluster_count; ++c) clusterBoxPad(file, c, &file_pads[2ull * c]);
+    if (cluster_of_.empty()) {
+        topBoxPad(file, pads_.data(), top_pad_);  // the file's BVH: pads_ is in file order already
+    } else {
+        std::vector<float> file_pads(2ull * file.cluster_count);  // topBoxPad reads file order
+        for (uint32_t j = 0; j < bvh_clusters; ++j)
+            std::memcpy(&file_pads[2ull * cluster_of_[j]], &pads_[2ull * j], 2 * sizeof(float));
         topBoxPad(file, file_pads.data(), top_pad_);
     }
     top_node_count_ = header.top_node_count;
