@@ -280,10 +280,9 @@ std::string accuracyMarkdown(const json& doc) {
                << fixed(w[m]["random"]["mrays_per_s"].get<double>(), 2) << " | " << w[m]["random"]["misses"] << " of "
                << w[m]["random"]["rays"] << " |\n";
         md << "\nRandom rays start on a shell of radius 3000 and aim at random points of random triangles, so every one "
-              "should hit (a miss there is a crack met by chance). The watertight test is not in the tracer yet (it is "
-              "`tracer/watertight_ivm.h`, measured per test above); wiring it in also needs the cluster boxes grown by "
-              "the corners' rounding: two clusters' copies of a shared vertex round apart, and their boxes can leave a "
-              "gap of that width along a shared edge.\n\n";
+              "should hit (a miss there is a crack met by chance). *watertight* is `Tracer::Settings::watertight` (`ivm trace "
+              "--watertight`): `tracer/watertight_ivm.h` in the tracer's leaf test (re-testing the plain test's rejects), "
+              "with the boxes grown by the corners' and the ray's rounding (docs/tracer.md).\n\n";
     }
 
     // ---- per scale ----
@@ -490,8 +489,8 @@ std::string accuracyMarkdown(const json& doc) {
            << " ns) at 50% hits, reading " << 48 << " bytes per triangle against 36 for three corners. IVM9 saves 12 bytes "
            << "but its q' = r0 + r1 + r2 is summed from rounded rows; its t errors are the largest of the IVM forms.\n";
     if (ns_wt > 0)
-        md << "* **Watertight mode** (`intersectWatertight` in `tracer/watertight_ivm.h`; not yet wired into the 8-wide "
-              "tracer): no crack on any edge or vertex ray at any scale. It costs " << fixed(ns_wt, 2) << " ns per test at 50% hits and " << fixed(ns_wt0, 2)
+        md << "* **Watertight mode** (`intersectWatertight` in `tracer/watertight_ivm.h`; in the tracer as "
+              "`Tracer::Settings::watertight`, `ivm trace --watertight`): no crack on any edge or vertex ray at any scale. It costs " << fixed(ns_wt, 2) << " ns per test at 50% hits and " << fixed(ns_wt0, 2)
            << " ns when every test misses (plain: " << fixed(ns_plain, 2) << " / " << fixed(ns_plain0, 2)
            << "), because every negative weight pays for its error bound; in exchange rays within the bound of an edge hit "
               "both triangles (" << sumOverScales(doc, "edges", "ivm12_watertight", "multiple_hits")

@@ -149,11 +149,12 @@ json wholeTrace(const StudyOptions& o, const Progress& progress) {
         random.push_back(r);
     }
     out["mesh"] = "far sphere, " + std::to_string(src.indices.size() / 3) + " triangles";
-    {  // the watertight test (watertight_ivm.h) is not wired into the 8-wide tracer yet: plain only
+    for (const bool watertight : {false, true}) {  // Tracer::Settings::watertight: watertight_ivm.h in the tracer
         Tracer::Settings s;
         s.threads = 1;
+        s.watertight = watertight;
         const Tracer tracer(file, s);
-        json& e = out["plain"];
+        json& e = out[watertight ? "watertight" : "plain"];
         for (const auto& [name, rays] : {std::pair<const char*, const std::vector<Ray>*>{"edges_and_vertices", &closed},
                                          {"random", &random}}) {
             std::vector<double> secs;

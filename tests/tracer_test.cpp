@@ -464,7 +464,7 @@ TEST(Tracer, BuildAndQueriesAreDeterministicAndThreadSafe) {
 
 // Every instruction-set path, on the converter's stored BVH and on the one built at load, gives the
 // same hits bit for bit as the scalar path on the stored BVH (traverse.h explains why they must).
-void pathsAgree(uint32_t record_format) {
+void pathsAgree(uint32_t record_format, bool watertight = false) {
     SourceMesh source;
     std::string error;
     ASSERT_TRUE(importMesh(std::string(IVM_SOURCE_DIR) + "/samples/knot.obj", &source, &error)) << error;
@@ -478,6 +478,7 @@ void pathsAgree(uint32_t record_format) {
     ASSERT_NE(lf.file.bvh, nullptr);
     Tracer::Settings ref_settings;
     ref_settings.path = TracePath::kScalar;
+    ref_settings.watertight = watertight;
     const Tracer ref(lf.file, ref_settings);
     ASSERT_TRUE(ref.usesFileBvh());
     ASSERT_EQ(ref.path(), TracePath::kScalar);
@@ -502,6 +503,7 @@ void pathsAgree(uint32_t record_format) {
             Tracer::Settings s;
             s.path = path;
             s.use_file_bvh = stored;
+            s.watertight = watertight;
             const Tracer t(lf.file, s);
             ASSERT_EQ(t.path(), path);
             ASSERT_EQ(t.usesFileBvh(), stored);
@@ -525,6 +527,9 @@ void pathsAgree(uint32_t record_format) {
 
 TEST(TracerPaths, AllPathsAndBothBvhsGiveTheSameHitsIvm12) { pathsAgree(IVM_RECORD_IVM12); }
 TEST(TracerPaths, AllPathsAndBothBvhsGiveTheSameHitsIvm9) { pathsAgree(IVM_RECORD_IVM9); }
+// Watertight mode: the re-test of the plain test's rejects is shared scalar code after each path's leaf.
+TEST(TracerPaths, WatertightAllPathsAndBothBvhsGiveTheSameHitsIvm12) { pathsAgree(IVM_RECORD_IVM12, true); }
+TEST(TracerPaths, WatertightAllPathsAndBothBvhsGiveTheSameHitsIvm9) { pathsAgree(IVM_RECORD_IVM9, true); }
 
 // A ray that grazes a cube face (|d_z| = 0.007) next to the edge between two of its triangles: the
 // IVM9 record test finds t = 5.45697 where the exact plane is crossed at 5.45691, so its hit point

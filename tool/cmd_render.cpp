@@ -41,7 +41,7 @@ struct RenderOptions {
     std::string shade = "headlight";
     std::string backend = "cpu";
     uint32_t threads = 0;
-    bool force = false, stats = false;
+    bool force = false, stats = false, watertight = false;
     std::string stats_path;  // --stats FILE.json
     // Scenes only.
     uint32_t samples = 16;
@@ -95,6 +95,10 @@ int runScene(const RenderOptions& o, const double* eye, const double* target, co
     }
     if (o.backend != "cpu") {
         reportError("", "--backend applies to .ivm files only", "scenes are rendered on the CPU");
+        return kExitUsage;
+    }
+    if (o.watertight) {
+        reportError("", "--watertight applies to .ivm files only", "scenes are traced with the plain test");
         return kExitUsage;
     }
     std::string why;
@@ -193,7 +197,9 @@ int run(const RenderOptions& o) {
     OpenedIvm opened;
     if (!openIvmOrReport(o.input, IVM_CHECK_ALL, &opened)) return kExitFailed;
     // The CPU tracer frames the default camera (its world bounds) for either backend.
-    const Tracer tracer(opened.file);
+    Tracer::Settings tracer_settings;
+    tracer_settings.watertight = o.watertight;
+    const Tracer tracer(opened.file, tracer_settings);
 
     Camera camera = defaultCamera(tracer, o.width, o.height, o.fov);
     for (int k = 0; k < 3; ++k) {
@@ -216,6 +222,10 @@ int run(const RenderOptions& o) {
     Image image;
     std::string device = "cpu";
     if (o.backend == "vulkan") {
+        if (o.watertight) {
+            reportError("", "--watertight is not in the vulkan backend yet", "", "use --backend cpu");
+            return kExitUsage;
+        }
         VulkanTracerPtr gpu;
         int code = kExitOk;
         if (!openVulkanTracer(opened.file, o.input, &gpu, &code)) return code;
@@ -294,6 +304,8 @@ CLI::App* addRenderCommand(CLI::App& app, int* exit_code) {
     cmd->add_option("--backend", o->backend, kBackendHelp)->check(CLI::IsMember({"cpu", "vulkan"}));
     cmd->add_option("--threads", o->threads, "Render threads; 0: all cores; the picture is the same for any (default: 0)");
     cmd->add_flag("--force", o->force, "Overwrite an existing output (default: off)");
+    cmd->add_flag("--watertight", o->watertight,
+                  ".ivm files: the watertight test, no ray slips between triangles sharing an edge (default: off)");
     cmd->add_option("--stats", o->stats_path,
                     "Alone: print size, rays and time on stderr. With FILE.json (--stats=FILE.json, or last): write "
                     "the effects that ran, rays per effect and time as JSON (default: off)")

@@ -32,7 +32,7 @@ struct TraceOptions {
     std::string input, rays, hits;
     uint32_t threads = 0;
     std::string backend = "cpu";
-    bool occlusion = false, json = false, force = false;
+    bool occlusion = false, json = false, force = false, watertight = false;
 };
 
 double secondsSince(std::chrono::steady_clock::time_point t) {
@@ -67,8 +67,13 @@ int run(const TraceOptions& o) {
     const auto load_start = std::chrono::steady_clock::now();
     OpenedIvm opened;
     if (!openIvmOrReport(o.input, IVM_CHECK_ALL, &opened)) return kExitFailed;
+    if (o.watertight && o.backend == "vulkan") {
+        reportError("", "--watertight is not in the vulkan backend yet", "", "use --backend cpu");
+        return kExitUsage;
+    }
     BackendOptions backend_options;
     backend_options.threads = o.threads;
+    backend_options.watertight = o.watertight;
     std::unique_ptr<RayQueryBackend> backend;
     int backend_exit = kExitOk;
     if (!makeRayQueryBackend(o.backend, opened.file, backend_options, o.input, &backend, &backend_exit))
@@ -103,6 +108,7 @@ int run(const TraceOptions& o) {
                                     {"file", o.input},
                                     {"backend", backend->name()},
                                     {"query", o.occlusion ? "occlusion" : "closest"},
+                                    {"watertight", o.watertight},
                                     {"threads", o.threads},
                                     {"rays", stats.rays},
                                     {"hits", stats.hits},
@@ -139,6 +145,9 @@ CLI::App* addTraceCommand(CLI::App& app, int* exit_code) {
         "  mesh, 0xFFFFFFFF for a miss).\n"
         "  With --occlusion: t = -inf when anything is hit in (tmin, tmax) (as Embree's rtcOccluded1 sets\n"
         "  tfar), +inf otherwise; u = v = 0 and prim = 0xFFFFFFFF always.\n"
+        "--watertight: no ray passes between two triangles that share an edge or a vertex (a weight is\n"
+        "  accepted above minus its derived error bound; a ray through an edge may then hit both, and the\n"
+        "  closest is reported). Slower; see docs/tracer.md.\n"
         "The output is the same bytes for any --threads. The file is fully validated first.\n"
         "--json prints one line: rays, hits, invalid_rays, load_s (open, validate, build), trace_s (the\n"
         "  queries alone), write_s, mrays_s (rays / trace_s), backend, query, threads.");
@@ -149,6 +158,8 @@ CLI::App* addTraceCommand(CLI::App& app, int* exit_code) {
     cmd->add_option("--threads", o->threads, "Tracing threads; 0: all cores; the output is the same for any (default: 0)");
     cmd->add_option("--backend", o->backend, kBackendHelp)->check(CLI::IsMember({"cpu", "vulkan"}));
     cmd->add_flag("--occlusion", o->occlusion, "Any-hit (shadow) queries instead of closest hits (default: off)");
+    cmd->add_flag("--watertight", o->watertight,
+                  "Watertight test: no ray slips between triangles sharing an edge or vertex (default: off)");
     cmd->add_flag("--json", o->json, "Print one JSON line with counts and timings on stdout (default: off)");
     cmd->add_flag("--force", o->force, "Overwrite an existing HITS file (default: off)");
     cmd->callback([o, exit_code]() { *exit_code = run(*o); });

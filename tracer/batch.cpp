@@ -57,6 +57,7 @@ private:
     static Tracer::Settings tracerSettings(const BackendOptions& options) {
         Tracer::Settings s;
         s.threads = options.threads;
+        s.watertight = options.watertight;
         return s;
     }
     Tracer tracer_;

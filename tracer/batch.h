@@ -80,7 +80,8 @@ public:
 
 // Options every backend is built from. New query modes (a watertight test, ...) are added here.
 struct BackendOptions {
-    uint32_t threads = 0;  // CPU threads; 0: all cores
+    uint32_t threads = 0;     // CPU threads; 0: all cores
+    bool watertight = false;  // Tracer::Settings::watertight: no ray passes between triangles sharing an edge
 };
 
 // The reference CPU tracer as a backend. `file` must outlive it (and have passed ivm_validate with

@@ -101,6 +101,11 @@ struct TraceData {
     bool ivm12 = true;
     const double* origins = nullptr;      // 3 per cluster, in the BVH's cluster numbering
     const float* pads = nullptr;          // 2 per cluster (scale, reach; see above), BVH numbering
+    // Watertight mode (watertight_ivm.h) when set: per cluster (BVH numbering) the bound on how far its
+    // stored corners are from the exact ones (watertightVertexError). Records whose plain weights are
+    // not all >= 0 are tested again with intersectWatertight, and the bottom boxes grow by
+    // 2 (max o_err + vertex_err) on top of the record pad (the top level's growth is in TraceRay::top).
+    const double* vertex_err = nullptr;
 };
 
 struct RawHit {

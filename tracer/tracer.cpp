@@ -7,6 +7,7 @@
 #include <string>
 
 #include "trace_data.h"
+#include "watertight_ivm.h"
 #include "wide_bvh.h"
 
 namespace ivm {
@@ -195,6 +196,19 @@ Tracer::Tracer(const ivm_file& file, const Settings& settings) : file_(file) {
             std::memcpy(&file_pads[2ull * cluster_of_[j]], &pads_[2ull * j], 2 * sizeof(float));
         topBoxPad(file, file_pads.data(), top_pad_);
     }
+    if (settings.watertight) {
+        // Per cluster, how far its stored corners can be from the exact ones (watertight_ivm.h), from
+        // the largest |local coordinate| of its vertices (the CLUS box's).
+        vertex_err_.assign(bvh_clusters, 0.0);
+        for (uint32_t j = 0; j < bvh_clusters; ++j) {
+            const ivm_cluster& cl = file.clusters[cluster_of_.empty() ? j : cluster_of_[j]];
+            double extent = 0;
+            for (int k = 0; k < 3; ++k)
+                extent = std::max({extent, std::fabs(double(cl.bounds_min[k])), std::fabs(double(cl.bounds_max[k]))});
+            vertex_err_[j] = watertightVertexError(file.frame->translation, cl.origin, extent);
+            wt_top_pad_ = std::max(wt_top_pad_, 2 * vertex_err_[j]);
+        }
+    }
     top_node_count_ = header.top_node_count;
     if (!top_node_count_) node_count_ = 0;
     for (int k = 0; k < 3; ++k) {
@@ -238,9 +252,12 @@ bool Tracer::trace(const Ray& ray, Hit* hit, TraceCounters* counters) const {
         // Planes by the sign of d: lo is near when d >= 0. The mesh-frame origin moved by the pad
         // (towards +d for the near planes, -d for the far ones: every box grows by pad) in float32,
         // rounded towards the near planes for entries and away from them for exits, so that its
-        // rounding can only widen the interval (SPEC.md 6.9, step 4).
-        const float up = roundTowards(r.o_mesh[k] + pad, 1.0);
-        const float down = roundTowards(r.o_mesh[k] - pad, -1.0);
+        // rounding can only widen the interval (SPEC.md 6.9, step 4). Watertight: the boxes grow by
+        // wt_top_pad_ too (two clusters' copies of a shared vertex round apart; their boxes could
+        // leave a gap between them), plus the float64 rounding of o_mesh.
+        const double pk = wt_top_pad_ > 0 ? pad + (wt_top_pad_ + 0x1p-52 * std::fabs(r.o_mesh[k])) : pad;
+        const float up = roundTowards(r.o_mesh[k] + pk, 1.0);
+        const float down = roundTowards(r.o_mesh[k] - pk, -1.0);
         const uint32_t lo_off = 8u * k, hi_off = 24u + 8u * k;
         if (inv >= 0) {
             r.top.near_off[k] = lo_off;
@@ -264,6 +281,7 @@ bool Tracer::trace(const Ray& ray, Hit* hit, TraceCounters* counters) const {
     d.ivm12 = ivm12_;
     d.origins = origins_;
     d.pads = pads_.data();
+    d.vertex_err = vertex_err_.empty() ? nullptr : vertex_err_.data();
     RawHit raw;
     if (!(kAnyHit ? any_ : closest_)(d, r, &raw, counters)) return false;
     if (hit) {

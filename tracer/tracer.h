@@ -87,6 +87,11 @@ public:
         uint32_t threads = 0;           // per-cluster builds in parallel; 0: all cores. Same tree for any.
         bool use_file_bvh = true;       // trace the file's BVHN when it has one (else build)
         TracePath path = TracePath::kAuto;  // kAuto: IVM_TRACER_PATH if set, else the widest supported
+        // No ray passes between triangles that share an edge or a vertex (tracer/watertight_ivm.h): a
+        // record whose weights are not all >= 0 is accepted when each is >= minus its derived error
+        // bound, and the boxes grow by the rounding of the corners and of the ray. Triangles are
+        // fattened by that bound (a ray through an edge may hit both; closest hit picks one).
+        bool watertight = false;
     };
 
     explicit Tracer(const ivm_file& file) : Tracer(file, Settings()) {}
@@ -108,6 +113,7 @@ public:
     size_t bottomNodeCount() const { return node_count_ - top_node_count_; }
     bool usesFileBvh() const { return uses_file_bvh_; }
     TracePath path() const { return path_; }
+    bool watertight() const { return !vertex_err_.empty(); }
     // Bytes of everything a query reads: records, BVH nodes, cluster origins (and the slot map of a
     // structure built at load).
     uint64_t tracedBytes() const;
@@ -128,6 +134,8 @@ private:
     const double* origins_ = nullptr;      // 3 per cluster in the BVH's numbering
     std::vector<float> pads_;              // 2 per cluster in the BVH's numbering (trace_data.h)
     float top_pad_[2] = {0, 0};            // scale, reach of the top-level pad (trace_data.h topBoxPad)
+    std::vector<double> vertex_err_;       // watertight: 1 per cluster in the BVH's numbering; else empty
+    double wt_top_pad_ = 0;                // watertight: top-level box growth, 2 max vertex_err_
     std::vector<ivm_bvh_node> own_nodes_;
     std::vector<float> own_records_;
     std::vector<double> own_origins_;

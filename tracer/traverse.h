@@ -18,6 +18,7 @@
 #include "ivm.h"
 #include "record_intersect.h"
 #include "trace_data.h"
+#include "watertight_ivm.h"
 
 namespace ivm {
 namespace {
@@ -158,7 +159,15 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
         // the near planes by +pad along d and that of the far planes by -pad is the same as moving
         // every plane outward by pad. Rounded outward; the record test keeps the unmoved lr.o.
         const float* cp = D.pads + 2ull * cluster;
-        const double pad = double(cp[0]) * (o1 + double(cp[1]));
+        double pad = double(cp[0]) * (o1 + double(cp[1]));
+        WatertightRay wr{};
+        if (D.vertex_err) {
+            // Watertight: the exact ray (o_world + t d) meets the exact triangle within o_err + vertex_err
+            // of where the rounded ray meets the stored one; the boxes are of the stored corners.
+            wr = watertightClusterRay(R.o_mesh, R.d, D.origins + 3ull * cluster, ce.t0, lr.o, D.vertex_err[cluster]);
+            const double oe = std::fmax(std::fmax(wr.o_err[0], wr.o_err[1]), wr.o_err[2]);
+            pad += 2 * (oe + wr.vertex_err);
+        }
         for (int k = 0; k < 3; ++k) {
             const double s = R.top.near_off[k] < 24u ? pad : -pad;  // near plane is lo: d >= 0
             br.on[k] = roundTowards(double(lr.o[k]) + s, s);
@@ -182,6 +191,20 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
             const float* recs = D.records + static_cast<uint64_t>(b.child) * D.record_floats;
             uint32_t mask = D.ivm12 ? K::leaf(recs, b.meta, true, lr, tnear_l, tfar_l, t, u, v)
                                     : ScalarKernel::leaf(recs, b.meta, false, lr, tnear_l, tfar_l, t, u, v);
+            if (D.vertex_err) {
+                // Watertight: the records the plain test rejected, again with the error bound (its
+                // fast path is the plain test, so the plain hits stand as they are). Scalar on every path.
+                const uint32_t floats = D.ivm12 ? 12u : 9u;
+                for (uint32_t i = 0; i < b.meta; ++i) {
+                    if (mask >> i & 1u) continue;
+                    WatertightHit wh;
+                    if (!intersectWatertight(recs + uint64_t{floats} * i, D.ivm12, wr, tnear_l, tfar_l, &wh)) continue;
+                    t[i] = wh.t;
+                    u[i] = wh.b[1];
+                    v[i] = wh.b[2];
+                    mask |= 1u << i;
+                }
+            }
             // The closest lane with tnear < t0 + t_local < tfar in float64; the lowest on ties, as a
             // loop over the records in order would pick.
             int best = -1;

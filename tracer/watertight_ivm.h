@@ -72,6 +72,28 @@ inline WatertightRay watertightRay(const double o_world[3], const double dir[3],
     return r;
 }
 
+// The tracer's cluster-frame ray (tracer/traverse.h enterCluster) with its error bounds. The exact ray
+// of the watertight guarantee is o_world + t float32(dir): float32(dir) is the one direction every
+// cluster sees, so d_err = 0 and no crack can open between clusters through it. o = float32(rel + t0 d)
+// with rel = o_mesh - C, o_mesh = o_world - T (float64): half an ulp of o, and the four float64
+// roundings (o_mesh, rel, t0 d, the sum), each at most 2^-53 of its magnitude; t0 is any number (the
+// exact point o_world + t0 d is on the exact ray), so its own rounding costs nothing.
+inline WatertightRay watertightClusterRay(const double o_mesh[3], const float d[3], const double C[3], double t0,
+                                          const float o[3], double vertex_err) {
+    WatertightRay r;
+    for (int k = 0; k < 3; ++k) {
+        const double rel = o_mesh[k] - C[k], step = t0 * double(d[k]);
+        r.o[k] = o[k];
+        r.d[k] = d[k];
+        r.o_err[k] = 0x1p-24 * std::fabs(double(o[k])) +
+                     0x1p-53 * (1 + 0x1p-40) *
+                         (std::fabs(o_mesh[k]) + std::fabs(rel) + std::fabs(step) + std::fabs(rel + step));
+        r.d_err[k] = 0;
+    }
+    r.vertex_err = vertex_err;
+    return r;
+}
+
 struct WatertightHit {
     float t;
     float b[3];  // barycentric weights, clamped to >= 0 (they may be computed a hair below)
