@@ -3,7 +3,7 @@
 // each instruction-set path this CPU has (/0 scalar, /1 AVX2, /2 AVX-512), on the converter's stored
 // BVH. The mesh is samples/knot.obj converted with the default settings, or IVM_BENCH_MESH=PATH (any
 // format importMesh reads). Also prints the bytes per triangle a query touches (records + BVH +
-// cluster origins).
+// cluster origins). *Watertight: the same queries with Tracer::Settings::watertight.
 #include <benchmark/benchmark.h>
 
 #include <cstdio>
@@ -59,6 +59,22 @@ const ivm::Tracer& tracer(int path = 2) {
         std::fprintf(stderr, "bench_tracer: stored BVH %s, %zu top + %zu bottom nodes, %.1f bytes/triangle traced\n",
                      t.usesFileBvh() ? "yes" : "no", t.topNodeCount(), t.bottomNodeCount(),
                      double(t.tracedBytes()) / mesh().file.triangle_count);
+        return true;
+    }();
+    (void)made;
+    return *tracers[path];
+}
+
+// The same in watertight mode (Tracer::Settings::watertight), for its cost against the plain one.
+const ivm::Tracer& watertightTracer(int path) {
+    static const ivm::Tracer* tracers[3] = {nullptr, nullptr, nullptr};
+    static const bool made = [] {
+        for (int i = 0; i < 3; ++i) {
+            ivm::Tracer::Settings s;
+            s.path = ivm::tracePathSupported(kPaths[i]) ? kPaths[i] : ivm::TracePath::kScalar;
+            s.watertight = true;
+            tracers[i] = new ivm::Tracer(mesh().file, s);
+        }
         return true;
     }();
     (void)made;
@@ -138,10 +154,33 @@ void BM_IncoherentOccluded(benchmark::State& state) {
     state.SetItemsProcessed(state.iterations() * rays.size());
 }
 
+void BM_PrimaryRaysWatertight(benchmark::State& state) {
+    if (skipUnsupported(state)) return;
+    const ivm::Tracer& tr = watertightTracer(static_cast<int>(state.range(0)));
+    ivm::RenderSettings s;
+    s.width = 400;
+    s.height = 300;
+    s.threads = 1;
+    const ivm::Camera cam = ivm::defaultCamera(tracer(), s.width, s.height);
+    for (auto _ : state) benchmark::DoNotOptimize(ivm::render(tr, cam, s).rgb.data());
+    state.SetItemsProcessed(state.iterations() * s.width * s.height);
+}
+
+void BM_IncoherentClosestWatertight(benchmark::State& state) {
+    if (skipUnsupported(state)) return;
+    const ivm::Tracer& tr = watertightTracer(static_cast<int>(state.range(0)));
+    const std::vector<ivm::Ray> rays = incoherentRays(1 << 16);
+    for (auto _ : state)
+        for (const ivm::Ray& r : rays) benchmark::DoNotOptimize(tr.intersect(r).t);
+    state.SetItemsProcessed(state.iterations() * rays.size());
+}
+
 BENCHMARK(BM_Build)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PrimaryRays)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_IncoherentClosest)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_IncoherentOccluded)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PrimaryRaysWatertight)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_IncoherentClosestWatertight)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -13,8 +13,13 @@ constexpr size_t kChunk = size_t(1) << 20;
 
 class VulkanBackend final : public RayQueryBackend {
 public:
-    explicit VulkanBackend(const ivm_file& file) : tracer_(file) {}
+    VulkanBackend(const ivm_file& file, const BackendOptions& options) : tracer_(file, settingsOf(options)) {}
     const char* name() const override { return "vulkan"; }
+    static VulkanTracer::Settings settingsOf(const BackendOptions& options) {
+        VulkanTracer::Settings s;
+        s.watertight = options.watertight;
+        return s;
+    }
     void intersect(const RayRecord* rays, size_t count, HitRecord* hits, BatchStats* stats) override {
         run(rays, count, stats, [&](const std::vector<Ray>& r, size_t first) {
             std::vector<Hit> h(r.size());
@@ -65,8 +70,8 @@ private:
 
 }  // namespace
 
-std::unique_ptr<RayQueryBackend> makeVulkanBackend(const ivm_file& file, const BackendOptions&) {
-    return std::make_unique<VulkanBackend>(file);
+std::unique_ptr<RayQueryBackend> makeVulkanBackend(const ivm_file& file, const BackendOptions& options) {
+    return std::make_unique<VulkanBackend>(file, options);
 }
 
 }  // namespace ivm::gpu

@@ -25,10 +25,10 @@ static_assert(sizeof(GpuRay) == 64, "GpuRay must match shaders/trace_common.glsl
 
 // Push constants of trace_clusters.comp and trace_bvh.comp.
 struct ClustersPush {
-    uint32_t base, ray_count, cluster_count, record_floats, any_hit;
+    uint32_t base, ray_count, cluster_count, record_floats, any_hit, unused0, unused1;  // sized as BvhPush
 };
 struct BvhPush {
-    uint32_t base, ray_count, record_floats, any_hit, top_node_count;
+    uint32_t base, ray_count, record_floats, any_hit, top_node_count, watertight, cluster_count;
 };
 static_assert(sizeof(ClustersPush) == sizeof(BvhPush), "one push constant size for both kernels");
 
@@ -57,8 +57,12 @@ VulkanTracer::VulkanTracer(const ivm_file& file, const Settings& settings)
                          fitsStack(file.bvh->bottom_depth)
                      ? Traversal::kBvhn
                      : Traversal::kClusters;
+    watertight_ = settings.watertight;
+    if (watertight_ && traversal_ != Traversal::kBvhn)
+        throw GpuError("the watertight mode needs the file's BVHN traversal (this file has none, or its trees are "
+                       "deeper than the kernel's stacks); convert it with a BVH, or use the CPU tracer");
     if (traversal_ == Traversal::kBvhn)
-        kernel_ = context_->createKernel(kTraceBvhSpirv, sizeof kTraceBvhSpirv / 4, 6, sizeof(BvhPush));
+        kernel_ = context_->createKernel(kTraceBvhSpirv, sizeof kTraceBvhSpirv / 4, 7, sizeof(BvhPush));
     else
         kernel_ = context_->createKernel(kTraceClustersSpirv, sizeof kTraceClustersSpirv / 4, 4, sizeof(ClustersPush));
     // The payloads exactly as they lie in the mapped file.
@@ -77,6 +81,15 @@ VulkanTracer::VulkanTracer(const ivm_file& file, const Settings& settings)
         topBoxPad(file, pads.data(), &pads[2ull * file.cluster_count]);
         pads_ = context_->createBuffer(pads.size() * sizeof(float));
         pads_->upload(pads.data(), pads.size() * sizeof(float));
+        // Watertight mode: the CPU tracer's per-cluster vertex error and top-level growth (tracer.cpp).
+        std::vector<double> vertex_err(file.cluster_count + 1ull, 0.0);
+        if (watertight_)
+            for (uint32_t c = 0; c < file.cluster_count; ++c) {
+                vertex_err[c] = clusterVertexError(file, c);
+                vertex_err[file.cluster_count] = std::max(vertex_err[file.cluster_count], 2 * vertex_err[c]);
+            }
+        vertex_err_ = context_->createBuffer(vertex_err.size() * sizeof(double));
+        vertex_err_->upload(vertex_err.data(), vertex_err.size() * sizeof(double));
     }
 }
 
@@ -87,6 +100,7 @@ VulkanTracer::~VulkanTracer() {
     clusters_.reset();
     bvh_.reset();
     pads_.reset();
+    vertex_err_.reset();
 }
 
 uint32_t VulkanTracer::clusterOf(uint32_t slot) const {
@@ -134,12 +148,14 @@ void VulkanTracer::trace(const Ray* rays, size_t count, bool any_hit, std::vecto
         const uint32_t groups = static_cast<uint32_t>((n + kGroupSize - 1) / kGroupSize);
         double s;
         if (traversal_ == Traversal::kBvhn) {
-            const BvhPush push{0, static_cast<uint32_t>(n), file_.record_floats, any_hit ? 1u : 0u, file_.bvh->top_node_count};
-            s = kernel_->dispatch({records_.get(), clusters_.get(), bvh_.get(), ray_buffer.get(), hit_buffer.get(), pads_.get()},
+            const BvhPush push{0, static_cast<uint32_t>(n), file_.record_floats, any_hit ? 1u : 0u, file_.bvh->top_node_count,
+                               watertight_ ? 1u : 0u, file_.cluster_count};
+            s = kernel_->dispatch({records_.get(), clusters_.get(), bvh_.get(), ray_buffer.get(), hit_buffer.get(), pads_.get(),
+                                   vertex_err_.get()},
                                   &push,
                                   groups);
         } else {
-            const ClustersPush push{0, static_cast<uint32_t>(n), file_.cluster_count, file_.record_floats, any_hit ? 1u : 0u};
+            const ClustersPush push{0, static_cast<uint32_t>(n), file_.cluster_count, file_.record_floats, any_hit ? 1u : 0u, 0, 0};
             s = kernel_->dispatch({records_.get(), clusters_.get(), ray_buffer.get(), hit_buffer.get()}, &push, groups);
         }
         kernel_seconds = (s < 0 || kernel_seconds < 0) ? -1 : kernel_seconds + s;

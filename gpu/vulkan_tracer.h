@@ -33,6 +33,9 @@ public:
         // Use the file's BVHN when it has one whose depths fit the kernel's stacks; kClusters forces
         // the per-cluster loop (the tests compare the two).
         Traversal traversal = Traversal::kBvhn;
+        // Tracer::Settings::watertight in trace_bvh.comp (shaders/watertight.glsl). Needs the BVHN
+        // traversal: a file without a usable BVHN throws GpuError.
+        bool watertight = false;
     };
 
     // Throws GpuUnavailable (no device) or GpuError. The file must outlive the tracer.
@@ -48,6 +51,7 @@ public:
 
     const DeviceInfo& device() const { return context_->device(); }
     Traversal traversal() const { return traversal_; }
+    bool watertight() const { return watertight_; }
 
 private:
     struct Raw {  // shaders/trace_common.glsl GpuHit (std430)
@@ -65,6 +69,8 @@ private:
     Traversal traversal_ = Traversal::kClusters;
     std::unique_ptr<Buffer> records_, clusters_, bvh_;
     std::unique_ptr<Buffer> pads_;  // BVHN kernel: 2 floats per file cluster, clusterBoxPad (trace_data.h)
+    std::unique_ptr<Buffer> vertex_err_;  // BVHN kernel: clusterVertexError per file cluster, then the top pad
+    bool watertight_ = false;
 };
 
 }  // namespace ivm::gpu

@@ -34,6 +34,7 @@
 #include "tracer.h"
 #include "vulkan_render.h"
 #include "vulkan_tracer.h"
+#include "watertight_ivm.h"
 
 namespace ivm {
 namespace {
@@ -323,6 +324,86 @@ void pairsAgree(uint32_t record_format) {
     EXPECT_GT(total, 100000u);
 }
 
+// The watertight test on the same hard pairs: the GPU accepts exactly the records the CPU's
+// intersectWatertight accepts, with the same t and (clamped) weights. The rays' error bounds are
+// those of a ray rounded into a frame 1e3 away (watertightRay's formula) and corners of a cluster of
+// extent 2 there, so the slow path (a weight below 0, within its bound) decides many pairs.
+void watertightPairsAgree(uint32_t record_format) {
+    IVM_NEED_VULKAN();
+    std::string why;
+    const gpu::Context& context = *sharedContext(&why);
+    BuildOptions opt;
+    opt.cluster_triangles = 1u << 20;
+    opt.record_format = record_format;
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(hardTriangles(), opt), &lf));
+    const ivm_file& f = lf.file;
+    std::mt19937_64 rng(9);
+    std::vector<gpu::WatertightPairRay> rays;
+    const double T[3] = {1e3, -1e3, 5e2}, C[3] = {0, 0, 0};
+    for (uint32_t s = 0; s < f.triangle_count; ++s) {
+        if (f.triangle_flags[s] & IVM_TRI_DEGENERATE) continue;
+        for (const HardRay& h : hardRays(f, s, rng)) {
+            double o[3], d[3];
+            for (int k = 0; k < 3; ++k) {
+                o[k] = double(h.ray.origin[k]) + T[k];
+                d[k] = h.ray.dir[k];
+            }
+            const WatertightRay wr = watertightRay(o, d, T, C, 2.0);
+            gpu::WatertightPairRay p;
+            for (int k = 0; k < 3; ++k) {
+                p.origin[k] = wr.o[k];
+                p.dir[k] = h.ray.dir[k];
+                p.o_err[k] = wr.o_err[k];
+            }
+            p.tnear = h.ray.tnear;
+            p.tfar = h.ray.tfar;
+            p.vertex_err = wr.vertex_err;
+            rays.push_back(p);
+        }
+    }
+    const std::vector<float> records(f.records, f.records + uint64_t(f.triangle_count) * f.record_floats);
+    const auto g = gpu::intersectWatertightPairs(context, records, f.record_floats, rays);
+    const bool ivm12 = record_format == IVM_RECORD_IVM12;
+    size_t pairs = 0, hits = 0, slow_hits = 0, mismatches = 0;
+    for (size_t r = 0; r < rays.size(); ++r)
+        for (uint32_t s = 0; s < f.triangle_count; ++s) {
+            const gpu::WatertightPairRay& p = rays[r];
+            WatertightRay wr;
+            for (int k = 0; k < 3; ++k) {
+                wr.o[k] = p.origin[k];
+                wr.d[k] = p.dir[k];
+                wr.o_err[k] = p.o_err[k];
+                wr.d_err[k] = 0;
+            }
+            wr.vertex_err = p.vertex_err;
+            const float* rec = f.records + uint64_t(s) * f.record_floats;
+            WatertightHit wh;
+            const bool hit = intersectWatertight(rec, ivm12, wr, p.tnear, p.tfar, &wh);
+            RecordHit rh;
+            const bool plain = intersectRecord(rec, ivm12, p.origin, p.dir, p.tnear, p.tfar, &rh) == kRecordHit;
+            const gpu::PairResult& gr = g[r * f.triangle_count + s];
+            ++pairs;
+            hits += hit;
+            slow_hits += hit && !plain;
+            bool same = (gr.code == 1u) == hit;
+            if (same && hit)
+                same = std::memcmp(&gr.t, &wh.t, 4) == 0 && std::memcmp(&gr.b1, &wh.b[1], 4) == 0 &&
+                       std::memcmp(&gr.b2, &wh.b[2], 4) == 0;
+            if (!same && mismatches++ < 3)
+                std::printf("  mismatch ray %zu record %u: cpu %d t %a b1 %a b2 %a | gpu %u t %a b1 %a b2 %a\n", r, s, hit,
+                            wh.t, wh.b[1], wh.b[2], gr.code, gr.t, gr.b1, gr.b2);
+        }
+    std::printf("[ watertight pairs %s ] %zu pairs, %zu hits, %zu only through the bound, %zu differ\n",
+                ivm12 ? "ivm12" : "ivm9", pairs, hits, slow_hits, mismatches);
+    EXPECT_EQ(mismatches, 0u);
+    EXPECT_GT(slow_hits, 100u);  // the bound's float64 arithmetic decided many pairs
+    EXPECT_GT(pairs, 100000u);
+}
+
+TEST(GpuRecordTest, WatertightIvm12IsBitIdenticalToCpuOnHardCases) { watertightPairsAgree(IVM_RECORD_IVM12); }
+TEST(GpuRecordTest, WatertightIvm9IsBitIdenticalToCpuOnHardCases) { watertightPairsAgree(IVM_RECORD_IVM9); }
+
 TEST(GpuRecordTest, Ivm12IsBitIdenticalToCpuOnHardCases) { pairsAgree(IVM_RECORD_IVM12); }
 TEST(GpuRecordTest, Ivm9IsBitIdenticalToCpuOnHardCases) { pairsAgree(IVM_RECORD_IVM9); }
 
@@ -575,6 +656,70 @@ TEST(GpuTracer, EmptyBvhHitsNothing) {
     Hit h;
     gpu.intersect(&r, 1, &h);
     EXPECT_FALSE(h.valid());
+}
+
+// Watertight mode (Tracer::Settings::watertight, shaders/watertight.glsl): the far sphere of the
+// issue (radius 1000 at (148376, 1234, -223423), converted with its BVHN), rays from its centre at
+// every vertex and every edge's midpoint (the plain test loses some of these): the GPU gives the
+// CPU's hits bit for bit, both miss none, and the slow path (a weight below 0 accepted within its
+// bound) is exercised.
+TEST(GpuTracer, WatertightFarSphereAgreesWithCpuAndHasNoMisses) {
+    IVM_NEED_VULKAN();
+    const double c[3] = {148376, 1234, -223423};
+    SourceMesh source;
+    for (const test::Triangle& t : test::icosphere(5, c, 1000.0)) {
+        for (int j = 0; j < 3; ++j) {
+            for (int k = 0; k < 3; ++k) source.positions.push_back(t[3 * j + k]);
+            source.indices.push_back(static_cast<uint32_t>(source.indices.size()));
+        }
+    }
+    PreparedMesh prepared;
+    ConvertStats stats;
+    std::string error;
+    ASSERT_TRUE(prepareMesh(source, ConvertSettings(), &prepared, &stats, &error)) << error;
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(prepared, &lf));
+    ASSERT_NE(lf.file.bvh, nullptr);
+    std::vector<Ray> rays;
+    const std::vector<double>& p = source.positions;
+    for (size_t t = 0; t + 9 <= p.size(); t += 9)
+        for (int j = 0; j < 3; ++j) {
+            Ray at_vertex, at_edge;
+            for (int k = 0; k < 3; ++k) {
+                at_vertex.origin[k] = at_edge.origin[k] = c[k];
+                at_vertex.dir[k] = p[t + 3 * j + k] - c[k];
+                at_edge.dir[k] = 0.5 * (p[t + 3 * j + k] + p[t + 3 * ((j + 1) % 3) + k]) - c[k];
+            }
+            rays.push_back(at_vertex);
+            rays.push_back(at_edge);
+        }
+    Tracer::Settings cs;
+    cs.watertight = true;
+    const Tracer cpu(lf.file, cs);
+    const Tracer plain(lf.file);
+    gpu::VulkanTracer::Settings gs;
+    gs.watertight = true;
+    const gpu::VulkanTracer gpu(lf.file, gs);
+    ASSERT_TRUE(gpu.watertight());
+    const Agreement a = compareTracers(cpu, gpu, rays);
+    expectAgreement("far sphere, watertight", a);
+    EXPECT_EQ(a.different_triangle, 0u);
+    std::vector<Hit> g(rays.size());
+    gpu.intersect(rays.data(), rays.size(), g.data());
+    size_t gpu_misses = 0, cpu_misses = 0, plain_misses = 0, clamped = 0;
+    for (size_t i = 0; i < rays.size(); ++i) {
+        gpu_misses += !g[i].valid();
+        const Hit h = cpu.intersect(rays[i]);
+        cpu_misses += !h.valid();
+        plain_misses += !plain.intersect(rays[i]).valid();
+        clamped += h.valid() && (h.u == 0.0f || h.v == 0.0f);  // a weight below 0, accepted and clamped
+    }
+    std::printf("[ far sphere, watertight ] %zu rays: misses gpu %zu, cpu %zu, plain cpu %zu; %zu hits with a clamped weight\n",
+                rays.size(), gpu_misses, cpu_misses, plain_misses, clamped);
+    EXPECT_EQ(gpu_misses, 0u);
+    EXPECT_EQ(cpu_misses, 0u);
+    EXPECT_GT(plain_misses, 0u);  // the mode is needed on these rays
+    EXPECT_GT(clamped, 0u);       // and its slow path ran
 }
 
 // A mesh through the converter (default settings), then both tracers on it through a BVHN (the

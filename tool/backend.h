@@ -49,11 +49,15 @@ bool tryVulkan(const std::string& path, int* exit_code, Make make) {
 
 // Makes the Vulkan tracer for `file`; on failure reports why (naming `path`) and returns false with
 // *exit_code set: 3 (kExitUnavailable) when there is no Vulkan or the backend was not built.
-inline bool openVulkanTracer(const ivm_file& file, const std::string& path, VulkanTracerPtr* out, int* exit_code) {
+inline bool openVulkanTracer(const ivm_file& file, const std::string& path, VulkanTracerPtr* out, int* exit_code,
+                             bool watertight = false) {
 #ifdef IVM_HAVE_VULKAN
-    return tryVulkan(path, exit_code, [&] { *out = std::make_unique<gpu::VulkanTracer>(file); });
+    gpu::VulkanTracer::Settings settings;
+    settings.watertight = watertight;
+    return tryVulkan(path, exit_code, [&] { *out = std::make_unique<gpu::VulkanTracer>(file, settings); });
 #else
     (void)file;
+    (void)watertight;
     (void)path;
     (void)out;
     reportError("", "the vulkan backend is unavailable", "this ivm was built without it (needs glslc and libvulkan-dev)",

@@ -222,13 +222,9 @@ int run(const RenderOptions& o) {
     Image image;
     std::string device = "cpu";
     if (o.backend == "vulkan") {
-        if (o.watertight) {
-            reportError("", "--watertight is not in the vulkan backend yet", "", "use --backend cpu");
-            return kExitUsage;
-        }
         VulkanTracerPtr gpu;
         int code = kExitOk;
-        if (!openVulkanTracer(opened.file, o.input, &gpu, &code)) return code;
+        if (!openVulkanTracer(opened.file, o.input, &gpu, &code, o.watertight)) return code;
 #ifdef IVM_HAVE_VULKAN
         device = "vulkan on " + gpu->device().name;
         try {

@@ -67,10 +67,6 @@ int run(const TraceOptions& o) {
     const auto load_start = std::chrono::steady_clock::now();
     OpenedIvm opened;
     if (!openIvmOrReport(o.input, IVM_CHECK_ALL, &opened)) return kExitFailed;
-    if (o.watertight && o.backend == "vulkan") {
-        reportError("", "--watertight is not in the vulkan backend yet", "", "use --backend cpu");
-        return kExitUsage;
-    }
     BackendOptions backend_options;
     backend_options.threads = o.threads;
     backend_options.watertight = o.watertight;

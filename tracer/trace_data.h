@@ -93,6 +93,10 @@ inline float roundTowards(double x, double dir) {
 }
 }  // namespace
 
+// Watertight mode: watertightVertexError of one file cluster (from its CLUS box's largest |local
+// coordinate|), what the CPU tracer keeps per cluster (TraceData::vertex_err) and trace_bvh.comp is given.
+double clusterVertexError(const ivm_file& file, uint32_t cluster);
+
 struct TraceData {
     const ivm_bvh_node* nodes = nullptr;  // element index = node index (element 0, the header, unused)
     uint32_t top_node_count = 0;

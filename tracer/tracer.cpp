@@ -131,6 +131,14 @@ void topBoxPad(const ivm_file& file, const float* cluster_pads, float pad[2]) {
     pad[1] = std::nextafter(static_cast<float>(reach), kInfF);
 }
 
+double clusterVertexError(const ivm_file& file, uint32_t cluster) {
+    const ivm_cluster& cl = file.clusters[cluster];
+    double extent = 0;
+    for (int k = 0; k < 3; ++k)
+        extent = std::max({extent, std::fabs(double(cl.bounds_min[k])), std::fabs(double(cl.bounds_max[k]))});
+    return watertightVertexError(file.frame->translation, cl.origin, extent);
+}
+
 Tracer::Tracer(const ivm_file& file, const Settings& settings) : file_(file) {
     ivm12_ = file.record_format == IVM_RECORD_IVM12;
     path_ = choosePath(settings.path);
@@ -201,11 +209,7 @@ Tracer::Tracer(const ivm_file& file, const Settings& settings) : file_(file) {
         // the largest |local coordinate| of its vertices (the CLUS box's).
         vertex_err_.assign(bvh_clusters, 0.0);
         for (uint32_t j = 0; j < bvh_clusters; ++j) {
-            const ivm_cluster& cl = file.clusters[cluster_of_.empty() ? j : cluster_of_[j]];
-            double extent = 0;
-            for (int k = 0; k < 3; ++k)
-                extent = std::max({extent, std::fabs(double(cl.bounds_min[k])), std::fabs(double(cl.bounds_max[k]))});
-            vertex_err_[j] = watertightVertexError(file.frame->translation, cl.origin, extent);
+            vertex_err_[j] = clusterVertexError(file, cluster_of_.empty() ? j : cluster_of_[j]);
             wt_top_pad_ = std::max(wt_top_pad_, 2 * vertex_err_[j]);
         }
     }

@@ -207,7 +207,9 @@ inline bool intersectWatertight(const float* record, bool ivm12, const Watertigh
     for (int k = 0; k < 3; ++k)
         if (!(double(e.b[k]) >= -bound[k])) return false;
     hit->t = e.t;
-    for (int k = 0; k < 3; ++k) hit->b[k] = std::fmax(e.b[k], 0.0f);
+    // Clamped as b < 0 ? 0 : b (not fmax, whose choice between -0 and +0 is unspecified), so the GLSL
+    // twin (gpu/shaders/watertight.glsl) gives the same bits.
+    for (int k = 0; k < 3; ++k) hit->b[k] = e.b[k] < 0.0f ? 0.0f : e.b[k];
     return true;
 }
 

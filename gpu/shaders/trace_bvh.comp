@@ -29,16 +29,22 @@ layout(std430, binding = 4) writeonly buffer Hits { GpuHit hits[]; };
 // (index 2 * cluster count) the top level's scale and reach (topBoxPad): its boxes grow by
 // scale 2 (|o_m|_1 + reach), the CPU's top-level pad.
 layout(std430, binding = 5) readonly buffer Pads { float pads[]; };
+// Watertight mode: per file cluster the CPU's watertightVertexError (tracer.cpp clusterVertexError),
+// then one more entry, the top-level box growth (the CPU's 2 max vertex_err).
+layout(std430, binding = 6) readonly buffer VertexErr { double vertex_err[]; };
 layout(push_constant) uniform Push {
     uint base;  // first ray of this dispatch
     uint ray_count;
     uint record_floats;
     uint any_hit;         // 1: stop at the first hit (occlusion)
     uint top_node_count;  // 0: nothing can be hit
+    uint watertight;      // 1: watertight.glsl on the plain test's rejects, boxes grown (tracer/traverse.h)
+    uint cluster_count;   // vertex_err[cluster_count] is the top-level growth
 } pc;
 
 #include "record_intersect.glsl"
 #include "record_access.glsl"
+#include "watertight.glsl"
 
 // Stack entries per level: 7 (depth - 1) + 1 suffice (SPEC 6.9); the host checks the header's depths
 // against these and uses trace_clusters.comp for a file whose trees are deeper.
@@ -71,6 +77,10 @@ void main() {
     const dvec3 invD = dvec3(safeInverseD(d.x), safeInverseD(d.y), safeInverseD(d.z));
     const vec3 inv = vec3(invD);
     const dvec3 om = ray.origin.xyz;
+    // Watertight: the top-level boxes grow by the CPU's top pad (two clusters' copies of a shared
+    // vertex round apart), plus a margin for this float64 test's own roundings (it need not match the
+    // CPU's float32 top level bit for bit, only cull nothing the CPU's could need).
+    const double wt_top_pad = pc.watertight != 0u ? vertex_err[pc.cluster_count] : 0.0lf;
     double tfar = double(ray.tfar);  // the closest hit so far, world ray parameter (float64)
     // The top-level pad (tracer/trace_data.h topBoxPad); the boxes are float64 here, so they grow
     // directly (each sum rounded to nearest in float64, far below the pad's margin).
@@ -97,9 +107,13 @@ void main() {
             for (uint s = 0u; s < IVM_BVH_WIDTH; ++s) {
                 if (nodeWord(link, IVM_BVH_NODE_CHILD_OFFSET, s) == IVM_BVH_EMPTY) break;  // used slots come first
                 double e;
-                if (!slabD(om, invD, dvec3(slotLo(link, s)) - pad_top, dvec3(slotHi(link, s)) + pad_top, double(ray.tnear),
-                           tfar, e))
-                    continue;
+                dvec3 lo = dvec3(slotLo(link, s)) - pad_top, hi = dvec3(slotHi(link, s)) + pad_top;
+                if (pc.watertight != 0u) {
+                    const dvec3 g = dvec3(wt_top_pad) + 8.8817841970012523e-16lf * (abs(om) + abs(lo) + abs(hi));
+                    lo = lo - g;
+                    hi = hi + g;
+                }
+                if (!slabD(om, invD, lo, hi, double(ray.tnear), tfar, e)) continue;
                 uint k = n++;
                 for (; k > 0u && order_entry[k - 1u] > e; --k) {  // insertion: ties keep slot order
                     order_entry[k] = order_entry[k - 1u];
@@ -134,7 +148,14 @@ void main() {
         o1 = o1 + abs(double(o.x));
         o1 = o1 + abs(double(o.y));
         o1 = o1 + abs(double(o.z));
-        precise const double pad = double(pads[2u * c]) * (o1 + double(pads[2u * c + 1u]));
+        precise double pad = double(pads[2u * c]) * (o1 + double(pads[2u * c + 1u]));
+        IvmWtRay wr;
+        if (pc.watertight != 0u) {  // as the CPU: the bottom boxes grow by 2 (max o_err + vertex_err) too
+            wr = ivmWtClusterRay(om, d, ivmClusterOrigin(c), t0, o, vertex_err[c]);
+            const double oe = max(max(wr.o_err.x, wr.o_err.y), wr.o_err.z);
+            precise const double grow = 2.0lf * (oe + wr.vertex_err);
+            pad = pad + grow;
+        }
         precise const dvec3 up = dvec3(o) + pad, down = dvec3(o) - pad;
         const vec3 o_lo = vec3(roundTowardsF(up.x, true), roundTowardsF(up.y, true), roundTowardsF(up.z, true));
         const vec3 o_hi = vec3(roundTowardsF(down.x, false), roundTowardsF(down.y, false), roundTowardsF(down.z, false));
@@ -178,7 +199,11 @@ void main() {
                 vec3 r0, r1, r2, q;
                 ivmLoadRecord(slot, pc.record_floats, r0, r1, r2, q);
                 float t, b1, b2;
-                if (ivmIntersectRecord(r0, r1, r2, q, o, d, tnear_l, tfar_l, t, b1, b2) != IVM_RECORD_HIT) continue;
+                if (ivmIntersectRecord(r0, r1, r2, q, o, d, tnear_l, tfar_l, t, b1, b2) != IVM_RECORD_HIT &&
+                    (pc.watertight == 0u ||
+                     !ivmIntersectWatertight(r0, r1, r2, q, pc.record_floats == IVM_RECORD_IVM12_FLOATS, wr, tnear_l,
+                                             tfar_l, t, b1, b2)))
+                    continue;
                 precise const double tw = t0 + double(t);
                 if (!(tw > double(ray.tnear) && tw < tfar)) continue;
                 tfar = tw;

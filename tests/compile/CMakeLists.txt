@@ -97,4 +97,10 @@ if(IVM_GLSLC)
             "-DINCLUDES=${IVM_LOADER_DIR}|${PROJECT_SOURCE_DIR}/gpu/shaders" -DOUT=${CMAKE_CURRENT_BINARY_DIR}/record_pairs_check.spvasm
             -P ${PROJECT_SOURCE_DIR}/cmake/CheckNoContraction.cmake)
   set_tests_properties(gpu_triangle_test_is_precise PROPERTIES LABELS "compile;gpu")
+  # The same for the watertight test (gpu/shaders/watertight.glsl, through its pair kernel).
+  add_test(NAME gpu_watertight_test_is_precise
+    COMMAND ${CMAKE_COMMAND} -DGLSLC=${IVM_GLSLC} -DSHADER=${PROJECT_SOURCE_DIR}/gpu/shaders/watertight_pairs.comp
+            "-DINCLUDES=${IVM_LOADER_DIR}|${PROJECT_SOURCE_DIR}/gpu/shaders" -DOUT=${CMAKE_CURRENT_BINARY_DIR}/watertight_pairs_check.spvasm
+            -P ${PROJECT_SOURCE_DIR}/cmake/CheckNoContraction.cmake)
+  set_tests_properties(gpu_watertight_test_is_precise PROPERTIES LABELS "compile;gpu")
 endif()
