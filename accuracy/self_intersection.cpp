@@ -1,33 +1,11 @@
 // Spawn rules and the re-intersection count (self_intersection.h).
 //
-// The IVM bound. A variant of the IVM family computes, in its cluster frame (world = T + C + x) with
-// unit roundoff u (2^-24 float32, 2^-53 float64), for the ray (o, d) it was given:
-//     N = 1 - q.o,  D = q.d,  t = N / D,  p = o + t d,
-// and a spawned ray (o', w) misses the triangle it left exactly when the test's t' = (1 - q.o') / (q.w)
-// comes out negative (or the hit point lands outside). With g(x) = q.x - 1 (the test's plane, in
-// units of |q|: distance = g / |q|, h = 1 / |q| the plane's distance from the cluster origin), the
-// standard model gives, to first order and with |.| componentwise,
-//   p's distance from the test's plane:   2u |N| / |q| + 5u (|o| + |t| |d|)
-//       (|g(o + t d)| <= 2u|N| + gamma_3 |q|.(|o| + |t||d|) for the rounded N, D, t, plus gamma_2 for the
-//       rounding of p = o + t d itself; |q|.|x| <= |q| |x| by Cauchy-Schwarz)
-//   the test's plane against the plane of the stored corners at p:  q_err.|p| / |q|
-//       (IVM12: q' rounded once from the exact inverse, 2u|q|; IVM9: q' = r0 + r1 + r2 summed from rounded
-//       rows, (2u + gamma_2)(|r0| + |r1| + |r2|))
-//   the stored corners against the source corners (the record rounding's other half):  sqrt(3) e_v S,
-//       e_v the corners' rounding into the frame (watertightVertexError) and S = sum |b_k| at p
-// and for the spawned ray, at X = |o'| <= |p| + offset:
-//   its move back into the frame, (u_move + 2^-51) X + 2^-51 (|T| + |C|)   (float32((o - T) - C), and
-//       the float64 sums that took it to world and back)
-//   the sign of N' = 1 - q.o':  gamma_3 X
-//   with the closest-approach move (ivm12_ray_reorigin): the moved origin's own rounding (as above),
-//       D's relative error times the way back to the closest approach (gamma_3 X), and t = t0 + t'
-//       rounded (u (X + |p|)).
-//   a grazing w whose D = q.w comes out with the wrong sign puts the computed crossing at least
-//       offset / (2 gamma_3) away along w; beyond the triangle's diameter when offset >= 2 gamma_3 diam.
-// The offset is twice the sum (the factor covers the second-order terms and the evaluation of the bound
-// in float64), solved for X = |p| + offset. Everything scales with the cluster frame's coordinates and
-// the primary ray's local length, not with R: the IVM's advantage, or (for a primary ray that starts far
-// away and is only rounded into the frame) its weakness.
+// The IVM rules recompute the variant's own hit point p = o + t d in the cluster frame (its ray move,
+// its record, its precision) and offset it by ivmSpawnOffset (tracer/spawn_ray.h, where the bound is
+// derived: p's distance from the tested plane, the record's and corners' rounding, the spawned ray's
+// move back into the frame and its own N and D, grazing directions). Everything there scales with the
+// cluster frame's coordinates and the primary ray's local length, not with R: the IVM's advantage, or
+// (for a primary ray that starts far away and is only rounded into the frame) its weakness.
 //
 // The world32 rule is pbrt-v4's for its triangles: p = b0 v0 + b1 v1 + b2 v2 in float32 from the
 // variant's weights and float32 corners, error gamma_7 sum |b_i v_i| per component, offset |n|.err.
@@ -36,6 +14,7 @@
 #include <cmath>
 #include <random>
 
+#include "spawn_ray.h"
 #include "watertight_ivm.h"
 
 namespace ivm::accuracy {
@@ -45,7 +24,6 @@ constexpr double kU32 = 0x1p-24, kU64 = 0x1p-53;
 
 double gamma(int n, double u) { return n * u / (1 - n * u); }
 double norm3(const double* a) { return std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]); }
-double normAbs3(const double* a) { return std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]); }
 
 template <typename T>
 T dot3(const T* a, const T* b) {
@@ -66,52 +44,34 @@ bool ivmPoint(const TriangleInputs& tri, const T* r0, const T* r1, const T* r2, 
     T p[3];
     for (int k = 0; k < 3; ++k) p[k] = o[k] + t * d[k];
     (void)hit;
-    double qa[3], pa[3], o_abs[3], d_abs[3];
+    IvmSpawnInputs in;
+    in.u = u;
+    in.u_move = u_move;
+    in.closest_approach = reorigin;
+    const T* rows[3] = {r0, r1, r2};
     for (int k = 0; k < 3; ++k) {
-        qa[k] = double(q[k]);
-        pa[k] = double(p[k]);
-        o_abs[k] = double(o[k]);
-        d_abs[k] = double(d[k]);
+        in.q[k] = double(q[k]);
+        in.q_err[k] = q_err[k];
+        in.o[k] = double(o[k]);
+        in.d[k] = double(d[k]);
+        in.p[k] = double(p[k]);
+        for (int j = 0; j < 3; ++j) in.rows[k][j] = double(rows[k][j]);
         sp->p[k] = double(p[k]);
     }
-    const double qn = norm3(qa);
-    if (!(qn > 0) || !std::isfinite(qn)) return false;
-    for (int k = 0; k < 3; ++k) sp->n[k] = qa[k] / qn;
-    const double P = norm3(pa), O = normAbs3(o_abs), Dl = std::fabs(double(t)) * normAbs3(d_abs);
-    const double e_hit = 2 * u * std::fabs(double(num)) / qn + 5 * u * (O + Dl);
-    double e_rec = 0;
-    for (int k = 0; k < 3; ++k) e_rec += q_err[k] * std::fabs(pa[k]);
-    e_rec /= qn;
-    // S = sum |b_k| at p, the weights in float64 from the stored rows (products exact, sums near), plus
-    // the rows' own rounding.
-    const T* rows[3] = {r0, r1, r2};
-    double S = 0;
-    for (int k = 0; k < 3; ++k) {
-        double b = 0, ra = 0;
-        for (int j = 0; j < 3; ++j) {
-            b += double(rows[k][j]) * pa[j];
-            ra += std::fabs(double(rows[k][j])) * std::fabs(pa[j]);
-        }
-        S += std::fabs(b) + (2 * u + 0x1p-50) * ra;
-    }
-    const double e_vtx = std::sqrt(3.0) * watertightVertexError(tri.T, tri.C, tri.cluster_extent) * S;
-    double diam = 0;
+    in.num = double(num);
+    in.t = double(t);
+    in.vertex_err = watertightVertexError(tri.T, tri.C, tri.cluster_extent);
+    in.diameter = 0;
     for (int j = 0; j < 3; ++j) {
         double e[3];
         for (int k = 0; k < 3; ++k) e[k] = double(tri.local[3 * ((j + 1) % 3) + k]) - double(tri.local[3 * j + k]);
-        diam = std::fmax(diam, norm3(e));
+        in.diameter = std::fmax(in.diameter, norm3(e));
     }
-    const double e_graze = 2 * gamma(3, u) * diam * (1 + 1e-12);
-    const double frame = norm3(tri.T) + norm3(tri.C);
-    double c_x = (u_move + 0x1p-51) + gamma(3, u);
-    double c_0 = 0x1p-51 * frame;
-    if (reorigin) {
-        c_x += (u_move + 0x1p-51) + gamma(3, u) + u;
-        c_0 += 0x1p-51 * frame + u * P;
-    }
-    const double base = e_hit + e_rec + e_vtx + e_graze + c_x * P + c_0;
-    if (!(2 * c_x < 0.5) || !std::isfinite(base)) return false;
-    sp->offset = 2 * base / (1 - 2 * c_x);
+    in.frame = norm3(tri.T) + norm3(tri.C);
+    sp->offset = ivmSpawnOffset(in);
+    if (!std::isfinite(sp->offset)) return false;
+    const double qn = norm3(in.q);
+    for (int k = 0; k < 3; ++k) sp->n[k] = in.q[k] / qn;
     sp->local = true;
     sp->float32 = sizeof(T) == 4;
     return true;
@@ -211,20 +171,8 @@ bool spawnPoint(Spawn rule, const TriangleInputs& tri, const StudyRay& ray, cons
 }
 
 void spawnOrigin(const SpawnPoint& sp, const TriangleInputs& tri, const double w[3], bool offset, double o_world[3]) {
-    const double side = (sp.n[0] * w[0] + sp.n[1] * w[1] + sp.n[2] * w[2]) < 0 ? -1.0 : 1.0;
     double x[3];
-    for (int k = 0; k < 3; ++k) {
-        const double step = offset ? side * sp.offset * sp.n[k] : 0.0;
-        const double target = sp.p[k] + step;
-        if (sp.float32) {
-            float f = static_cast<float>(target);
-            if (step > 0 && double(f) <= sp.p[k] + step) f = std::nextafter(f, INFINITY);
-            if (step < 0 && double(f) >= sp.p[k] + step) f = std::nextafter(f, -INFINITY);
-            x[k] = f;
-        } else {
-            x[k] = step > 0 ? std::nextafter(target, INFINITY) : step < 0 ? std::nextafter(target, -INFINITY) : target;
-        }
-    }
+    offsetPoint(sp.p, sp.n, offset ? sp.offset : 0.0, w, sp.float32, x);
     for (int k = 0; k < 3; ++k) o_world[k] = sp.local ? (x[k] + tri.C[k]) + tri.T[k] : x[k];
 }
 
