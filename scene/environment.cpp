@@ -81,6 +81,7 @@ Environment::Environment(FloatImage image) : image_(std::move(image)) {
             for (int k = 0; k < 9; ++k) sh_[k] += l * (basis[k] * dw);
         }
     }
+    tabulateBeta();
 }
 
 void Environment::findBrightTexels() {
@@ -145,6 +146,71 @@ void Environment::findBrightTexels() {
         // A margin of 1e-9 rad covers the rounding of the angles above.
         if (half + 1e-9 < kPi / 2) cone_sin_ = std::sin(half + 1e-9);
     }
+}
+
+size_t Environment::betaBin(Vec3 n) {
+    // Cube-map face by the major axis, then the other two coordinates over the major one in [-1, 1].
+    const double a[3] = {std::fabs(n.x), std::fabs(n.y), std::fabs(n.z)};
+    const int major = a[0] >= a[1] && a[0] >= a[2] ? 0 : a[1] >= a[2] ? 1 : 2;
+    const int face = 2 * major + (n[major] < 0 ? 1 : 0);
+    const double inv = a[major] > 0 ? 1.0 / a[major] : 0.0;
+    const double u = n[(major + 1) % 3] * inv, v = n[(major + 2) % 3] * inv;
+    const auto cell = [](double c) { return std::min(kBetaFace - 1, uint32_t(std::max(0.0, (c + 1) * 0.5 * kBetaFace))); };
+    return (size_t(face) * kBetaFace + cell(u)) * kBetaFace + cell(v);
+}
+
+void Environment::tabulateBeta() {
+    struct Pilot {
+        Vec3 dir, f, sh, excess;  // radiance, SH value and bright excess, each over the density
+        int32_t bright = -1;
+    };
+    std::vector<Pilot> pilots;
+    pilots.reserve(kBetaPilots);
+    for (uint32_t k = 0; k < kBetaPilots; ++k) {
+        Rng r(0x62657461, k);  // "beta": a stream of its own, the same for every render
+        const double u1 = r.next(), u2 = r.next();
+        double p = 0;
+        Pilot e;
+        e.dir = sample(u1, u2, &p);
+        if (p > 0) {
+            e.f = radiance(e.dir) * (1.0 / p);
+            e.sh = shRadiance(e.dir) * (1.0 / p);
+            e.bright = brightTexelOf(e.dir);
+            if (e.bright >= 0) e.excess = bright_[e.bright].excess * (1.0 / p);
+        }
+        pilots.push_back(e);
+    }
+    beta_.assign(6 * size_t(kBetaFace) * kBetaFace, Vec3{1, 1, 1});
+    for (int face = 0; face < 6; ++face)
+        for (uint32_t i = 0; i < kBetaFace; ++i)
+            for (uint32_t j = 0; j < kBetaFace; ++j) {
+                const int major = face / 2;
+                Vec3 n;
+                n[major] = face % 2 ? -1.0 : 1.0;
+                n[(major + 1) % 3] = (i + 0.5) * 2.0 / kBetaFace - 1;
+                n[(major + 2) % 3] = (j + 0.5) * 2.0 / kBetaFace - 1;
+                n = normalized(n);
+                const int cone = coneSide(n);
+                Vec3 sa, sb, sab, sbb;
+                for (const Pilot& e : pilots) {
+                    const double c = dot(n, e.dir);
+                    if (!(c > 0)) continue;  // a (0, 0) pair: counts in the means below
+                    const Vec3 a = e.f * c;
+                    Vec3 b = e.sh * c;
+                    if (e.bright >= 0 && brightCounts(bright_[e.bright], n, cone)) b += e.excess * c;
+                    sa += a;
+                    sb += b;
+                    sab += a * b;
+                    sbb += b * b;
+                }
+                Vec3& beta = beta_[(size_t(face) * kBetaFace + i) * kBetaFace + j];
+                const double inv = 1.0 / kBetaPilots;
+                for (int k = 0; k < 3; ++k) {
+                    const double ma = sa[k] * inv, mb = sb[k] * inv;
+                    const double cov = sab[k] * inv - ma * mb, var = sbb[k] * inv - mb * mb;
+                    if (var > 1e-12 * sbb[k] * inv && var > 0) beta[k] = std::clamp(cov / var, 0.0, 1.0);
+                }
+            }
 }
 
 int Environment::coneSide(Vec3 n) const {

@@ -56,6 +56,16 @@ public:
     uint32_t width() const { return image_.width; }
     uint32_t height() const { return image_.height; }
 
+    // The combined estimator's weight beta (estimator.h) for a surface with unit normal n, per
+    // channel: Cov(f/p, g/p) / Var(g/p) of one map sample at a point that sees the whole map (the
+    // unoccluded optimum), clamped to [0, 1]. Tabulated at load over a cube map of normals
+    // (kBetaFace^2 bins per face, odd so that the axes are bin centres) from kBetaPilots map samples
+    // of a fixed stream of their own: a deterministic function of n, independent of every light
+    // sample of any render, so h - beta(n) d stays unbiased; and a lookup, no per-sample pilots.
+    Vec3 combinedBeta(Vec3 n) const { return beta_[betaBin(n)]; }
+    static constexpr uint32_t kBetaFace = 9;
+    static constexpr uint32_t kBetaPilots = 4096;
+
     // A texel is bright above this many times the map's median luminance; at most kMaxBrightTexels
     // (the brightest) get the exact term, which bounds the cost of a normal near the sun's horizon.
     static constexpr double kBrightOverMedian = 8;
@@ -64,6 +74,8 @@ public:
 private:
     size_t texelOf(Vec3 dir) const;
     void findBrightTexels();
+    void tabulateBeta();
+    static size_t betaBin(Vec3 n);
     double texelSolidAngle(uint32_t row) const;
 
     FloatImage image_;
@@ -88,6 +100,7 @@ private:
     Vec3 cone_axis_;
     double cone_sin_ = 2;                   // sin of the cone's half-angle; > 1: no cone
     std::array<Vec3, 3> bright_moment_{};   // per channel: sum of excess[k] * moment
+    std::vector<Vec3> beta_;                // 6 * kBetaFace^2 bins
 };
 
 // Reads a Radiance .hdr (stb_image) or an uncompressed OpenEXR file (exr.h), decided from the bytes.

@@ -40,18 +40,6 @@ Vec3 betaOf(const LightSamples& s, size_t parity) {
     return beta;
 }
 
-// beta per channel from the pilot pairs; 1 (correlated sampling) where they have no variance in b.
-Vec3 betaOfPilot(const BetaPilot& p) {
-    Vec3 beta{1, 1, 1};
-    const double inv = 1.0 / p.n;
-    for (int k = 0; k < 3; ++k) {
-        const double ma = p.sa[k] * inv, mb = p.sb[k] * inv;
-        const double cov = p.sab[k] * inv - ma * mb, var = p.sbb[k] * inv - mb * mb;
-        if (var > 1e-12 * p.sbb[k] * inv && var > 0) beta[k] = std::clamp(cov / var, 0.0, 1.0);
-    }
-    return beta;
-}
-
 }  // namespace
 
 Vec3 estimate(const LightSamples& s, Estimator e, size_t pixel_samples) {
@@ -63,9 +51,8 @@ Vec3 estimate(const LightSamples& s, Estimator e, size_t pixel_samples) {
         for (size_t i = 0; i < n; ++i) sum += correlated ? s.h[i] - s.d[i] : s.h[i];
         return sum * (1.0 / pixel_samples);
     }
-    if (s.pilot.n >= 4) {
-        const Vec3 beta = betaOfPilot(s.pilot);
-        for (size_t i = 0; i < n; ++i) sum += s.h[i] - beta * s.d[i];
+    if (s.beta_applied) {
+        for (size_t i = 0; i < n; ++i) sum += s.h[i] - s.d[i];
         return sum * (1.0 / pixel_samples);
     }
     // Cross-fitting: the even samples use the odd half's beta and the other way round.

@@ -18,8 +18,10 @@
 // samples are split in two halves (even, odd) and each half's estimate uses the beta of the other
 // half (cross-fitting: beta is then independent of the samples it multiplies). Where nothing is
 // occluded h = g/p, so beta = 1 and the estimate is exactly G: the noise that is not due to
-// occlusion vanishes. Fewer than 4 samples, or a half without variance in d: beta = 1. When the
-// samples carry pilot pairs (environment maps, see BetaPilot), beta comes from those instead.
+// occlusion vanishes. Fewer than 4 samples, or a half without variance in d: beta = 1. For an
+// environment map beta is instead a function of the shading normal, tabulated with the map
+// (Environment::combinedBeta: the unoccluded optimum, from map samples of a stream of its own), and
+// applied per sample (LightSamples::beta_applied).
 #pragma once
 
 #include <vector>
@@ -31,26 +33,13 @@ namespace ivm::scene {
 enum class Estimator { kImportance, kCorrelated, kCombined };
 const char* estimatorName(Estimator e);
 
-// Pilot pairs for beta that are not among the samples it multiplies: (a, b) = (f/p, g/p) of extra
-// directions independent of the light samples (renderer.cpp: a table drawn once per render, read
-// from an offset of the pixel's own, also under dependent sampling), without a shadow ray. beta = Cov(a, b) / Var(b) is then the unoccluded optimum, estimated from many pairs;
-// being independent of the light samples given the shading points, it leaves the estimate unbiased.
-struct BetaPilot {
-    Vec3 sa, sb, sab, sbb;
-    size_t n = 0;
-    void add(Vec3 a, Vec3 b) {
-        sa += a;
-        sb += b;
-        sab += a * b;
-        sbb += b * b;
-        ++n;
-    }
-};
-
 // The samples of one pixel for one kind of light.
 struct LightSamples {
     std::vector<Vec3> h, d;
-    BetaPilot pilot;  // empty: beta from the samples themselves, cross-fitted
+    bool beta_applied = false;
+    // d already holds beta * d, with a beta that depends on the shading point only (an environment
+    // map's Environment::combinedBeta): the combination is then mean(h - d). Otherwise beta comes
+    // from the samples themselves, cross-fitted. Kept by clear().
     void add(Vec3 hi, Vec3 di) {
         h.push_back(hi);
         d.push_back(di);
@@ -58,7 +47,6 @@ struct LightSamples {
     void clear() {
         h.clear();
         d.clear();
-        pilot = BetaPilot{};
     }
 };
 

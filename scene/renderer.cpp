@@ -20,40 +20,6 @@ namespace ivm::scene {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-// The combined estimator's beta for an environment map (estimator.h) comes from pilot pairs
-// (f/p, g/p) at the shading point, without shadow rays. Their directions come from one table of
-// kPilotTable map samples drawn once per render from a seed stream of their own (so they are
-// independent of every light sample, dependent or not); each pixel reads kPilotsPerSample entries
-// per light sample from an offset of its own. The table holds each direction's radiance and SH value
-// over its density, so a pilot costs a dot product and a few multiplies, not a map sample and an SH
-// evaluation (which made the per-pixel pilots of the previous version ~4x the render's time).
-// 4 per light sample, 64 pairs for 16 samples: in bench_scenes 2, 4 and 8 gave RMSEs within 1 % of
-// each other (docs/RENDERING.md), 4 was never more than 0.5 % above correlated sampling.
-constexpr uint32_t kPilotsPerSample = 4;
-constexpr uint32_t kPilotTable = 4096;
-
-struct PilotDirection {
-    Vec3 dir, f_over_p, sh_over_p, excess_over_p;
-    int32_t bright = -1;
-};
-
-std::vector<PilotDirection> pilotTable(const Environment& env, uint64_t seed) {
-    std::vector<PilotDirection> t(kPilotTable);
-    for (uint32_t k = 0; k < kPilotTable; ++k) {
-        Rng r(seed, ~uint64_t(0) - 1, k, 0);
-        const double u1 = r.next(), u2 = r.next();
-        double p = 0;
-        PilotDirection& e = t[k];
-        e.dir = env.sample(u1, u2, &p);
-        if (!(p > 0)) continue;
-        e.f_over_p = env.radiance(e.dir) * (1.0 / p);
-        e.sh_over_p = env.shRadiance(e.dir) * (1.0 / p);
-        e.bright = env.brightTexelOf(e.dir);
-        if (e.bright >= 0) e.excess_over_p = env.brightExcess(e.bright) * (1.0 / p);
-    }
-    return t;
-}
-
 enum Effect { kPrimary, kShadow, kAreaLight, kEnvironment, kReflection, kRefraction, kAo, kVolume, kEffectCount };
 const char* const kEffectNames[kEffectCount] = {"primary",    "shadow",     "area_light",        "environment",
                                                 "reflection", "refraction", "ambient_occlusion", "volume"};
@@ -133,9 +99,8 @@ private:
 
 class PixelRenderer {
 public:
-    PixelRenderer(const Scene& scene, const RenderOptions& o, const std::map<std::string, EffectStats>& effects,
-                  const std::vector<PilotDirection>& pilots)
-        : scene_(scene), o_(o), world_(scene), area_(scene.area_lights), pilots_(pilots) {
+    PixelRenderer(const Scene& scene, const RenderOptions& o, const std::map<std::string, EffectStats>& effects)
+        : scene_(scene), o_(o), world_(scene), area_(scene.area_lights) {
         camera_ = cameraFor(scene, o);
         Vec3 lo{-1, -1, -1}, hi{1, 1, 1};
         scene.worldBounds(&lo, &hi);
@@ -155,6 +120,7 @@ public:
         Vec3 other;
         area_samples_.clear();
         env_samples_.clear();
+        env_samples_.beta_applied = true;
         for (uint32_t s = 0; s < o_.samples; ++s) {
             Rng rng(o_.seed, pixel_id, s, 0);
             double jx = 0.5, jy = 0.5;
@@ -314,24 +280,10 @@ private:
             }
             Vec3 h;
             if (maxComponent(f) > 0 && visible(x, dir, kInf, kEnvironment, rng, c)) h = f;
-            env_samples_.add(w * h, w * (g - env.approxIrradiance(n)));
-            if (o_.estimator == Estimator::kCombined && !pilots_.empty()) {
-                // beta's pilot pairs (see kPilotTable): an offset of the pixel's own, never the shared
-                // light samples' numbers, so that beta's error differs between pixels.
-                Rng pr(o_.seed, pixel_id, s, 3 * 64 + bounce + 1);
-                const size_t start = size_t(pr.nextBits() % kPilotTable);
-                for (uint32_t k = 0; k < kPilotsPerSample; ++k) {
-                    const PilotDirection& e = pilots_[(start + k) % kPilotTable];
-                    const double cos_e = dot(n, e.dir);
-                    Vec3 a, b;
-                    if (cos_e > 0) {
-                        a = e.f_over_p * cos_e;
-                        b = e.sh_over_p * cos_e;
-                        if (e.bright >= 0 && env.brightCountsFor(e.bright, n)) b += e.excess_over_p * cos_e;
-                    }
-                    env_samples_.pilot.add(w * a, w * b);
-                }
-            }
+            // The combined estimator's beta for this normal, tabulated with the map (environment.h):
+            // applied here, per sample, since it depends on the shading point only.
+            const Vec3 beta = o_.estimator == Estimator::kCombined ? env.combinedBeta(n) : Vec3{1, 1, 1};
+            env_samples_.add(w * h, beta * w * (g - env.approxIrradiance(n)));
         }
         if (use_ao_) {
             // Cosine-weighted directions: the unoccluded fraction times the ambient radiance is the
@@ -353,7 +305,6 @@ private:
     const RenderOptions& o_;
     World world_;
     AreaLights area_;
-    const std::vector<PilotDirection>& pilots_;  // empty unless the combined estimator meets a map
     SceneCamera camera_;
     double diagonal_ = 1, epsilon_ = 0, ao_distance_ = 0;
     bool use_shadow_ = false, use_area_ = false, use_env_ = false, use_ao_ = false, use_volume_ = false;
@@ -412,8 +363,6 @@ FloatImage renderScene(const Scene& scene, const RenderOptions& o, RenderStats* 
     const std::map<std::string, EffectStats> effects = selectEffects(scene, o);
     if (!o.width || !o.height || !o.samples) return img;
     const uint64_t vdb_before = openvdbAccessCount();
-    std::vector<PilotDirection> pilots;
-    if (effects.at("environment").ran && o.estimator == Estimator::kCombined) pilots = pilotTable(*scene.environment, o.seed);
     constexpr uint32_t kTile = 16;
     const uint32_t tiles_x = (o.width + kTile - 1) / kTile, tiles_y = (o.height + kTile - 1) / kTile;
     std::vector<Counters> tile_counters(size_t(tiles_x) * tiles_y);
@@ -423,7 +372,7 @@ FloatImage renderScene(const Scene& scene, const RenderOptions& o, RenderStats* 
     tbb::task_arena arena(o.threads ? int(o.threads) : tbb::task_arena::automatic);
     arena.execute([&] {
         tbb::parallel_for(tbb::blocked_range<uint32_t>(0, tiles_x * tiles_y, 1), [&](const tbb::blocked_range<uint32_t>& r) {
-            PixelRenderer renderer(scene, o, effects, pilots);
+            PixelRenderer renderer(scene, o, effects);
             for (uint32_t tile = r.begin(); tile != r.end(); ++tile) {
                 const uint32_t x0 = (tile % tiles_x) * kTile, y0 = (tile / tiles_x) * kTile;
                 for (uint32_t y = y0; y < std::min(o.height, y0 + kTile); ++y)

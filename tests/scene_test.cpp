@@ -481,7 +481,7 @@ TEST(SceneEstimators, EnvironmentMapUnbiasedOverAGroundPlane) {
     // Measured: correlated 0.0038 and combined 0.0036 of importance sampling's variance (the bright
     // block is a bright-texel term of the approximation, exact per texel; with band-2 SH alone it was
     // 0.51 and 0.37); bounds with a margin of ~5x, and combined within 1.15x of correlated (measured
-    // 0.95x).
+    // 0.93x with the tabulated beta).
     EXPECT_LT(variance[1], 0.02 * variance[0]);
     EXPECT_LT(variance[2], 0.02 * variance[0]);
     EXPECT_LT(variance[2], 1.15 * variance[1]);
@@ -535,7 +535,7 @@ TEST(SceneEstimators, DependentSamplesOnASunSkyCombinationNotWorseThanTheBetter)
                 mse[0], mse[1], mse[2]);
     // Measured (48 seeds): importance 2.35, correlated 0.00196 (the sun is the approximation's
     // bright-texel term; with band-2 SH alone correlated was 23x WORSE than importance), combined
-    // 0.00207 = 1.055x correlated. Bound 1.25x: the MSE over 48 seeds of one shared realisation per
+    // 0.00203 = 1.036x correlated (tabulated beta; 1.055x with per-pixel pilots). Bound 1.25x: the MSE over 48 seeds of one shared realisation per
     // seed is itself noisy. Correlated below 1 % of importance (measured 0.08 %).
     EXPECT_LE(mse[2], 1.25 * std::min(mse[0], mse[1]));
     EXPECT_LT(mse[1], 0.01 * mse[0]);
