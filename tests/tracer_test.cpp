@@ -609,6 +609,34 @@ TEST(Tracer, NextUpAndDownAreNextafter) {
     EXPECT_TRUE(std::isnan(nextUp(NAN)) && std::isnan(nextDown(NAN)));
 }
 
+// roundUp / roundDown (trace_data.h, branch-free) are the directed roundings they replace: the
+// nearest float, then std::nextafter towards +-inf when it lies on the wrong side of x. Special
+// values (zeros, subnormal and overflow boundaries, infinities) and 200,000 random doubles: random
+// bit patterns (every exponent, most of which overflow or underflow float32) and values near
+// float32's range, where the rounding has a fraction to drop.
+TEST(Tracer, RoundUpAndDownAreDirectedRoundings) {
+    std::vector<double> values = {0.0, -0.0, 0x1p-149, -0x1p-149, 0x1p-150, -0x1p-150, 0x1p-160, -0x1p-160,
+                                  double(FLT_MAX), -double(FLT_MAX), 0x1.fffffffp+127, -0x1.fffffffp+127, 1e39,
+                                  -1e39, INFINITY, -INFINITY, 1.0, -1.0, 1.0 + 0x1p-30, -1.0 - 0x1p-30, DBL_MAX};
+    std::mt19937_64 rng(6);
+    for (int i = 0; i < 100000; ++i) {
+        const uint64_t bits = rng();
+        double x;
+        std::memcpy(&x, &bits, 8);
+        if (!std::isnan(x)) values.push_back(x);
+        values.push_back(std::ldexp(std::uniform_real_distribution<double>(-1, 1)(rng), int(rng() % 300) - 150));
+    }
+    for (const double x : values) {
+        const float f = static_cast<float>(x);
+        const float up_ref = double(f) < x ? std::nextafter(f, INFINITY) : f;
+        const float down_ref = double(f) > x ? std::nextafter(f, -INFINITY) : f;
+        const float up = roundUp(x), down = roundDown(x);
+        ASSERT_EQ(0, std::memcmp(&up, &up_ref, 4)) << x;
+        ASSERT_EQ(0, std::memcmp(&down, &down_ref, 4)) << x;
+    }
+    EXPECT_TRUE(std::isnan(roundUp(NAN)) && std::isnan(roundDown(NAN)));
+}
+
 TEST(Tracer, GrazingRayIsNotCulledNextToAnEdge) { expectGrazingRayHitsTheNearFace(50); }
 
 TEST(Tracer, GrazingRayIsNotCulledAtAClusterBorder) { expectGrazingRayHitsTheNearFace(2); }

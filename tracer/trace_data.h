@@ -84,12 +84,33 @@ inline float nextUp(float f) {
 }
 inline float nextDown(float f) { return -nextUp(-f); }
 
-// x in float32, rounded towards +inf when dir > 0, towards -inf otherwise.
-inline float roundTowards(double x, double dir) {
+// x in float32 rounded towards +inf (roundUp) or -inf (roundDown): the nearest float f, stepped one
+// ulp when it lies on the wrong side of x. Without branches: whether f steps is as good as random
+// (half the pads and interval ends per ray and cluster entry), and the mispredictions cost more than
+// the arithmetic. The step is nextUp / nextDown of f for every f it is taken from: in bits, +1 moves
+// away from zero and -1 towards it, so up is +1 for f >= +0 and -1 for f <= -0 (a sign bit), down
+// the opposite. The zero with the wrong sign never steps (f = -0 only when x <= 0, never below f
+// for up; +0 only when x >= 0, never above f for down), +-inf step to +-FLT_MAX only from the far
+// side, and NaN never steps (both compares are false).
+inline float roundUp(double x) {
     const float f = static_cast<float>(x);
-    if (dir > 0 && double(f) < x) return nextUp(f);
-    if (dir <= 0 && double(f) > x) return nextDown(f);
-    return f;
+    uint32_t bits;
+    std::memcpy(&bits, &f, 4);
+    const uint32_t away = 1u | static_cast<uint32_t>(static_cast<int32_t>(bits) >> 31);  // +1 or -1
+    bits += double(f) < x ? away : 0u;
+    float r;
+    std::memcpy(&r, &bits, 4);
+    return r;
+}
+inline float roundDown(double x) {
+    const float f = static_cast<float>(x);
+    uint32_t bits;
+    std::memcpy(&bits, &f, 4);
+    const uint32_t away = 1u | static_cast<uint32_t>(static_cast<int32_t>(bits) >> 31);
+    bits -= double(f) > x ? away : 0u;
+    float r;
+    std::memcpy(&r, &bits, 4);
+    return r;
 }
 }  // namespace
 

@@ -260,8 +260,8 @@ bool Tracer::trace(const Ray& ray, Hit* hit, TraceCounters* counters) const {
         // wt_top_pad_ too (two clusters' copies of a shared vertex round apart; their boxes could
         // leave a gap between them), plus the float64 rounding of o_mesh.
         const double pk = wt_top_pad_ > 0 ? pad + (wt_top_pad_ + 0x1p-52 * std::fabs(r.o_mesh[k])) : pad;
-        const float up = roundTowards(r.o_mesh[k] + pk, 1.0);
-        const float down = roundTowards(r.o_mesh[k] - pk, -1.0);
+        const float up = roundUp(r.o_mesh[k] + pk);
+        const float down = roundDown(r.o_mesh[k] - pk);
         const uint32_t lo_off = 8u * k, hi_off = 24u + 8u * k;
         if (inv >= 0) {
             r.top.near_off[k] = lo_off;

@@ -150,8 +150,8 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
         const LeafRay& lr = ce.lr;
         // The ray interval in the cluster's parameter t_local = t - t0, rounded outward: the box and
         // record tests filter with these, and a record's hit is then checked exactly in float64.
-        const float tnear_l = roundTowards(double(R.tnear) - ce.t0, -1);
-        float tfar_l = roundTowards(tfar_w - ce.t0, 1);
+        const float tnear_l = roundDown(double(R.tnear) - ce.t0);
+        float tfar_l = roundUp(tfar_w - ce.t0);
         NodeRay br = R.top;
         double o1 = 0;
         for (int k = 0; k < 3; ++k) o1 += std::fabs(double(lr.o[k]));
@@ -169,9 +169,10 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
             pad += 2 * (oe + wr.vertex_err);
         }
         for (int k = 0; k < 3; ++k) {
-            const double s = R.top.near_off[k] < 24u ? pad : -pad;  // near plane is lo: d >= 0
-            br.on[k] = roundTowards(double(lr.o[k]) + s, s);
-            br.of[k] = roundTowards(double(lr.o[k]) - s, -s);
+            const float up = roundUp(double(lr.o[k]) + pad), down = roundDown(double(lr.o[k]) - pad);
+            const bool lo_near = R.top.near_off[k] < 24u;  // near plane is lo: d >= 0
+            br.on[k] = lo_near ? up : down;
+            br.of[k] = lo_near ? down : up;
         }
         if (counters) ++counters->cluster_visits;
         const int base = sp;
@@ -222,8 +223,8 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
             if (best < 0) continue;
             found = true;
             tfar_w = best_t;
-            tfar = roundTowards(tfar_w, 1);
-            tfar_l = roundTowards(tfar_w - ce.t0, 1);
+            tfar = roundUp(tfar_w);
+            tfar_l = roundUp(tfar_w - ce.t0);
             hit->t = best_t;
             hit->u = u[best];
             hit->v = v[best];

@@ -76,7 +76,7 @@ float nextUpF(float f) {
     if (f == 0.0) return uintBitsToFloat(1u);
     return uintBitsToFloat(f > 0.0 ? floatBitsToUint(f) + 1u : floatBitsToUint(f) - 1u);
 }
-// x in float32, rounded towards +inf (up) or -inf (!up): tracer/traverse.h roundTowards. Exact
+// x in float32, rounded towards +inf (up) or -inf (!up): tracer/trace_data.h roundUp / roundDown. Exact
 // whatever rounding mode the double-to-float conversion uses.
 float roundTowardsF(double x, bool up) {
     const float f = float(x);
