@@ -74,21 +74,25 @@ struct StackItem {
 };
 
 // Pushes the hit slots of a node, farthest first, so the nearest is popped first; ties in order of
-// slot. The same on every path because entry[] is.
+// slot. The same on every path because entry[] is. An insertion sort straight into the stack: each
+// slot (in increasing order) goes below every pushed item it is not nearer than, so the stack holds
+// the slots by decreasing entry, the later slot of a tie deeper. No hit lane has a NaN entry (en is
+// a maxps chain ending in tnear, which returns tnear when a slab distance is NaN).
 inline void pushHits(const ivm_bvh_node* n, uint32_t mask, const float* entry, StackItem* stack, int* sp) {
-    uint32_t order[IVM_BVH_WIDTH];
-    int count = 0;
+    const int base = *sp;
+    int top = base;
     while (mask) {
         const uint32_t s = static_cast<uint32_t>(__builtin_ctz(mask));
         mask &= mask - 1;
-        int i = count++;
-        while (i > 0 && entry[order[i - 1]] > entry[s]) {  // insertion sort, stable
-            order[i] = order[i - 1];
+        const float e = entry[s];
+        int i = top++;
+        while (i > base && stack[i - 1].entry <= e) {
+            stack[i] = stack[i - 1];
             --i;
         }
-        order[i] = s;
+        stack[i] = {n->child[s], n->meta[s], e};
     }
-    for (int i = count - 1; i >= 0; --i) stack[(*sp)++] = {n->child[order[i]], n->meta[order[i]], entry[order[i]]};
+    *sp = top;
 }
 
 // Where a ray enters a cluster's frame (once per cluster reference): its closest approach to the
