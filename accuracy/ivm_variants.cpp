@@ -132,15 +132,39 @@ VariantHit ivmDouble(const TriangleInputs& tri, const StudyRay& ray) {
 }
 
 VariantHit ivmWatertight12(const TriangleInputs& tri, const StudyRay& ray) {
-    const WatertightRay wr = watertightRay(ray.o, ray.d, tri.T, tri.C, tri.cluster_extent);
+    // Exactly the tracer's watertight leaf test (tracer/traverse.h, Settings::watertight) with tnear = 0
+    // and tfar = inf: the closest-approach cluster entry (closestApproachRay), its error bounds
+    // (watertightClusterRay: the exact ray is o + t float32(dir)), the record test on the local interval
+    // t' > float32(-t0) rounded down, and t = t0 + t' checked in float64. The tracer runs the plain test
+    // first and intersectWatertight on its rejects; intersectWatertight's fast path is that plain test,
+    // so calling it alone is the same. vertex_err is what clusterVertexError gives for the cluster.
+    float o[3], d[3];
+    double t0;
+    closestApproachRay(tri, ray, o, d, &t0);
+    const WatertightRay wr = watertightMovedRay(tri, ray, o, d, t0);
     WatertightHit wh;
     VariantHit h;
-    if (!intersectWatertight(tri.rec12, true, wr, 0.0f, INFINITY, &wh)) return h;
+    if (!intersectWatertight(tri.rec12, true, wr, watertightLocalTnear(t0), INFINITY, &wh)) return h;
+    const double tw = t0 + double(wh.t);
+    if (!(tw > 0.0)) return h;
     h.hit = true;
-    h.t = wh.t;
+    h.t = tw;
     h.u = wh.b[1];
     h.v = wh.b[2];
     return h;
+}
+
+WatertightRay watertightMovedRay(const TriangleInputs& tri, const StudyRay& ray, const float o[3], const float d[3],
+                                 double t0) {
+    double o_mesh[3];
+    for (int k = 0; k < 3; ++k) o_mesh[k] = ray.o[k] - tri.T[k];  // as closestApproachRay (toMeshFrame)
+    return watertightClusterRay(o_mesh, d, tri.C, t0, o, watertightVertexError(tri.T, tri.C, tri.cluster_extent));
+}
+
+float watertightLocalTnear(double t0) {
+    // The tracer's tnear_l = roundTowards(tnear - t0, -1) at tnear = 0: -t0 in float32, rounded down.
+    const float f = static_cast<float>(-t0);
+    return double(f) > -t0 ? std::nextafter(f, -INFINITY) : f;
 }
 
 }  // namespace ivm::accuracy

@@ -464,7 +464,11 @@ std::string accuracyMarkdown(const json& doc) {
     // ---- recommendation ----
     md << "## Recommendation\n\n";
     const double ns_plain = nsPerTest(doc, "ivm12_local", "scalar", "0.5"), ns_wt = nsPerTest(doc, "ivm12_watertight", "scalar", "0.5");
-    const double ns_plain0 = nsPerTest(doc, "ivm12_local", "scalar", "0"), ns_wt0 = nsPerTest(doc, "ivm12_watertight", "scalar", "0");
+    const double ns_wt0 = nsPerTest(doc, "ivm12_watertight", "scalar", "0");
+    // The watertight row is the tracer's --watertight leaf test, so its peer is the tracer's plain one: the
+    // same closest-approach ray (ivm12_ray_reorigin), timed on the same pairs.
+    const double ns_moved = nsPerTest(doc, "ivm12_ray_reorigin", "scalar", "0.5"),
+                 ns_moved0 = nsPerTest(doc, "ivm12_ray_reorigin", "scalar", "0");
     const double ns_mt = nsPerTest(doc, "moller_trumbore", "scalar", "0.5");
     const double avx_ivm = nsPerTest(doc, "ivm12_local", "avx2x8", "0.5"), avx_mt = nsPerTest(doc, "moller_trumbore", "avx2x8", "0.5");
     if (!recommended.empty()) {
@@ -491,12 +495,12 @@ std::string accuracyMarkdown(const json& doc) {
     if (ns_wt > 0)
         md << "* **Watertight mode** (`intersectWatertight` in `tracer/watertight_ivm.h`; in the tracer as "
               "`Tracer::Settings::watertight`, `ivm trace --watertight`): no crack on any edge or vertex ray at any scale. It costs " << fixed(ns_wt, 2) << " ns per test at 50% hits and " << fixed(ns_wt0, 2)
-           << " ns when every test misses (plain: " << fixed(ns_plain, 2) << " / " << fixed(ns_plain0, 2)
-           << "), because every negative weight pays for its error bound; in exchange rays within the bound of an edge hit "
+           << " ns when every test misses (plain, the same closest-approach ray: " << fixed(ns_moved, 2) << " / "
+           << fixed(ns_moved0, 2) << "), because every negative weight pays for its error bound; in exchange rays within the bound of an edge hit "
               "both triangles (" << sumOverScales(doc, "edges", "ivm12_watertight", "multiple_hits")
            << " double hits on the edge sets) and grazing rays hit more often ("
            << sumOverScales(doc, "grazing", "ivm12_watertight", "false_hits") << " grazing false hits against "
-           << sumOverScales(doc, "grazing", "ivm12_local", "false_hits")
+           << sumOverScales(doc, "grazing", "ivm12_ray_reorigin", "false_hits")
            << " plain). Use it where a crack is worse than a hair of overlap: shadow rays, inside/outside tests, "
               "path tracing of closed meshes.\n";
     md << "* Far from the origin the float32 world-space methods (Moller-Trumbore, Woop-Benthin-Wald, Baldwin-Weber, Embree, "

@@ -204,9 +204,11 @@ KernelResult scalarWatertight(const PairBatch& b) {
     KernelResult r;
     for (size_t i = 0; i < b.n; ++i) {
         WatertightHit h;
-        if (intersectWatertight(&b.ivm12_aos[12 * i], true, b.wray[i], 0.0f, INFINITY, &h)) {
+        if (!intersectWatertight(&b.ivm12_aos[12 * i], true, b.wray[i], b.wtnear[i], INFINITY, &h)) continue;
+        const double tw = b.t0[i] + double(h.t);  // as ivmWatertight12
+        if (tw > 0.0) {
             ++r.hits;
-            r.t_sum += h.t;
+            r.t_sum += tw;
         }
     }
     return r;
@@ -447,13 +449,16 @@ IVM_AVX2 KernelResult avx2Wbw(const PairBatch& b) {
 // ---- the watertight IVM12: the plain test eight at a time, lanes that need the bound in scalar ----
 
 IVM_AVX2 KernelResult avx2Watertight(const PairBatch& b) {
+    // ivmWatertight12 eight at a time: the closest-approach ray (as avx2IvmReorigin), the plain test with
+    // t' > wtnear and t0 + t' > 0 (float64), and the lanes whose weights are not all >= 0 through
+    // intersectWatertight in scalar (its fast path is this plain test, so the split changes nothing).
     KernelResult r;
     Tally tally = tallyStart();
     const std::vector<float>* rec = b.ivm12;
     const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f), inf = _mm256_set1_ps(INFINITY);
     for (size_t i = 0; i < b.n; i += 8) {
         const __m256 q0 = ld(rec[3], i), q1 = ld(rec[7], i), q2 = ld(rec[11], i);
-        const __m256 ox = ld(b.lo[0], i), oy = ld(b.lo[1], i), oz = ld(b.lo[2], i);
+        const __m256 ox = ld(b.ro[0], i), oy = ld(b.ro[1], i), oz = ld(b.ro[2], i);
         const __m256 dx = ld(b.ld[0], i), dy = ld(b.ld[1], i), dz = ld(b.ld[2], i);
         const __m256 qd = dot3v(q0, q1, q2, dx, dy, dz);
         const __m256 t = _mm256_div_ps(_mm256_sub_ps(one, dot3v(q0, q1, q2, ox, oy, oz)), qd);
@@ -464,19 +469,23 @@ IVM_AVX2 KernelResult avx2Watertight(const PairBatch& b) {
         const __m256 b1 = dot3v(ld(rec[4], i), ld(rec[5], i), ld(rec[6], i), px, py, pz);
         const __m256 b2 = dot3v(ld(rec[8], i), ld(rec[9], i), ld(rec[10], i), px, py, pz);
         __m256 valid = _mm256_cmp_ps(qd, zero, _CMP_NEQ_OQ);
-        valid = _mm256_and_ps(valid, _mm256_cmp_ps(t, zero, _CMP_GT_OQ));
+        valid = _mm256_and_ps(valid, _mm256_cmp_ps(t, ld(b.wtnear, i), _CMP_GT_OQ));
         valid = _mm256_and_ps(valid, _mm256_cmp_ps(t, inf, _CMP_LT_OQ));
         __m256 inside = _mm256_and_ps(_mm256_cmp_ps(b0, zero, _CMP_GE_OQ), _mm256_cmp_ps(b1, zero, _CMP_GE_OQ));
         inside = _mm256_and_ps(inside, _mm256_cmp_ps(b2, zero, _CMP_GE_OQ));
-        const __m256 fast = _mm256_and_ps(valid, inside);
-        tallyAdd(&tally, fast, t);
+        __m256 tw;
+        const __m256 world = positiveWorldT(b, i, t, &tw);
+        tallyAdd(&tally, _mm256_and_ps(_mm256_and_ps(valid, inside), world), tw);
         const int slow = _mm256_movemask_ps(_mm256_andnot_ps(inside, valid));
         for (int l = 0; l < 8; ++l)
             if (slow & (1 << l)) {
                 WatertightHit h;
-                if (intersectWatertight(&b.ivm12_aos[12 * (i + l)], true, b.wray[i + l], 0.0f, INFINITY, &h)) {
+                if (!intersectWatertight(&b.ivm12_aos[12 * (i + l)], true, b.wray[i + l], b.wtnear[i + l], INFINITY, &h))
+                    continue;
+                const double tl = b.t0[i + l] + double(h.t);
+                if (tl > 0.0) {
                     ++r.hits;
-                    r.t_sum += h.t;
+                    r.t_sum += tl;
                 }
             }
     }
@@ -505,6 +514,7 @@ PairBatch makePairBatch(const TriangleSet& set, const std::vector<StudyRay>& ray
     resize(b.lo64, 3);
     resize(b.ld64, 3);
     b.wray.resize(b.n);
+    b.wtnear.resize(b.n);
     b.ivm12_aos.resize(12 * b.n);
     resize(b.ro, 3);
     b.t0.resize(b.n);
@@ -536,10 +546,11 @@ PairBatch makePairBatch(const TriangleSet& set, const std::vector<StudyRay>& ray
             b.wo[k][i] = static_cast<float>(ray.o[k]);
             b.wd[k][i] = static_cast<float>(ray.d[k]);
         }
-        b.wray[i] = watertightRay(ray.o, ray.d, t.T, t.C, t.cluster_extent);
         float ro[3], rd[3];
         closestApproachRay(t, ray, ro, rd, &b.t0[i]);
         for (int k = 0; k < 3; ++k) b.ro[k][i] = ro[k];
+        b.wray[i] = watertightMovedRay(t, ray, ro, rd, b.t0[i]);
+        b.wtnear[i] = watertightLocalTnear(b.t0[i]);
         // As woopBenthinWald: the dominant axis of the float32 direction, the winding kept.
         const float dv[3] = {b.wd[0][i], b.wd[1][i], b.wd[2][i]};
         int kz = 0;

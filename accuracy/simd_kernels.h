@@ -22,7 +22,10 @@ struct PairBatch {
     // ... and the ray, as each variant receives it: cluster-local and world, float32; local float64.
     std::vector<float> lo[3], ld[3], wo[3], wd[3];
     std::vector<double> lo64[3], ld64[3];
-    std::vector<WatertightRay> wray;     // watertight: local ray with its error bounds
+    // watertight: the closest-approach local ray (ro, ld, t0 below) with its error bounds, and the
+    // local interval's lower end float32(-t0) rounded down, as the tracer's watertight leaf test has them
+    std::vector<WatertightRay> wray;
+    std::vector<float> wtnear;
     std::vector<float> ivm12_aos;        // watertight: records, 12 floats per pair
     // The closest-approach move (ivm12_ray_reorigin), done once per cluster visit in a tracer: the
     // moved local origin and the ray parameter t0 of the closest approach.

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "triangle_set.h"
+#include "watertight_ivm.h"
 
 namespace ivm::accuracy {
 
@@ -72,7 +73,14 @@ void closestApproachRay(const TriangleInputs& tri, const StudyRay& ray, float o[
 VariantHit ivmLocal9(const TriangleInputs& tri, const StudyRay& ray);
 VariantHit ivmGlobal12(const TriangleInputs& tri, const StudyRay& ray);
 VariantHit ivmDouble(const TriangleInputs& tri, const StudyRay& ray);
+// The tracer's watertight leaf test (Settings::watertight): the closest-approach entry, then
+// intersectWatertight with watertightMovedRay's bounds on t' > watertightLocalTnear(t0).
 VariantHit ivmWatertight12(const TriangleInputs& tri, const StudyRay& ray);
+// closestApproachRay's o, d, t0 with their error bounds (watertightClusterRay, the cluster's vertex_err).
+WatertightRay watertightMovedRay(const TriangleInputs& tri, const StudyRay& ray, const float o[3], const float d[3],
+                                 double t0);
+// The local interval's lower end for tnear = 0, as the tracer rounds it: float32(-t0) rounded down.
+float watertightLocalTnear(double t0);
 VariantHit mollerTrumbore(const TriangleInputs& tri, const StudyRay& ray);
 VariantHit woopBenthinWald(const TriangleInputs& tri, const StudyRay& ray);
 VariantHit baldwinWeber(const TriangleInputs& tri, const StudyRay& ray);

@@ -25,7 +25,7 @@ static_assert(sizeof(GpuRay) == 64, "GpuRay must match shaders/trace_common.glsl
 
 // Push constants of trace_clusters.comp and trace_bvh.comp.
 struct ClustersPush {
-    uint32_t base, ray_count, cluster_count, record_floats, any_hit, unused0, unused1;  // sized as BvhPush
+    uint32_t base, ray_count, cluster_count, record_floats, any_hit, watertight, unused;  // sized as BvhPush
 };
 struct BvhPush {
     uint32_t base, ray_count, record_floats, any_hit, top_node_count, watertight, cluster_count;
@@ -57,14 +57,11 @@ VulkanTracer::VulkanTracer(const ivm_file& file, const Settings& settings)
                          fitsStack(file.bvh->bottom_depth)
                      ? Traversal::kBvhn
                      : Traversal::kClusters;
-    watertight_ = settings.watertight;
-    if (watertight_ && traversal_ != Traversal::kBvhn)
-        throw GpuError("the watertight mode needs the file's BVHN traversal (this file has none, or its trees are "
-                       "deeper than the kernel's stacks); convert it with a BVH, or use the CPU tracer");
+    watertight_ = settings.watertight;  // both kernels have it (shaders/watertight.glsl)
     if (traversal_ == Traversal::kBvhn)
         kernel_ = context_->createKernel(kTraceBvhSpirv, sizeof kTraceBvhSpirv / 4, 7, sizeof(BvhPush));
     else
-        kernel_ = context_->createKernel(kTraceClustersSpirv, sizeof kTraceClustersSpirv / 4, 4, sizeof(ClustersPush));
+        kernel_ = context_->createKernel(kTraceClustersSpirv, sizeof kTraceClustersSpirv / 4, 6, sizeof(ClustersPush));
     // The payloads exactly as they lie in the mapped file.
     records_ = context_->createBuffer(record_bytes);
     records_->upload(file.records, record_bytes);
@@ -73,24 +70,25 @@ VulkanTracer::VulkanTracer(const ivm_file& file, const Settings& settings)
     if (traversal_ == Traversal::kBvhn) {
         bvh_ = context_->createBuffer(bvh_bytes);
         bvh_->upload(file.bvh_elements, bvh_bytes);
-        // The bottom-level box padding, computed by the CPU tracer's own code: not part of the file,
-        // a small extra buffer beside the unrepacked sections; then the top level's two numbers
-        // (topBoxPad) at index 2 * cluster_count.
-        std::vector<float> pads(2ull * file.cluster_count + 2, 0.0f);
-        for (uint32_t c = 0; c < file.cluster_count; ++c) clusterBoxPad(file, c, &pads[2ull * c]);
-        topBoxPad(file, pads.data(), &pads[2ull * file.cluster_count]);
-        pads_ = context_->createBuffer(pads.size() * sizeof(float));
-        pads_->upload(pads.data(), pads.size() * sizeof(float));
-        // Watertight mode: the CPU tracer's per-cluster vertex error and top-level growth (tracer.cpp).
-        std::vector<double> vertex_err(file.cluster_count + 1ull, 0.0);
-        if (watertight_)
-            for (uint32_t c = 0; c < file.cluster_count; ++c) {
-                vertex_err[c] = clusterVertexError(file, c);
-                vertex_err[file.cluster_count] = std::max(vertex_err[file.cluster_count], 2 * vertex_err[c]);
-            }
-        vertex_err_ = context_->createBuffer(vertex_err.size() * sizeof(double));
-        vertex_err_->upload(vertex_err.data(), vertex_err.size() * sizeof(double));
     }
+    // The box padding, computed by the CPU tracer's own code: not part of the file, a small extra buffer
+    // beside the unrepacked sections; per cluster (scale, reach), then the top level's two numbers
+    // (topBoxPad) at index 2 * cluster_count. trace_bvh.comp grows its bottom boxes by it always,
+    // trace_clusters.comp its cluster boxes in the watertight mode only.
+    std::vector<float> pads(2ull * file.cluster_count + 2, 0.0f);
+    for (uint32_t c = 0; c < file.cluster_count; ++c) clusterBoxPad(file, c, &pads[2ull * c]);
+    topBoxPad(file, pads.data(), &pads[2ull * file.cluster_count]);
+    pads_ = context_->createBuffer(pads.size() * sizeof(float));
+    pads_->upload(pads.data(), pads.size() * sizeof(float));
+    // Watertight mode: the CPU tracer's per-cluster vertex error and top-level growth (tracer.cpp).
+    std::vector<double> vertex_err(file.cluster_count + 1ull, 0.0);
+    if (watertight_)
+        for (uint32_t c = 0; c < file.cluster_count; ++c) {
+            vertex_err[c] = clusterVertexError(file, c);
+            vertex_err[file.cluster_count] = std::max(vertex_err[file.cluster_count], 2 * vertex_err[c]);
+        }
+    vertex_err_ = context_->createBuffer(vertex_err.size() * sizeof(double));
+    vertex_err_->upload(vertex_err.data(), vertex_err.size() * sizeof(double));
 }
 
 VulkanTracer::~VulkanTracer() {
@@ -155,8 +153,11 @@ void VulkanTracer::trace(const Ray* rays, size_t count, bool any_hit, std::vecto
                                   &push,
                                   groups);
         } else {
-            const ClustersPush push{0, static_cast<uint32_t>(n), file_.cluster_count, file_.record_floats, any_hit ? 1u : 0u, 0, 0};
-            s = kernel_->dispatch({records_.get(), clusters_.get(), ray_buffer.get(), hit_buffer.get()}, &push, groups);
+            const ClustersPush push{0, static_cast<uint32_t>(n), file_.cluster_count, file_.record_floats, any_hit ? 1u : 0u,
+                                    watertight_ ? 1u : 0u, 0};
+            s = kernel_->dispatch({records_.get(), clusters_.get(), ray_buffer.get(), hit_buffer.get(), pads_.get(),
+                                   vertex_err_.get()},
+                                  &push, groups);
         }
         kernel_seconds = (s < 0 || kernel_seconds < 0) ? -1 : kernel_seconds + s;
         hit_buffer->download(raw->data() + first, n * sizeof(Raw));

@@ -33,8 +33,8 @@ public:
         // Use the file's BVHN when it has one whose depths fit the kernel's stacks; kClusters forces
         // the per-cluster loop (the tests compare the two).
         Traversal traversal = Traversal::kBvhn;
-        // Tracer::Settings::watertight in trace_bvh.comp (shaders/watertight.glsl). Needs the BVHN
-        // traversal: a file without a usable BVHN throws GpuError.
+        // Tracer::Settings::watertight (shaders/watertight.glsl), in either kernel: trace_bvh.comp, or
+        // trace_clusters.comp for a file without a usable BVHN.
         bool watertight = false;
     };
 

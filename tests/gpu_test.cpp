@@ -662,12 +662,18 @@ TEST(GpuTracer, EmptyBvhHitsNothing) {
 // issue (radius 1000 at (148376, 1234, -223423), converted with its BVHN), rays from its centre at
 // every vertex and every edge's midpoint (the plain test loses some of these): the GPU gives the
 // CPU's hits bit for bit, both miss none, and the slow path (a weight below 0 accepted within its
-// bound) is exercised.
-TEST(GpuTracer, WatertightFarSphereAgreesWithCpuAndHasNoMisses) {
+// bound) is exercised. `traversal` kClusters: trace_clusters.comp (what a file without a usable BVHN
+// gets), its cluster boxes grown as the CPU's bottom boxes, on a 4-times subdivided sphere (the loop
+// tests every cluster box per ray; the 5-times one takes 26 s on lavapipe). The loop visits clusters
+// in file order, the CPU its tree's, so where two triangles are hit at the same t (an edge ray hits
+// both: the mode fattens triangles by their bound) they may pick differently: such ties are counted
+// and allowed for the loop only; any other difference, and every same-triangle hit's bits, must agree.
+void watertightFarSphereAgrees(gpu::Traversal traversal, const char* name) {
     IVM_NEED_VULKAN();
     const double c[3] = {148376, 1234, -223423};
     SourceMesh source;
-    for (const test::Triangle& t : test::icosphere(5, c, 1000.0)) {
+    const bool loop = traversal == gpu::Traversal::kClusters;
+    for (const test::Triangle& t : test::icosphere(loop ? 4 : 5, c, 1000.0)) {
         for (int j = 0; j < 3; ++j) {
             for (int k = 0; k < 3; ++k) source.positions.push_back(t[3 * j + k]);
             source.indices.push_back(static_cast<uint32_t>(source.indices.size()));
@@ -699,11 +705,22 @@ TEST(GpuTracer, WatertightFarSphereAgreesWithCpuAndHasNoMisses) {
     const Tracer plain(lf.file);
     gpu::VulkanTracer::Settings gs;
     gs.watertight = true;
+    gs.traversal = traversal;
     const gpu::VulkanTracer gpu(lf.file, gs);
     ASSERT_TRUE(gpu.watertight());
+    ASSERT_EQ(gpu.traversal(), traversal);
     const Agreement a = compareTracers(cpu, gpu, rays);
-    expectAgreement("far sphere, watertight", a);
-    EXPECT_EQ(a.different_triangle, 0u);
+    if (loop) {
+        std::printf("[ %s ] %zu rays: %zu identical, %zu same-t ties, %zu bit differences, %zu occlusion differences\n",
+                    name, a.rays, a.same, a.ties, a.bit_differences, a.occlusion_differences);
+        EXPECT_EQ(a.different_triangle, a.ties);  // every other answer is the CPU's
+        EXPECT_EQ(a.bit_differences, 0u);
+        EXPECT_EQ(a.occlusion_differences, 0u);
+        EXPECT_EQ(a.same + a.ties, a.rays);
+    } else {
+        expectAgreement(name, a);
+        EXPECT_EQ(a.different_triangle, 0u);
+    }
     std::vector<Hit> g(rays.size());
     gpu.intersect(rays.data(), rays.size(), g.data());
     size_t gpu_misses = 0, cpu_misses = 0, plain_misses = 0, clamped = 0;
@@ -714,12 +731,19 @@ TEST(GpuTracer, WatertightFarSphereAgreesWithCpuAndHasNoMisses) {
         plain_misses += !plain.intersect(rays[i]).valid();
         clamped += h.valid() && (h.u == 0.0f || h.v == 0.0f);  // a weight below 0, accepted and clamped
     }
-    std::printf("[ far sphere, watertight ] %zu rays: misses gpu %zu, cpu %zu, plain cpu %zu; %zu hits with a clamped weight\n",
+    std::printf("[ %s ] %zu rays: misses gpu %zu, cpu %zu, plain cpu %zu; %zu hits with a clamped weight\n", name,
                 rays.size(), gpu_misses, cpu_misses, plain_misses, clamped);
     EXPECT_EQ(gpu_misses, 0u);
     EXPECT_EQ(cpu_misses, 0u);
     EXPECT_GT(plain_misses, 0u);  // the mode is needed on these rays
     EXPECT_GT(clamped, 0u);       // and its slow path ran
+}
+
+TEST(GpuTracer, WatertightFarSphereAgreesWithCpuAndHasNoMisses) {
+    watertightFarSphereAgrees(gpu::Traversal::kBvhn, "far sphere, watertight, BVHN");
+}
+TEST(GpuTracer, WatertightClusterLoopAgreesWithCpuAndHasNoMisses) {
+    watertightFarSphereAgrees(gpu::Traversal::kClusters, "far sphere, watertight, cluster loop");
 }
 
 // A mesh through the converter (default settings), then both tracers on it through a BVHN (the
@@ -851,6 +875,72 @@ TEST(GpuCommand, TraceBackendVulkanWritesTheCpuHits) {
 
 // Without any Vulkan driver (VK_ICD_FILENAMES names a file that does not exist) the command says so
 // and exits 3, writing nothing. Runs without a device too: this is the path for machines with none.
+// `ivm trace --watertight --backend vulkan` (trace_bvh.comp with watertight.glsl) writes the CPU's HITS
+// bytes: the far sphere (4 times subdivided, converted with its BVHN, the tree both backends walk) from
+// its centre at every vertex and edge midpoint, closest hit and occlusion. Measured: identical, and no
+// closest-hit record a miss (the plain CPU misses some of these rays; WatertightFarSphere... counts them).
+TEST(GpuCommand, TraceWatertightBackendVulkanWritesTheCpuHits) {
+    IVM_NEED_VULKAN();
+    test::TempDir dir("gpu_trace_watertight");
+    const double c[3] = {148376, 1234, -223423};  // integers: exact in the float32 RAYS origin
+    SourceMesh source;
+    for (const test::Triangle& t : test::icosphere(4, c, 1000.0))
+        for (int j = 0; j < 3; ++j) {
+            for (int k = 0; k < 3; ++k) source.positions.push_back(t[3 * j + k]);
+            source.indices.push_back(static_cast<uint32_t>(source.indices.size()));
+        }
+    PreparedMesh prepared;
+    ConvertStats stats;
+    std::string error;
+    ASSERT_TRUE(prepareMesh(source, ConvertSettings(), &prepared, &stats, &error)) << error;
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(prepared, &lf));
+    ASSERT_NE(lf.file.bvh, nullptr);
+    const std::string input = dir.write("far_sphere.ivm", std::string(lf.bytes.begin(), lf.bytes.end()));
+    std::vector<RayRecord> rays;
+    const std::vector<double>& p = source.positions;
+    for (size_t t = 0; t + 9 <= p.size(); t += 9)
+        for (int j = 0; j < 3; ++j)
+            for (const bool edge : {false, true}) {
+                RayRecord r{};
+                for (int k = 0; k < 3; ++k) {
+                    const double to = edge ? 0.5 * (p[t + 3 * j + k] + p[t + 3 * ((j + 1) % 3) + k]) : p[t + 3 * j + k];
+                    r.origin[k] = static_cast<float>(c[k]);
+                    r.dir[k] = static_cast<float>(to - c[k]);
+                }
+                r.tmin = 0;
+                r.tmax = INFINITY;
+                rays.push_back(r);
+            }
+    const std::string rays_path =
+        dir.write("rays.bin", std::string(reinterpret_cast<const char*>(rays.data()), rays.size() * sizeof(RayRecord)));
+    for (const char* query : {"closest", "occlusion"}) {
+        std::string bytes[2];
+        for (int b = 0; b < 2; ++b) {
+            const std::string backend = b ? "vulkan" : "cpu";
+            const std::string hits = (dir.path() / (backend + "_" + query + ".bin")).string();
+            std::vector<std::string> args = {test::ivmBinary(), "trace", input, "--rays", rays_path, "--hits", hits,
+                                             "--backend", backend, "--watertight", "--json"};
+            if (std::string(query) == "occlusion") args.push_back("--occlusion");
+            const auto r = test::runCommand(args);
+            ASSERT_EQ(r.exit_code, 0) << r.err;
+            EXPECT_NE(r.out.find("\"backend\":\"" + backend + "\""), std::string::npos) << r.out;
+            EXPECT_NE(r.out.find("\"watertight\":true"), std::string::npos) << r.out;
+            std::ifstream in(hits, std::ios::binary);
+            bytes[b].assign(std::istreambuf_iterator<char>(in), {});
+        }
+        ASSERT_EQ(bytes[0].size(), rays.size() * sizeof(HitRecord));
+        EXPECT_EQ(bytes[0], bytes[1]) << query;
+        size_t misses = 0;
+        for (size_t i = 0; i < rays.size(); ++i) {
+            HitRecord h;
+            std::memcpy(&h, bytes[1].data() + i * sizeof h, sizeof h);
+            misses += h.t == INFINITY;  // occlusion: -inf for a hit
+        }
+        EXPECT_EQ(misses, 0u) << query;
+    }
+}
+
 TEST(GpuCommand, NoVulkanDeviceIsExitCodeThree) {
     test::TempDir dir("gpu_nodevice");
     LoadedFile lf;
