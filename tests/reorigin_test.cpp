@@ -2,6 +2,7 @@
 // forced retries, and conditioning of tiny triangles far from the world origin.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -166,4 +167,36 @@ TEST(Reorigin, TinyTrianglesFarAwayStayWellConditioned) {
         expectValid(p);
         RecordProperty("max_bound_" + std::to_string(static_cast<int>(std::log10(ratio))), std::to_string(st.error_bound_max));
     }
+}
+
+// Local mode's frame translation is the box centre rounded to float32 (reorigin.cpp): a number a
+// float32 holds exactly. The centres here (1e4 / sqrt 3 and the like) are not float32 numbers, so a
+// dropped rounding (GCC 12.2 -O3 was seen dropping in-place double -> float -> double roundings in
+// loops) fails this. Checked through a volatile float, so the check's own rounding cannot be dropped.
+TEST(Reorigin, LocalTranslationIsAFloat32) {
+    size_t not_float_centres = 0;
+    for (double ratio : {1e5, 1e6, 1e7}) {
+        const double size = 1e-3;
+        const ivm::SourceMesh mesh = farTorus(size, ratio * size);
+        ivm::PreparedMesh p;
+        ivm::ConvertStats st;
+        std::string error;
+        ASSERT_TRUE(ivm::prepareMesh(mesh, ivm::ConvertSettings(), &p, &st, &error)) << error;
+        ASSERT_EQ(p.frame.origin_mode, IVM_ORIGIN_LOCAL);
+        double lo[3], hi[3];
+        for (int j = 0; j < 3; ++j) lo[j] = hi[j] = mesh.positions[j];
+        for (size_t v = 0; v < mesh.vertexCount(); ++v)
+            for (int j = 0; j < 3; ++j) {
+                lo[j] = std::min(lo[j], mesh.positions[3 * v + j]);
+                hi[j] = std::max(hi[j], mesh.positions[3 * v + j]);
+            }
+        for (int j = 0; j < 3; ++j) {
+            volatile float rounded = static_cast<float>(p.frame.translation[j]);
+            EXPECT_EQ(p.frame.translation[j], static_cast<double>(rounded)) << ratio << " axis " << j;
+            const double centre = 0.5 * lo[j] + 0.5 * hi[j];
+            volatile float centre32 = static_cast<float>(centre);
+            not_float_centres += static_cast<double>(centre32) != centre;
+        }
+    }
+    EXPECT_GT(not_float_centres, 0u);  // the test has teeth: an unrounded centre would fail it
 }

@@ -520,10 +520,14 @@ void chooseOrigins(const SourceMesh& mesh, const ConvertSettings& settings, Prep
     }
 
     out->frame.origin_mode = IVM_ORIGIN_LOCAL;
-    for (int j = 0; j < 3; ++j) {
-        out->frame.translation[j] = static_cast<float>(centre[j]);
-        if (!std::isfinite(out->frame.translation[j])) out->frame.translation[j] = centre[j];
-    }
+    // The rounding goes through float storage (a float array, then widened), not straight from one
+    // double array into another: GCC 12.2 -O3 was seen dropping the float32 rounding of such a
+    // double -> float -> double loop (tests/tracer_test.cpp FarRayOrigins...). The translation must be
+    // exactly a float32 (Reorigin.LocalTranslationIsAFloat32 checks it on the finished mesh).
+    float centre32[3];
+    for (int j = 0; j < 3; ++j) centre32[j] = static_cast<float>(centre[j]);
+    for (int j = 0; j < 3; ++j)
+        out->frame.translation[j] = std::isfinite(centre32[j]) ? static_cast<double>(centre32[j]) : centre[j];
     // Each cluster becomes one or more pieces; pieces are collected per cluster (disjoint slots) and
     // concatenated in cluster order, so the result does not depend on the thread count.
     const size_t cluster_count = out->clusters.size();
