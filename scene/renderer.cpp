@@ -14,15 +14,16 @@
 #include <tbb/task_arena.h>
 
 #include "diagnostics.h"
+#include "brdf.h"
 #include "lights.h"
 
 namespace ivm::scene {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-enum Effect { kPrimary, kShadow, kAreaLight, kEnvironment, kReflection, kRefraction, kAo, kVolume, kEffectCount };
-const char* const kEffectNames[kEffectCount] = {"primary",    "shadow",     "area_light",        "environment",
-                                                "reflection", "refraction", "ambient_occlusion", "volume"};
+enum Effect { kPrimary, kShadow, kAreaLight, kEnvironment, kReflection, kGlossy, kRefraction, kAo, kVolume, kEffectCount };
+const char* const kEffectNames[kEffectCount] = {"primary",    "shadow", "area_light", "environment",       "reflection",
+                                                "glossy",     "refraction", "ambient_occlusion", "volume"};
 
 struct Counters {
     uint64_t rays[kEffectCount] = {};
@@ -113,6 +114,7 @@ public:
         use_env_ = effects.at("environment").ran;
         use_ao_ = effects.at("ambient_occlusion").ran;
         use_volume_ = effects.at("volume").ran;
+        use_glossy_bounce_ = effects.at("glossy").ran && o.max_depth > 0;
     }
 
     Vec3 pixel(uint32_t x, uint32_t y, Counters* c) const {
@@ -185,6 +187,9 @@ private:
     Vec3 path(Vec3 o, Vec3 d, uint64_t pixel_id, uint32_t s, Rng& rng, Counters* c) const {
         Vec3 radiance, throughput{1, 1, 1};
         Effect effect = kPrimary;
+        // After a glossy bounce the next segment gathers only indirect light: the emitters and the
+        // environment it could meet were already light-sampled at the glossy point (shadeGlossy).
+        bool after_glossy = false, glossy_bounced = false;
         for (uint32_t bounce = 0; bounce <= o_.max_depth; ++bounce) {
             ++c->rays[effect];
             const WorldHit hit = world_.intersect(o, d, 0, kInf);
@@ -197,24 +202,48 @@ private:
                 }
             }
             if (!hit.valid) {
-                if (use_env_) radiance += throughput * scene_.environment->radiance(d);
+                if (use_env_ && !after_glossy) radiance += throughput * scene_.environment->radiance(d);
                 break;
             }
             const Material& m = scene_.materials[hit.material];
             const bool front = dot(hit.normal, d) < 0;
             const Vec3 n = front ? hit.normal : -hit.normal;  // facing the ray
-            if (m.emissive() && (front || m.double_sided)) radiance += throughput * m.emission;
+            if (m.emissive() && (front || m.double_sided) && !after_glossy) radiance += throughput * m.emission;
+            after_glossy = false;
             const Vec3 p = o + d * hit.t;
             const Vec3 x = p + n * epsilon_;
             const Vec3 diffuse = m.diffuse();
             if (maxComponent(diffuse) > 0) shadeDiffuse(p, x, n, throughput * diffuse * (1.0 / kPi), pixel_id, s, bounce, rng, c, &radiance);
 
+            const double wg = m.glossyWeight(), alpha = ggx::alphaOf(m.roughness);
+            if (wg > 0) shadeGlossy(p, x, n, -d, throughput * wg, m.base_color, alpha, pixel_id, s, bounce, rng, c, &radiance);
+
+            // One glossy bounce per path (for what the rough metal reflects besides the lights).
+            const double wgb = use_glossy_bounce_ && !glossy_bounced ? wg : 0.0;
             const double wm = m.mirrorWeight(), wt = (1 - m.metallic) * m.transmission;
-            if (wm + wt <= 0) break;
-            throughput = throughput * m.base_color * (wm + wt);
+            const double total = wm + wgb + wt;
+            if (total <= 0) break;
+            const double pick = rng.next() * total;
+            if (pick >= wm && pick < wm + wgb) {
+                const Vec3 v = -d, l = ggx::sampleDirection(n, v, alpha, rng.next(), rng.next());
+                const double n_dot_l = dot(n, l);
+                if (n_dot_l <= 0) break;  // reflected below the surface: f is zero there
+                // f cos / pdf of visible-normal sampling: F * G2 / G1(v) (brdf.h).
+                const Vec3 h = normalized(v + l);
+                const double n_dot_v = dot(n, v);
+                const double g2_over_g1 =
+                    ggx::visibility(n_dot_l, n_dot_v, alpha) * 4 * n_dot_l * n_dot_v / ggx::smithG1(n_dot_v, alpha);
+                throughput = throughput * ggx::schlick(m.base_color, dot(v, h)) * (g2_over_g1 * total);
+                effect = kGlossy;
+                glossy_bounced = after_glossy = true;
+                o = x;
+                d = l;
+                continue;
+            }
+            throughput = throughput * m.base_color * total;
             const double cos_i = -dot(d, n);
             const Vec3 reflected = d + n * (2 * cos_i);
-            if (rng.next() * (wm + wt) < wm) {
+            if (pick < wm) {
                 effect = kReflection;
                 o = x;
                 d = normalized(reflected);
@@ -301,6 +330,47 @@ private:
         }
     }
 
+    // Direct light reflected by the GGX lobe at p towards v (w = throughput * metallic weight): every
+    // light kind light-sampled with its own stream (kinds 3 and 4, so the diffuse terms' numbers do
+    // not change), by plain importance sampling: the combined estimator's closed forms are for the
+    // cosine lobe only. Visibility rays count under the light's own effect.
+    void shadeGlossy(Vec3 p, Vec3 x, Vec3 n, Vec3 v, Vec3 w, Vec3 f0, double alpha, uint64_t pixel_id, uint32_t s,
+                     uint32_t bounce, Rng& rng, Counters* c, Vec3* radiance) const {
+        if (use_shadow_)
+            for (const PunctualLight& light : scene_.lights) {
+                Vec3 to;
+                double dist;
+                const Vec3 i = punctualIntensity(light, p, &to, &dist);
+                const double cos_x = dot(n, to);
+                if (cos_x <= 0 || maxComponent(i) <= 0) continue;
+                const Vec3 f = ggx::evaluate(n, v, to, f0, alpha);
+                if (maxComponent(f) <= 0 || !visible(x, to, dist, kShadow, rng, c)) continue;
+                *radiance += w * f * i * (std::isinf(dist) ? cos_x : cos_x / (dist * dist));
+            }
+        if (use_area_) {
+            Rng lr = lightRng(pixel_id, s, 3, bounce);
+            const double u0 = lr.next(), u1 = lr.next(), u2 = lr.next();
+            const AreaSample a = area_.sample(p, n, u0, u1, u2);
+            if (maxComponent(a.contribution) > 0) {
+                const Vec3 f = ggx::evaluate(n, v, a.dir, f0, alpha);
+                if (maxComponent(f) > 0 && visible(x, a.dir, a.distance, kAreaLight, rng, c)) *radiance += w * f * a.contribution;
+            }
+        }
+        if (use_env_) {
+            Rng lr = lightRng(pixel_id, s, 4, bounce);
+            const double u1 = lr.next(), u2 = lr.next();
+            double pdf = 0;
+            const Environment& env = *scene_.environment;
+            const Vec3 dir = env.sample(u1, u2, &pdf);
+            const double cos_x = dot(n, dir);
+            if (cos_x > 0 && pdf > 0) {
+                const Vec3 f = ggx::evaluate(n, v, dir, f0, alpha);
+                if (maxComponent(f) > 0 && visible(x, dir, kInf, kEnvironment, rng, c))
+                    *radiance += w * f * env.radiance(dir) * (cos_x / pdf);
+            }
+        }
+    }
+
     const Scene& scene_;
     const RenderOptions& o_;
     World world_;
@@ -308,6 +378,7 @@ private:
     SceneCamera camera_;
     double diagonal_ = 1, epsilon_ = 0, ao_distance_ = 0;
     bool use_shadow_ = false, use_area_ = false, use_env_ = false, use_ao_ = false, use_volume_ = false;
+    bool use_glossy_bounce_ = false;
     // Per pixel scratch; one PixelRenderer per tile, so never shared between threads.
     mutable LightSamples area_samples_, env_samples_;
 };
@@ -349,6 +420,7 @@ std::map<std::string, EffectStats> selectEffects(const Scene& scene, const Rende
         for (uint32_t mi : scene.meshes[inst.mesh].primitive_material) {
             const Material& m = scene.materials[mi];
             if (m.mirrorWeight() > 0) e["reflection"].ran = true;
+            if (m.glossyWeight() > 0) e["glossy"].ran = true;
             if ((1 - m.metallic) * m.transmission > 0) e["refraction"].ran = true;
         }
     if (scene.meshes.size() && scene.instances.empty()) e["primary"].ran = true;

@@ -1,12 +1,15 @@
 // Rendering a Scene: only the effects the scene calls for are simulated (docs/RENDERING.md).
 //
 //   primary           always: one camera ray per pixel sample
-//   shadow            punctual lights exist: one shadow ray per light per diffuse shading point
+//   shadow            punctual lights exist: one shadow ray per light per diffuse or glossy point
 //   area_light        emissive triangles exist: one light sample per diffuse shading point, combined
 //                     importance/correlated estimator (estimator.h)
 //   environment       an environment map exists: one direction sample per diffuse shading point, same
 //                     estimator with the map's approximation (band-2 SH plus its bright texels)
 //   reflection        some material is a smooth metal: mirror rays
+//   glossy            some material is a rough metal (glTF's GGX lobe, brdf.h): its direct light is
+//                     light-sampled at every glossy point (those rays count under the lights' effects),
+//                     and one reflection ray per path, drawn from the visible normals, is this effect's
 //   refraction        some material has transmission: Fresnel-split reflection/refraction rays
 //   ambient_occlusion only when asked (RenderOptions::ao)
 //   volume            an OpenVDB volume exists: delta tracking along every ray; single scattering

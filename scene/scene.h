@@ -17,9 +17,9 @@
 namespace ivm::scene {
 
 // glTF's metallic-roughness material, as far as the renderer simulates it (docs/scene-format.md):
-// a diffuse lobe base * (1 - metallic) * (1 - transmission); a mirror lobe base * metallic when
-// roughness <= kMirrorRoughness (rougher metal is treated as diffuse); a smooth dielectric
-// (Fresnel reflection + refraction with `ior`) weighted by transmission.
+// a diffuse lobe base * (1 - metallic) * (1 - transmission); a metal lobe weighted by metallic with
+// f0 = base: a mirror when roughness <= kMirrorRoughness, otherwise glTF's GGX specular lobe
+// (brdf.h); a smooth dielectric (Fresnel reflection + refraction with `ior`) weighted by transmission.
 struct Material {
     Vec3 base_color{0.8, 0.8, 0.8};
     double metallic = 0, roughness = 1;
@@ -27,13 +27,13 @@ struct Material {
     double transmission = 0, ior = 1.5;
     bool double_sided = false;
 
-    static constexpr double kMirrorRoughness = 0.5;
+    // Below this roughness (alpha = 2.5e-3) the lobe is narrower than the light sampling of the
+    // direct terms can resolve without fireflies; it is drawn as a perfect mirror.
+    static constexpr double kMirrorRoughness = 0.05;
     bool emissive() const { return maxComponent(emission) > 0; }
     double mirrorWeight() const { return roughness <= kMirrorRoughness ? metallic : 0.0; }
-    Vec3 diffuse() const {
-        const double w = (1 - metallic) * (1 - transmission) + (roughness <= kMirrorRoughness ? 0.0 : metallic);
-        return base_color * w;
-    }
+    double glossyWeight() const { return roughness > kMirrorRoughness ? metallic : 0.0; }
+    Vec3 diffuse() const { return base_color * ((1 - metallic) * (1 - transmission)); }
 };
 
 // One traceable mesh: its .ivm bytes (converted in process, or a mapped file) and its tracer, in mesh

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <openvdb/openvdb.h>
 
+#include "brdf.h"
 #include "environment.h"
 #include "exr.h"
 #include "lights.h"
@@ -272,7 +273,7 @@ TEST(SceneEffects, OnlyWhatTheSceneNeeds) {
     {
         const auto e = effectsOf(dir, groundScene(dir, "dark", false, false).gltf);
         EXPECT_EQ(e["primary"]["rays"], kPrimary);
-        for (const char* name : {"shadow", "area_light", "environment", "reflection", "refraction", "ambient_occlusion", "volume"}) {
+        for (const char* name : {"shadow", "area_light", "environment", "reflection", "glossy", "refraction", "ambient_occlusion", "volume"}) {
             EXPECT_FALSE(e[name]["ran"].get<bool>()) << name;
             EXPECT_EQ(e[name]["rays"], 0u) << name << ": a scene without it spends no rays on it";
         }
@@ -694,11 +695,12 @@ TEST(SceneGltf, EmissiveReferencedIvmIsAnAreaLight) {
         << error;
     dir.write("ground.ivm", std::string(ground.bytes.begin(), ground.bytes.end()));
     dir.write("light.ivm", std::string(light.bytes.begin(), light.bytes.end()));
+    // metallicFactor 0 spelled out: glTF's default is 1, a rough metal (the GGX lobe, not diffuse).
     const auto gltf = [&](int light_material) {
         return dir.write("ivm_light_" + std::to_string(light_material) + ".gltf",
                          R"({"asset": {"version": "2.0"}, "extensionsUsed": ["KHR_materials_emissive_strength"],
-        "materials": [{"pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.5, 0.5, 1]}},
-                      {"pbrMetallicRoughness": {"baseColorFactor": [0, 0, 0, 1]}, "emissiveFactor": [1, 1, 1],
+        "materials": [{"pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.5, 0.5, 1], "metallicFactor": 0}},
+                      {"pbrMetallicRoughness": {"baseColorFactor": [0, 0, 0, 1], "metallicFactor": 0}, "emissiveFactor": [1, 1, 1],
                        "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 5}}}],
         "meshes": [{"primitives": [{"attributes": {}, "material": 0}], "extras": {"ivm": "ground.ivm"}},
                    {"primitives": [{"attributes": {}, "material": )" +
@@ -775,6 +777,107 @@ TEST(SceneGltf, InstancesShareOneMeshAndExtrasNameAnIvmFile) {
     r.camera.given = true;
     const scene::FloatImage img = scene::renderScene(r, o);
     EXPECT_FLOAT_EQ(img.rgb[3 * (4 * 8 + 4)], 0.8f);
+}
+
+}  // namespace
+}  // namespace ivm
+namespace ivm {
+namespace {
+
+// The estimator test's ground, made a rough metal (base 0.9, roughness 0.7: glTF's GGX lobe only,
+// no diffuse part), under the same square light, optionally with the point light too.
+std::string glossyGround(const TempDir& dir, const std::string& name, bool point_light) {
+    SceneBuilder b;
+    test::GltfMaterial metal;
+    metal.base = {0.9, 0.9, 0.9};
+    metal.metallic = 1;
+    metal.roughness = 0.7;
+    b.node(b.quad({-4, 0, -4}, {0, 0, 8}, {8, 0, 0}, b.material(metal)));
+    test::GltfMaterial emitter;
+    emitter.base = {0, 0, 0};
+    emitter.emissive = {1, 1, 1};
+    emitter.emissive_strength = 5;
+    b.node(b.quad({-0.5, 1, -0.5}, {1, 0, 0}, {0, 0, 1}, b.material(emitter)));
+    if (point_light) b.pointLight({1.5, 2, 0}, {1, 1, 1}, 10);  // beside the square, not shadowed by it
+    b.camera({0, 0.25, 0}, {0, 0, 0}, {0, 0, -1}, 40);
+    return b.write(dir.path().string(), name);
+}
+
+// The radiance the lobe reflects from the light square (radiance 5, y = 1, facing down) towards the
+// eye at ground point p: the midpoint rule on an n x n grid of the integrand f L cos_x cos_l / r^2.
+double glossyFromSquare(Vec3 p, Vec3 eye, int n) {
+    const Vec3 v = scene::normalized(eye - p), up{0, 1, 0};
+    const double alpha = scene::ggx::alphaOf(0.7), cell = 1.0 / n;
+    double sum = 0;
+    for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j) {
+            const Vec3 q{-0.5 + (i + 0.5) * cell, 1, -0.5 + (j + 0.5) * cell};
+            const Vec3 to = q - p;
+            const double r2 = scene::dot(to, to);
+            const Vec3 l = to * (1 / std::sqrt(r2));
+            sum += scene::ggx::evaluate(up, v, l, {0.9, 0.9, 0.9}, alpha).x * 5 * l.y * l.y / r2;
+        }
+    return sum * cell * cell;
+}
+
+TEST(SceneGlossy, RoughMetalPixelsUnbiasedAgainstTheQuadrature) {
+    TempDir dir("scene_glossy");
+    scene::Scene s;
+    ASSERT_TRUE(load(glossyGround(dir, "glossy", false), &s));
+    scene::RenderOptions o = smallOptions();
+    const SeedStatistics st = overSeeds(s, o, kSeeds);
+    const Vec3 eye = scene::cameraFor(s, o).eye;
+    double variance = 0;
+    for (uint32_t y = 0; y < o.height; ++y)
+        for (uint32_t x = 0; x < o.width; ++x) {
+            const size_t i = size_t(y) * o.width + x;
+            const Vec3 p = groundPoint(s, o, x, y);
+            const double coarse = glossyFromSquare(p, eye, 100), ref = glossyFromSquare(p, eye, 200);
+            // The midpoint rule's error falls as 1 / n^2: that of the 200-grid is about a third of the
+            // difference to the 100-grid; the whole difference is allowed.
+            const double quadrature = std::fabs(ref - coarse);
+            EXPECT_NEAR(st.mean[i], ref, kSigmas * st.standard_error[i] + kDeterministic * ref + quadrature)
+                << "pixel " << x << "," << y;
+            EXPECT_GT(ref, 0.1) << "the light is in the lobe";
+            variance += st.variance[i];
+        }
+    EXPECT_GT(variance, 0.0) << "light-sampled, so noisy: the test sees the estimator, not a closed form";
+}
+
+TEST(SceneGlossy, PointLightThroughTheLobeIsExact) {
+    // The point light's part is the difference of two renders with the same seed, with and without it.
+    TempDir dir("scene_glossy_point");
+    scene::Scene with, without;
+    ASSERT_TRUE(load(glossyGround(dir, "with", true), &with));
+    ASSERT_TRUE(load(glossyGround(dir, "without", false), &without));
+    scene::RenderOptions o = smallOptions();
+    o.samples = 4;
+    const scene::FloatImage a = scene::renderScene(with, o), b = scene::renderScene(without, o);
+    const Vec3 eye = scene::cameraFor(with, o).eye;
+    for (uint32_t y = 0; y < o.height; ++y)
+        for (uint32_t x = 0; x < o.width; ++x) {
+            const Vec3 p = groundPoint(with, o, x, y), to = Vec3{1.5, 2, 0} - p;
+            const double r2 = scene::dot(to, to);
+            const Vec3 l = to * (1 / std::sqrt(r2));
+            const double ref = scene::ggx::evaluate({0, 1, 0}, scene::normalized(eye - p), l, {0.9, 0.9, 0.9},
+                                                    scene::ggx::alphaOf(0.7)).x * 10 * l.y / r2;
+            // Same seed, same light streams: the area light's part cancels exactly up to float32 storage.
+            const size_t i = 3 * (size_t(y) * o.width + x);
+            EXPECT_NEAR(double(a.rgb[i]) - b.rgb[i], ref, kDeterministic * (ref + b.rgb[i])) << x << "," << y;
+        }
+}
+
+TEST(SceneGlossy, TheGlossyEffectRunsOnlyForARoughMetal) {
+    TempDir dir("scene_glossy_effects");
+    const auto rough = effectsOf(dir, glossyGround(dir, "rough", false));
+    EXPECT_TRUE(rough["glossy"]["ran"].get<bool>());
+    // 16 x 12 x 4 camera rays on the metal, one glossy bounce each unless reflected below the surface.
+    EXPECT_GT(rough["glossy"]["rays"], 0u);
+    EXPECT_LE(rough["glossy"]["rays"], 16u * 12 * 4);
+    EXPECT_FALSE(rough["reflection"]["ran"].get<bool>()) << "rough metal is not a mirror";
+    const auto plain = effectsOf(dir, groundScene(dir, "plain", true, false, true, false).gltf);
+    EXPECT_FALSE(plain["glossy"]["ran"].get<bool>());
+    EXPECT_EQ(plain["glossy"]["rays"], 0u);
 }
 
 }  // namespace
