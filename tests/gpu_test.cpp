@@ -32,6 +32,7 @@
 #include "stages/stages.h"
 #include "support/tracer_meshes.h"
 #include "tracer.h"
+#include "traverse.h"
 #include "vulkan_render.h"
 #include "vulkan_tracer.h"
 #include "watertight_ivm.h"
@@ -82,8 +83,7 @@ const gpu::Context* sharedContext(std::string* why) {
 
 // ---- the triangle test, GLSL against C++ ----------------------------------------------------------
 
-float nextUp(float x) { return std::nextafter(x, INFINITY); }
-float nextDown(float x) { return std::nextafter(x, -INFINITY); }
+// nextUp / nextDown: tracer/trace_data.h's (through traverse.h), the same as std::nextafter towards +-inf.
 
 // Hard cases for one record, in its (single) cluster's frame: rays through its vertices and edge
 // midpoints and just inside/outside its edges, along an edge in its plane, parallel to its plane,
@@ -666,8 +666,9 @@ TEST(GpuTracer, EmptyBvhHitsNothing) {
 // gets), its cluster boxes grown as the CPU's bottom boxes, on a 4-times subdivided sphere (the loop
 // tests every cluster box per ray; the 5-times one takes 26 s on lavapipe). The loop visits clusters
 // in file order, the CPU its tree's, so where two triangles are hit at the same t (an edge ray hits
-// both: the mode fattens triangles by their bound) they may pick differently: such ties are counted
-// and allowed for the loop only; any other difference, and every same-triangle hit's bits, must agree.
+// both: the mode fattens triangles by their bound) they may pick differently: such ties are allowed
+// for the loop only, each checked against the CPU's watertight test of the GPU's triangle (same t, u,
+// v bits, at the CPU's closest t); any other difference, and every same-triangle hit's bits, must agree.
 void watertightFarSphereAgrees(gpu::Traversal traversal, const char* name) {
     IVM_NEED_VULKAN();
     const double c[3] = {148376, 1234, -223423};
@@ -717,6 +718,33 @@ void watertightFarSphereAgrees(gpu::Traversal traversal, const char* name) {
         EXPECT_EQ(a.bit_differences, 0u);
         EXPECT_EQ(a.occlusion_differences, 0u);
         EXPECT_EQ(a.same + a.ties, a.rays);
+        // Each tie's GPU answer is the CPU's own watertight test of that triangle, bit for bit: the
+        // tracer's cluster entry (traverse.h enterCluster, watertightClusterRay with the cluster's
+        // clusterVertexError), intersectWatertight on the local interval, t = t0 + t_local.
+        std::vector<Hit> gh(rays.size());
+        gpu.intersect(rays.data(), rays.size(), gh.data());
+        size_t ties_checked = 0;
+        for (size_t i = 0; i < rays.size(); ++i) {
+            const Hit h = cpu.intersect(rays[i]);
+            if (!h.valid() || !gh[i].valid() || h.triangle == gh[i].triangle) continue;
+            MeshFrameRay mr;
+            ASSERT_TRUE(toMeshFrame(rays[i], lf.file.frame->translation, &mr));
+            const uint32_t cl = gh[i].cluster;
+            const ClusterEntry ce = enterCluster(mr.origin, mr.dir, lf.file.clusters[cl].origin);
+            const WatertightRay wr = watertightClusterRay(mr.origin, mr.dir, lf.file.clusters[cl].origin, ce.t0, ce.lr.o,
+                                                          clusterVertexError(lf.file, cl));
+            WatertightHit wh;
+            const float* rec = lf.file.records + uint64_t{gh[i].triangle} * lf.file.record_floats;
+            ASSERT_TRUE(intersectWatertight(rec, lf.file.record_floats == 12, wr, roundDown(double(mr.tnear) - ce.t0),
+                                            roundUp(double(mr.tfar) - ce.t0), &wh))
+                << "ray " << i;
+            EXPECT_EQ(ce.t0 + double(wh.t), gh[i].t) << "ray " << i;
+            EXPECT_EQ(gh[i].t, h.t) << "ray " << i;  // the CPU's closest t: a tie
+            EXPECT_EQ(std::memcmp(&wh.b[1], &gh[i].u, 4), 0) << "ray " << i;
+            EXPECT_EQ(std::memcmp(&wh.b[2], &gh[i].v, 4), 0) << "ray " << i;
+            ++ties_checked;
+        }
+        EXPECT_EQ(ties_checked, a.ties);
     } else {
         expectAgreement(name, a);
         EXPECT_EQ(a.different_triangle, 0u);
