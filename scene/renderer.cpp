@@ -33,6 +33,7 @@ struct Counters {
 struct WorldHit {
     double t = kInf;
     Vec3 normal;  // unit, world, the emitting/front side ((v1-v0)x(v2-v0) of the world triangle)
+    Vec3 shading;  // unit, world: the interpolated glTF NORMAL, else `normal`
     uint32_t material = 0;
     bool valid = false;
 };
@@ -57,6 +58,10 @@ public:
             best.valid = true;
             best.normal = normalized(inst.mesh_from_world.transposeVector({hit.normal[0], hit.normal[1], hit.normal[2]}));
             best.material = mesh.materialOf(hit.source_triangle);
+            best.shading = best.normal;
+            Vec3 vn;
+            if (mesh.vertexNormal(hit.source_triangle, ray_point(ray, hit.t), &vn))
+                best.shading = normalized(inst.mesh_from_world.transposeVector(vn));
         }
         return best;
     }
@@ -69,6 +74,9 @@ public:
     }
 
 private:
+    static Vec3 ray_point(const Ray& r, double t) {
+        return Vec3{r.origin[0], r.origin[1], r.origin[2]} + Vec3{r.dir[0], r.dir[1], r.dir[2]} * t;
+    }
     static Ray meshRay(const Instance& inst, Vec3 o, Vec3 d, double tnear, double tfar) {
         const Vec3 mo = inst.mesh_from_world.point(o), md = inst.mesh_from_world.vector(d);
         Ray r;
@@ -207,16 +215,18 @@ private:
             }
             const Material& m = scene_.materials[hit.material];
             const bool front = dot(hit.normal, d) < 0;
-            const Vec3 n = front ? hit.normal : -hit.normal;  // facing the ray
+            const Vec3 n = front ? hit.normal : -hit.normal;  // facing the ray: offsets and visibility
+            // Shading (lights, lobes, reflection) uses the vertex normal, turned to the ray's side.
+            const Vec3 ns = front ? hit.shading : -hit.shading;
             if (m.emissive() && (front || m.double_sided) && !after_glossy) radiance += throughput * m.emission;
             after_glossy = false;
             const Vec3 p = o + d * hit.t;
             const Vec3 x = p + n * epsilon_;
             const Vec3 diffuse = m.diffuse();
-            if (maxComponent(diffuse) > 0) shadeDiffuse(p, x, n, throughput * diffuse * (1.0 / kPi), pixel_id, s, bounce, rng, c, &radiance);
+            if (maxComponent(diffuse) > 0) shadeDiffuse(p, x, ns, throughput * diffuse * (1.0 / kPi), pixel_id, s, bounce, rng, c, &radiance);
 
             const double wg = m.glossyWeight(), alpha = ggx::alphaOf(m.roughness);
-            if (wg > 0) shadeGlossy(p, x, n, -d, throughput * wg, m.base_color, alpha, pixel_id, s, bounce, rng, c, &radiance);
+            if (wg > 0) shadeGlossy(p, x, ns, -d, throughput * wg, m.base_color, alpha, pixel_id, s, bounce, rng, c, &radiance);
 
             // One glossy bounce per path (for what the rough metal reflects besides the lights).
             const double wgb = use_glossy_bounce_ && !glossy_bounced ? wg : 0.0;
@@ -225,12 +235,12 @@ private:
             if (total <= 0) break;
             const double pick = rng.next() * total;
             if (pick >= wm && pick < wm + wgb) {
-                const Vec3 v = -d, l = ggx::sampleDirection(n, v, alpha, rng.next(), rng.next());
-                const double n_dot_l = dot(n, l);
+                const Vec3 v = -d, l = ggx::sampleDirection(ns, v, alpha, rng.next(), rng.next());
+                const double n_dot_l = dot(ns, l);
                 if (n_dot_l <= 0) break;  // reflected below the surface: f is zero there
                 // f cos / pdf of visible-normal sampling: F * G2 / G1(v) (brdf.h).
                 const Vec3 h = normalized(v + l);
-                const double n_dot_v = dot(n, v);
+                const double n_dot_v = dot(ns, v);
                 const double g2_over_g1 =
                     ggx::visibility(n_dot_l, n_dot_v, alpha) * 4 * n_dot_l * n_dot_v / ggx::smithG1(n_dot_v, alpha);
                 throughput = throughput * ggx::schlick(m.base_color, dot(v, h)) * (g2_over_g1 * total);
@@ -241,8 +251,8 @@ private:
                 continue;
             }
             throughput = throughput * m.base_color * total;
+            const Vec3 reflected = d + ns * (2 * -dot(d, ns));
             const double cos_i = -dot(d, n);
-            const Vec3 reflected = d + n * (2 * cos_i);
             if (pick < wm) {
                 effect = kReflection;
                 o = x;
@@ -263,7 +273,7 @@ private:
             }
             if (rng.next() < fresnel) {
                 o = x;
-                d = normalized(reflected);
+                d = normalized(d + n * (2 * cos_i));
             } else {
                 o = p - n * epsilon_;
                 d = normalized(d * eta + n * (eta * cos_i - cos_t));

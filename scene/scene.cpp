@@ -17,6 +17,22 @@ uint32_t Mesh::materialOf(uint32_t source_triangle) const {
     return primitive_material[std::min(primitive, primitive_material.size() - 1)];
 }
 
+bool Mesh::vertexNormal(uint32_t s, Vec3 p, Vec3* normal) const {
+    if (size_t(s) * 9 + 9 > corner_normals.size()) return false;
+    const double* c = &corner_positions[9 * size_t(s)];
+    const double* nv = &corner_normals[9 * size_t(s)];
+    const Vec3 a{c[0], c[1], c[2]}, b{c[3], c[4], c[5]}, d{c[6], c[7], c[8]};
+    // Barycentric weights from the sub-triangles' signed areas along the triangle's normal.
+    const Vec3 g = cross(b - a, d - a);
+    const double area2 = dot(g, g);
+    if (!(area2 > 0)) return false;
+    const double w1 = dot(cross(p - a, d - a), g) / area2, w2 = dot(cross(b - a, p - a), g) / area2, w0 = 1 - w1 - w2;
+    const Vec3 n = Vec3{nv[0], nv[1], nv[2]} * w0 + Vec3{nv[3], nv[4], nv[5]} * w1 + Vec3{nv[6], nv[7], nv[8]} * w2;
+    if (!(dot(n, n) > 0)) return false;
+    *normal = n;
+    return true;
+}
+
 bool makeMesh(const std::string& name, const std::vector<double>& positions, const std::vector<uint32_t>& indices,
               Mesh* out, std::string* error) {
     SourceMesh source;

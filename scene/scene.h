@@ -47,7 +47,13 @@ struct Mesh {
     std::unique_ptr<Tracer> tracer;
     std::vector<uint32_t> first_source_triangle;  // per primitive, ascending, first is 0
     std::vector<uint32_t> primitive_material;     // per primitive: index into Scene::materials
+    // glTF NORMAL, when a primitive has it: per source triangle its corners' positions (9, mesh
+    // coordinates) and normals (9; zero where the primitive has no NORMAL). Empty when none has.
+    std::vector<double> corner_positions, corner_normals;
     uint32_t materialOf(uint32_t source_triangle) const;
+    // The interpolated vertex normal at mesh point p of a source triangle (unnormalised, mesh
+    // coordinates), or false when the mesh has none there.
+    bool vertexNormal(uint32_t source_triangle, Vec3 p, Vec3* normal) const;
 };
 
 struct Instance {

@@ -5,7 +5,8 @@
 // Unlike the converter's importer (tool/import/gltf.cpp), which flattens a whole file into one mesh,
 // this keeps each glTF mesh as one .ivm in its own coordinates and each node that uses it as one
 // instance, so the tracer's two-level structure gains a small third level over instances. It reads
-// the geometry itself, for TRIANGLES primitives with float VEC3 positions and unsigned indices (or
+// the geometry itself, for TRIANGLES primitives with float VEC3 positions (and optional float VEC3
+// NORMAL, kept per source triangle for shading) and unsigned indices (or
 // none); anything else (strips, quantized or Draco-compressed positions, sparse accessors) is refused
 // with a message: convert such a mesh with `ivm convert` and reference the .ivm from extras.
 #include <algorithm>
@@ -145,7 +146,8 @@ struct Loader {
             // addAreaLights. Only then: a big non-emissive .ivm is never copied.
             if (mat < scene->materials.size() && scene->materials[mat].emissive()) ivmTriangles(mesh.file, m, mat);
         } else {
-            std::vector<double> positions;
+            std::vector<double> positions, normals;  // normals: per vertex, zero without NORMAL
+            bool any_normal = false;
             std::vector<uint32_t> indices, materials;
             for (size_t p = 0; p < gm.primitives.size(); ++p) {
                 const auto& prim = gm.primitives[p];
@@ -177,6 +179,25 @@ struct Loader {
                     float f[3];
                     std::memcpy(f, element(model, pos->second, i, 12, &c), 12);
                     for (float v : f) positions.push_back(v);
+                }
+                const auto nrm = prim.attributes.find("NORMAL");
+                if (nrm != prim.attributes.end()) {
+                    const auto& na = model.accessors[size_t(nrm->second)];
+                    size_t ncount = 0;
+                    if (na.componentType != TINYGLTF_COMPONENT_TYPE_FLOAT || na.type != TINYGLTF_TYPE_VEC3 ||
+                        !element(model, nrm->second, 0, 12, &ncount) || ncount != count) {
+                        *error = where + ": NORMAL must be float VEC3 with one per POSITION, inside its buffer";
+                        return false;
+                    }
+                    for (size_t i = 0; i < count; ++i) {
+                        size_t c;
+                        float f[3];
+                        std::memcpy(f, element(model, nrm->second, i, 12, &c), 12);
+                        for (float v : f) normals.push_back(v);
+                    }
+                    any_normal = true;
+                } else {
+                    normals.resize(positions.size(), 0.0);
                 }
                 std::vector<uint32_t> local;
                 if (prim.indices >= 0) {
@@ -221,6 +242,12 @@ struct Loader {
                 *error = meshName(m) + ": " + *error;
                 return false;
             }
+            if (any_normal)
+                for (uint32_t v : indices)
+                    for (int k = 0; k < 3; ++k) {
+                        mesh.corner_positions.push_back(positions[3 * size_t(v) + k]);
+                        mesh.corner_normals.push_back(normals[3 * size_t(v) + k]);
+                    }
             positions_of[m] = std::move(positions);
             indices_of[m] = std::move(indices);
             triangle_material[m] = std::move(materials);

@@ -882,3 +882,42 @@ TEST(SceneGlossy, TheGlossyEffectRunsOnlyForARoughMetal) {
 
 }  // namespace
 }  // namespace ivm
+namespace ivm {
+namespace {
+
+TEST(SceneGltf, VertexNormalsAreInterpolatedForShading) {
+    // A diffuse quad [-0.5, 0.5]^2 at y = 0 whose corner normals are the affine field N(x, z) =
+    // (4x, 1, -2z) at its corners, all of one length sqrt(6), written unit: interpolating them over
+    // either triangle gives N(p) / sqrt(6) exactly, so the reference shading normal is unit(N(p)).
+    TempDir dir("scene_vertex_normals");
+    SceneBuilder b;
+    test::GltfMaterial grey;
+    grey.base = {0.5, 0.5, 0.5};
+    const double k = 1 / std::sqrt(6.0);
+    const auto field = [&](double x, double z) { return test::Vec{4 * x * k, k, -2 * z * k}; };
+    b.node(b.quad({-0.5, 0, -0.5}, {0, 0, 1}, {1, 0, 0}, b.material(grey),
+                  {field(-0.5, -0.5), field(-0.5, 0.5), field(0.5, 0.5), field(0.5, -0.5)}));
+    const Vec3 to_light = scene::normalized({0.3, 1, -0.2});
+    b.directionalLight({-to_light.x, -to_light.y, -to_light.z}, {1, 1, 1}, 2);
+    b.camera({0, 0.25, 0}, {0, 0, 0}, {0, 0, -1}, 40);
+    scene::Scene s;
+    ASSERT_TRUE(load(b.write(dir.path().string(), "normals"), &s));
+    ASSERT_EQ(s.meshes[0].corner_normals.size(), 18u);
+    scene::RenderOptions o = smallOptions();
+    o.samples = 1;
+    const scene::FloatImage img = scene::renderScene(s, o);
+    double largest_tilt_effect = 0;
+    for (uint32_t y = 0; y < o.height; ++y)
+        for (uint32_t x = 0; x < o.width; ++x) {
+            const Vec3 p = groundPoint(s, o, x, y);
+            const Vec3 ns = scene::normalized({4 * p.x, 1, -2 * p.z});
+            const double ref = 0.5 / kPi * 2 * scene::dot(ns, to_light), flat = 0.5 / kPi * 2 * to_light.y;
+            // Deterministic: the directional light has no samples to average.
+            EXPECT_NEAR(img.rgb[3 * (size_t(y) * o.width + x)], ref, kDeterministic * ref) << x << "," << y;
+            largest_tilt_effect = std::max(largest_tilt_effect, std::fabs(ref - flat) / ref);
+        }
+    EXPECT_GT(largest_tilt_effect, 1e3 * kDeterministic) << "the geometric normal would fail the bound";
+}
+
+}  // namespace
+}  // namespace ivm

@@ -24,6 +24,13 @@ int SceneBuilder::quad(Vec c, Vec a, Vec b, int material) {
     return int(meshes_.size()) - 1;
 }
 
+int SceneBuilder::quad(Vec c, Vec a, Vec b, int material, const std::array<Vec, 4>& normals) {
+    const int mesh = quad(c, a, b, material);
+    for (const Vec& n : normals)
+        for (double v : n) meshes_[size_t(mesh)].normals.push_back(float(v));
+    return mesh;
+}
+
 int SceneBuilder::box(Vec lo, Vec hi, int material) {
     MeshData m;
     for (int corner = 0; corner < 8; ++corner)
@@ -109,6 +116,14 @@ std::string SceneBuilder::write(const std::string& dir, const std::string& name)
                              {"type", "VEC3"}, {"min", {lo[0], lo[1], lo[2]}}, {"max", {hi[0], hi[1], hi[2]}}});
         accessors.push_back({{"bufferView", views.size() - 1}, {"componentType", 5125}, {"count", m.indices.size()}, {"type", "SCALAR"}});
         json prim = {{"attributes", {{"POSITION", accessors.size() - 2}}}, {"indices", accessors.size() - 1}, {"mode", 4}};
+        if (!m.normals.empty()) {
+            const size_t normal_offset = bin.size();
+            bin.resize(normal_offset + 4 * m.normals.size());
+            std::memcpy(bin.data() + normal_offset, m.normals.data(), 4 * m.normals.size());
+            views.push_back({{"buffer", 0}, {"byteOffset", normal_offset}, {"byteLength", 4 * m.normals.size()}});
+            accessors.push_back({{"bufferView", views.size() - 1}, {"componentType", 5126}, {"count", m.normals.size() / 3}, {"type", "VEC3"}});
+            prim["attributes"]["NORMAL"] = accessors.size() - 1;
+        }
         if (m.material >= 0) prim["material"] = m.material;
         meshes.push_back({{"primitives", json::array({prim})}});
     }

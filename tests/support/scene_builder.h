@@ -25,6 +25,8 @@ public:
     int material(const GltfMaterial& m);
     // A quad with corners c, c + a, c + a + b, c + b: front side along a x b.
     int quad(Vec c, Vec a, Vec b, int material);
+    // The same quad with a glTF NORMAL per corner (in the corners' order; written as given).
+    int quad(Vec c, Vec a, Vec b, int material, const std::array<Vec, 4>& normals);
     // An axis-aligned box (outward faces).
     int box(Vec lo, Vec hi, int material);
     // A node instancing `mesh`, with translation and uniform scale; returns the node index.
@@ -41,6 +43,7 @@ private:
         std::vector<float> positions;
         std::vector<uint32_t> indices;
         int material;
+        std::vector<float> normals;  // empty: no NORMAL attribute
     };
     std::vector<GltfMaterial> materials_;
     std::vector<MeshData> meshes_;
