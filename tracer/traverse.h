@@ -137,14 +137,25 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
     float tfar = R.tfar;
     bool found = false;
     float entry[IVM_BVH_WIDTH];
-    stack[sp++] = {1, IVM_BVH_META_INNER, R.tnear};
-    while (sp > 0) {
-        const StackItem top = stack[--sp];
+    // A node with one hit slot descends into it directly (`descend`) instead of pushing it and
+    // popping it again at once: the same visits in the same order, without the stack round trip for
+    // what is the commonest case (about 7 % of a ray's instructions).
+    StackItem top = {1, IVM_BVH_META_INNER, R.tnear};
+    bool descend = true;
+    while (descend || sp > 0) {
+        if (!descend) top = stack[--sp];
+        descend = false;
         if (top.entry > tfar) continue;
         if (top.meta == IVM_BVH_META_INNER) {
             const ivm_bvh_node* n = D.nodes + top.child;
             if (counters) ++counters->node_visits;
             const uint32_t mask = K::node(n, R.top, R.tnear, tfar, entry);
+            if (mask && !(mask & (mask - 1))) {
+                const uint32_t s = static_cast<uint32_t>(__builtin_ctz(mask));
+                top = {n->child[s], n->meta[s], entry[s]};
+                descend = true;
+                continue;
+            }
             pushHits(n, mask, entry, stack, &sp);
             continue;
         }
@@ -180,14 +191,22 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
         }
         if (counters) ++counters->cluster_visits;
         const int base = sp;
-        stack[sp++] = {top.child, IVM_BVH_META_INNER, tnear_l};
-        while (sp > base) {
-            const StackItem b = stack[--sp];
+        StackItem b = {top.child, IVM_BVH_META_INNER, tnear_l};
+        bool descend_b = true;
+        while (descend_b || sp > base) {
+            if (!descend_b) b = stack[--sp];
+            descend_b = false;
             if (b.entry > tfar_l) continue;
             if (b.meta == IVM_BVH_META_INNER) {
                 const ivm_bvh_node* n = D.nodes + b.child;
                 if (counters) ++counters->node_visits;
                 const uint32_t mask = K::node(n, br, tnear_l, tfar_l, entry);
+                if (mask && !(mask & (mask - 1))) {
+                    const uint32_t s = static_cast<uint32_t>(__builtin_ctz(mask));
+                    b = {n->child[s], n->meta[s], entry[s]};
+                    descend_b = true;
+                    continue;
+                }
                 pushHits(n, mask, entry, stack, &sp);
                 continue;
             }
