@@ -8,11 +8,15 @@
 
 #include <cstddef>
 #include <cstdio>
+#include <cmath>
 #include <cstdlib>
+#include <cstring>
+#include <limits>
 #include <fstream>
 #include <string>
 
 #include "ivm.h"
+#include "stages/stages.h"
 #include "support/example_file.h"
 #include "writer.h"
 
@@ -59,7 +63,7 @@ TEST(SpecExample, DumpAppearsVerbatimBetweenMarkers) {
 }
 
 TEST(SpecExample, DumpCoversEveryByteOfTheFile) {
-    const std::vector<uint8_t> bytes = serializeIvm(makeExampleMesh());
+    const std::vector<uint8_t> bytes = serializeIvm(makeExampleFileMesh());
     ASSERT_FALSE(bytes.empty());
     const std::string dump = annotatedDump(bytes);
     ASSERT_FALSE(dump.empty());
@@ -178,7 +182,7 @@ TEST(SpecTables, FieldOffsetsMatchTheStructs) {
 
 TEST(GoldenFile, WriterReproducesTheCheckedInBytes) {
     std::string error;
-    const std::vector<uint8_t> bytes = serializeIvm(makeExampleMesh(), &error);
+    const std::vector<uint8_t> bytes = serializeIvm(makeExampleFileMesh(), &error);
     ASSERT_FALSE(bytes.empty()) << error;
     const std::string path = sourcePath("tests/data/example.ivm");
     if (updating()) writeBytes(path, bytes.data(), bytes.size());
@@ -200,13 +204,13 @@ TEST(GoldenFile, ParsesAndValidates) {
     EXPECT_EQ(file.cluster_count, 2u);
     EXPECT_EQ(file.record_format, IVM_RECORD_IVM12);
     EXPECT_EQ(file.record_floats, 12u);
-    EXPECT_EQ(file.section_count, 9u);
+    EXPECT_EQ(file.section_count, 10u);  // the nine of makeExampleMesh() plus BVHN
     ASSERT_NE(file.metadata, nullptr);
     EXPECT_EQ(std::string(file.metadata, file.metadata_size), makeExampleMesh().metadata_json);
     EXPECT_EQ(file.normals, nullptr);
     EXPECT_EQ(file.texcoords, nullptr);
     EXPECT_EQ(file.error_bounds, nullptr);
-    EXPECT_EQ(file.bvh_nodes, nullptr);
+    EXPECT_NE(file.bvh, nullptr);  // BVHN format 1, and it passed rules 27 to 29 above (IVM_CHECK_ALL)
     EXPECT_EQ(file.triangle_flags[1], IVM_TRI_DEGENERATE | IVM_TRI_REPEATED_INDEX);
 }
 
@@ -227,6 +231,79 @@ TEST(GoldenFile, RecordsInvertTheirTriangles) {
             EXPECT_EQ(q, 1.0f) << "triangle " << t << " vertex " << j;
         }
     }
+}
+
+// Section 13's prose says what BVHN the converter's stage builds for the example and that it moves
+// nothing else; every expected value here is derived from the mesh by hand (in the comments), so a
+// change in the builder that alters the example fails here as well as in the verbatim dump above.
+TEST(GoldenFile, ExampleBvhnIsWhatSection13Describes) {
+    const PreparedMesh before = makeExampleMesh();
+    const PreparedMesh m = makeExampleFileMesh();
+    // Already in leaf and reference order: the stage moves no triangle, vertex or cluster.
+    EXPECT_EQ(m.records, before.records);
+    EXPECT_EQ(m.indices, before.indices);
+    EXPECT_EQ(m.positions, before.positions);
+    EXPECT_EQ(m.triangle_flags, before.triangle_flags);
+    EXPECT_EQ(m.source_triangles, before.source_triangles);
+    EXPECT_EQ(m.source_vertices, before.source_vertices);
+    ASSERT_EQ(m.clusters.size(), before.clusters.size());
+    EXPECT_EQ(std::memcmp(m.clusters.data(), before.clusters.data(), m.clusters.size() * sizeof(ivm_cluster)), 0);
+
+    // Header, top root, one bottom root per cluster (each cluster has one non-degenerate triangle).
+    ASSERT_EQ(m.bvh.size(), 4u);
+    ivm_bvh_header h;
+    std::memcpy(&h, &m.bvh[0], sizeof h);
+    EXPECT_EQ(h.width, 8u);
+    EXPECT_EQ(h.top_node_count, 1u);
+    EXPECT_EQ(h.cluster_refs, 2u);
+    EXPECT_EQ(h.max_leaf_triangles, 1u);
+    EXPECT_EQ(h.top_depth, 1u);
+    EXPECT_EQ(h.bottom_depth, 1u);
+
+    // Mesh-frame bounds: rounded to float32, then one ulp outwards (wide_bvh.cpp roundDown/roundUp),
+    // even where the float64 sum is exact. Cluster 0: [0,1]^3 + (0.5,0,0); cluster 1: [1,1]x[0,1]^2 + (2,0,0).
+    const float inf = std::numeric_limits<float>::infinity();
+    auto down = [&](float v) { return std::nextafter(v, -inf); };
+    auto up = [&](float v) { return std::nextafter(v, inf); };
+    const float ref_lo[2][3] = {{down(0.5f), down(0.0f), down(0.0f)}, {down(3.0f), down(0.0f), down(0.0f)}};
+    const float ref_hi[2][3] = {{up(1.5f), up(1.0f), up(1.0f)}, {up(3.0f), up(1.0f), up(1.0f)}};
+    EXPECT_EQ(down(0.0f), -std::numeric_limits<float>::denorm_min());  // the prose's "-1e-45"
+    for (int k = 0; k < 3; ++k) {
+        EXPECT_EQ(h.bounds_lo[k], std::fmin(ref_lo[0][k], ref_lo[1][k])) << k;
+        EXPECT_EQ(h.bounds_hi[k], std::fmax(ref_hi[0][k], ref_hi[1][k])) << k;
+    }
+    const ivm_bvh_node& top = m.bvh[1];
+    for (uint32_t c = 0; c < 2; ++c) {
+        EXPECT_EQ(top.child[c], 2 + c) << "bottom trees follow the top level in reference order";
+        EXPECT_EQ(top.meta[c], IVM_BVH_META_CLUSTER | c);
+        for (int k = 0; k < 3; ++k) {
+            EXPECT_EQ(top.bounds_lo[k][c], ref_lo[c][k]) << "cluster " << c << " axis " << k;
+            EXPECT_EQ(top.bounds_hi[k][c], ref_hi[c][k]) << "cluster " << c << " axis " << k;
+        }
+    }
+    // Leaves in the local frame: exactly the VPOS box of triangle 0 (cluster 0) and triangle 2 (cluster 1).
+    const float leaf_lo[2][3] = {{0, 0, 0}, {1, 0, 0}}, leaf_hi[2][3] = {{1, 1, 1}, {1, 1, 1}};
+    const uint32_t leaf_first[2] = {0, 2};
+    for (uint32_t c = 0; c < 2; ++c) {
+        const ivm_bvh_node& leaf = m.bvh[2 + c];
+        EXPECT_EQ(leaf.child[0], leaf_first[c]);
+        EXPECT_EQ(leaf.meta[0], 1u) << "one triangle: cluster 0's degenerate triangle 1 is in no leaf";
+        for (int k = 0; k < 3; ++k) {
+            EXPECT_EQ(leaf.bounds_lo[k][0], leaf_lo[c][k]);
+            EXPECT_EQ(leaf.bounds_hi[k][0], leaf_hi[c][k]);
+        }
+    }
+    // Every other slot is empty: link 0xFFFFFFFF, meta 0, box +0.0.
+    for (size_t e = 1; e < 4; ++e)
+        for (int slot = e == 1 ? 2 : 1; slot < 8; ++slot) {
+            const ivm_bvh_node& n = m.bvh[e];
+            EXPECT_EQ(n.child[slot], IVM_BVH_EMPTY) << "node " << e << " slot " << slot;
+            EXPECT_EQ(n.meta[slot], 0u);
+            for (int k = 0; k < 3; ++k) {
+                EXPECT_TRUE(n.bounds_lo[k][slot] == 0.0f && !std::signbit(n.bounds_lo[k][slot]));
+                EXPECT_TRUE(n.bounds_hi[k][slot] == 0.0f && !std::signbit(n.bounds_hi[k][slot]));
+            }
+        }
 }
 
 }  // namespace

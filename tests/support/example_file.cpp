@@ -12,6 +12,7 @@
 
 #include "dump.h"
 #include "ivm.h"
+#include "stages/stages.h"
 #include "writer.h"
 
 #ifndef IVM_SOURCE_DIR
@@ -67,11 +68,17 @@ PreparedMesh makeExampleMesh() {
     return m;
 }
 
+PreparedMesh makeExampleFileMesh() {
+    PreparedMesh m = makeExampleMesh();
+    buildStoredBvh(ConvertSettings{}, &m);  // the converter's settings: the BVHN of `ivm convert`
+    return m;
+}
+
 std::string annotatedDump(const std::vector<uint8_t>& bytes) { return ivm::annotatedDump(bytes); }
 
 std::string exampleSpecBlock() {
     std::string error;
-    const std::vector<uint8_t> bytes = serializeIvm(makeExampleMesh(), &error);
+    const std::vector<uint8_t> bytes = serializeIvm(makeExampleFileMesh(), &error);
     if (bytes.empty()) throw std::runtime_error("example mesh does not serialize: " + error);
     return "```text\n" + annotatedDump(bytes) + "```\n";
 }

@@ -17,7 +17,14 @@ namespace ivm::test {
 //                                 triangle 1 = 0 1 1, degenerate (repeated index), record all zero;
 //   cluster 1 (origin 2, 0, 0):   triangle 2 = vertices 3 4 5 at (1,0,0) (1,1,0) (1,1,1).
 // Every inverse is exact in float32, so the records are exactly the inverse, with no rounding.
+// These arrays are what the stages before the BVH stage leave; see makeExampleFileMesh for the file.
 PreparedMesh makeExampleMesh();
+
+// The mesh of the worked example's file (tests/data/example.ivm, format/SPEC.md section 13):
+// makeExampleMesh() after the converter's own last stage, buildStoredBvh, so the file carries BVHN
+// exactly as `ivm convert` writes it. The example is already in leaf order, so the stage only adds
+// the BVHN elements (spec_test.cpp checks that it moves nothing).
+PreparedMesh makeExampleFileMesh();
 
 // The annotated dump of any structurally valid .ivm file: one line per field (header, every table
 // entry, every element of the known sections), runs of zero padding collapsed to one line.
@@ -25,7 +32,7 @@ PreparedMesh makeExampleMesh();
 std::string annotatedDump(const std::vector<uint8_t>& bytes);
 
 // The block that format/SPEC.md must contain verbatim between <!-- example:begin --> and
-// <!-- example:end -->: a fenced code block holding annotatedDump(serializeIvm(makeExampleMesh())).
+// <!-- example:end -->: a fenced code block holding annotatedDump(serializeIvm(makeExampleFileMesh())).
 std::string exampleSpecBlock();
 
 // Path of a file in the source tree ("tests/data/example.ivm" -> absolute path).
