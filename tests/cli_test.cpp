@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -175,6 +176,41 @@ TEST(CliDump, SpecExampleIsTheToolsDump) {
     const std::string spec((std::istreambuf_iterator<char>(in)), {});
     EXPECT_NE(spec.find("```text\n" + r.out + "```\n"), std::string::npos)
         << "format/SPEC.md's example differs from 'ivm inspect --dump tests/data/example.ivm'";
+}
+
+// Section 13 also shows the summary `ivm inspect tests/data/example.ivm` prints, between its own
+// markers; the path is printed as given, so the test gives the relative one by stripping the source
+// directory from the output. With IVM_UPDATE_EXAMPLE=1 (as for the dump, spec_test.cpp) it rewrites
+// the block instead; review the diff.
+TEST(CliDump, SpecExampleSummaryIsTheToolsInspect) {
+    const std::string source = std::string(IVM_SOURCE_DIR) + "/";
+    const auto r = runCommand({ivmBinary(), "inspect", source + "tests/data/example.ivm"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    std::string out = r.out;
+    for (size_t at; (at = out.find(source)) != std::string::npos;) out.erase(at, source.size());
+    const std::string expected = "```text\n$ ivm inspect tests/data/example.ivm\n" + out + "```\n";
+
+    const std::string path = source + "format/SPEC.md";
+    std::string spec;
+    {
+        std::ifstream in(path);
+        spec.assign(std::istreambuf_iterator<char>(in), {});
+    }
+    const std::string begin_marker = "<!-- example-inspect:begin -->\n", end_marker = "<!-- example-inspect:end -->";
+    const size_t begin = spec.find(begin_marker);
+    ASSERT_NE(begin, std::string::npos) << "no " << begin_marker << " in " << path;
+    const size_t body = begin + begin_marker.size();
+    const size_t end = spec.find(end_marker, body);
+    ASSERT_NE(end, std::string::npos) << "no " << end_marker << " after the begin marker";
+    const char* update = std::getenv("IVM_UPDATE_EXAMPLE");
+    if (update && *update && std::string(update) != "0") {
+        spec.replace(body, end - body, expected);
+        std::ofstream(path, std::ios::binary | std::ios::trunc) << spec;
+        return;
+    }
+    EXPECT_EQ(spec.substr(body, end - body), expected)
+        << "format/SPEC.md's inspect summary differs from 'ivm inspect tests/data/example.ivm'; rerun with "
+           "IVM_UPDATE_EXAMPLE=1 and review the diff";
 }
 
 }  // namespace

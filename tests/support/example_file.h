@@ -1,7 +1,7 @@
 // The worked example of format/SPEC.md: a tiny mesh, the annotated hex dump of its file, and small
 // tools to edit .ivm bytes in tests (rebuild a file from raw sections, fix checksums after an edit).
 // The dump is generated here and compared verbatim with the specification by spec_test.cpp, so the
-// document cannot drift from the code; tests/data/example.ivm holds the same bytes (golden_test.cpp).
+// document cannot drift from the code; tests/data/example.ivm holds the same bytes (spec_test.cpp, GoldenFile).
 #pragma once
 
 #include <cstdint>
