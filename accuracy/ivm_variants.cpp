@@ -162,7 +162,7 @@ WatertightRay watertightMovedRay(const TriangleInputs& tri, const StudyRay& ray,
 }
 
 float watertightLocalTnear(double t0) {
-    // The tracer's tnear_l = roundTowards(tnear - t0, -1) at tnear = 0: -t0 in float32, rounded down.
+    // The tracer's tnear_l = roundDown(tnear - t0) (trace_data.h) at tnear = 0: -t0 in float32, rounded down.
     const float f = static_cast<float>(-t0);
     return double(f) > -t0 ? std::nextafter(f, -INFINITY) : f;
 }

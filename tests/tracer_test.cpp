@@ -588,7 +588,7 @@ void expectGrazingRayHitsTheNearFace(uint32_t cluster_triangles) {
     EXPECT_GE(traced, 2);
 }
 
-// roundTowards steps with nextUp / nextDown (trace_data.h) instead of std::nextafter: the same bits
+// nextUp / nextDown (trace_data.h), which replaced std::nextafter in the directed roundings: the same bits
 // for the special values and for 200,000 random bit patterns (every exponent, both signs).
 TEST(Tracer, NextUpAndDownAreNextafter) {
     std::vector<float> values = {0.0f, -0.0f, 0x1p-149f, -0x1p-149f, FLT_MIN, -FLT_MIN, FLT_MAX, -FLT_MAX,
