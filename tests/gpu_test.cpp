@@ -560,11 +560,9 @@ TEST(GpuTracer, GrazingRayIsNotCulledNextToAnEdge) {
     ASSERT_TRUE(test::load(mesh, &lf));
     ASSERT_NE(lf.file.bvh, nullptr);
     Ray r;
-    const double o[3] = {-0x1.02d3fbba5e9a6p+2, -0x1.8e5a85c7722a1p+1, -0x1.46fab69b54636p-1};
-    const double d[3] = {0x1.7cf8e86cd755fp-1, 0x1.560a180d11aa1p-1, 0x1.cff3ecd506f97p-8};
     for (int k = 0; k < 3; ++k) {
-        r.origin[k] = o[k];
-        r.dir[k] = d[k];
+        r.origin[k] = test::kGrazingCubeRayOrigin[k];
+        r.dir[k] = test::kGrazingCubeRayDir[k];
     }
     const test::RefHit ref = test::referenceIntersect(lf.file, r.origin, r.dir, r.tnear, r.tfar);
     ASSERT_TRUE(ref.hit);

@@ -462,19 +462,25 @@ TEST(Tracer, BuildAndQueriesAreDeterministicAndThreadSafe) {
     }
 }
 
-// Every instruction-set path, on the converter's stored BVH and on the one built at load, gives the
-// same hits bit for bit as the scalar path on the stored BVH (traverse.h explains why they must).
-void pathsAgree(uint32_t record_format, bool watertight = false) {
+// A mesh file through the converter's real stages (importMesh + prepareMesh), loaded.
+void convertAndLoad(const std::string& path, uint32_t record_format, LoadedFile* lf) {
     SourceMesh source;
     std::string error;
-    ASSERT_TRUE(importMesh(std::string(IVM_SOURCE_DIR) + "/samples/knot.obj", &source, &error)) << error;
+    ASSERT_TRUE(importMesh(path, &source, &error)) << error;
     ConvertSettings settings;
     settings.record_format = record_format;
     PreparedMesh prepared;
     ConvertStats stats;
     ASSERT_TRUE(prepareMesh(source, settings, &prepared, &stats, &error)) << error;
+    ASSERT_TRUE(test::load(prepared, lf));
+}
+
+// Every instruction-set path, on the converter's stored BVH and on the one built at load, gives the
+// same hits bit for bit as the scalar path on the stored BVH (traverse.h explains why they must).
+void pathsAgree(uint32_t record_format, bool watertight = false) {
     LoadedFile lf;
-    ASSERT_TRUE(test::load(prepared, &lf));
+    convertAndLoad(std::string(IVM_SOURCE_DIR) + "/samples/knot.obj", record_format, &lf);
+    if (::testing::Test::HasFatalFailure()) return;
     ASSERT_NE(lf.file.bvh, nullptr);
     Tracer::Settings ref_settings;
     ref_settings.path = TracePath::kScalar;
@@ -560,11 +566,9 @@ void expectGrazingRayHitsTheNearFace(uint32_t cluster_triangles) {
     ASSERT_EQ(ivm_parse(stored.bytes.data(), stored.bytes.size(), &stored.file, nullptr), IVM_OK);
     ASSERT_NE(stored.file.bvh, nullptr);
     Ray r;
-    const double o[3] = {-0x1.02d3fbba5e9a6p+2, -0x1.8e5a85c7722a1p+1, -0x1.46fab69b54636p-1};
-    const double d[3] = {0x1.7cf8e86cd755fp-1, 0x1.560a180d11aa1p-1, 0x1.cff3ecd506f97p-8};
     for (int k = 0; k < 3; ++k) {
-        r.origin[k] = o[k];
-        r.dir[k] = d[k];
+        r.origin[k] = test::kGrazingCubeRayOrigin[k];
+        r.dir[k] = test::kGrazingCubeRayDir[k];
     }
     const RefHit ref = test::referenceIntersect(lf.file, r.origin, r.dir, r.tnear, r.tfar);
     ASSERT_TRUE(ref.hit);
@@ -693,16 +697,9 @@ void convertedMatchesBruteForce(const std::string& relative, uint32_t record_for
     const std::string path = std::string(IVM_SHARED_MESHES_DIR) + "/" + relative;
     std::ifstream probe(path);
     if (!probe) GTEST_SKIP() << "no " << path;
-    SourceMesh source;
-    std::string error;
-    ASSERT_TRUE(importMesh(path, &source, &error)) << error;
-    ConvertSettings settings;
-    settings.record_format = record_format;
-    PreparedMesh prepared;
-    ConvertStats stats;
-    ASSERT_TRUE(prepareMesh(source, settings, &prepared, &stats, &error)) << error;
     LoadedFile lf;
-    ASSERT_TRUE(test::load(prepared, &lf));
+    convertAndLoad(path, record_format, &lf);
+    if (::testing::Test::HasFatalFailure()) return;
     const Tracer tracer(lf.file);
     EXPECT_TRUE(tracer.usesFileBvh());  // the converter stored one: nothing is built on load
     double lo[3], hi[3], c[3], radius = 0;

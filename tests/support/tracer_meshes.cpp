@@ -357,4 +357,7 @@ RefHit referenceIntersect(const ivm_file& f, const double o[3], const double d[3
     return best;
 }
 
+const double kGrazingCubeRayOrigin[3] = {-0x1.02d3fbba5e9a6p+2, -0x1.8e5a85c7722a1p+1, -0x1.46fab69b54636p-1};
+const double kGrazingCubeRayDir[3] = {0x1.7cf8e86cd755fp-1, 0x1.560a180d11aa1p-1, 0x1.cff3ecd506f97p-8};
+
 }  // namespace ivm::test

@@ -34,6 +34,12 @@ std::vector<Triangle> tessellatedCube(int n, const double center[3], double half
 // spread, built from vertices of their neighbours so that they lie on the surface.
 void insertDegenerates(std::vector<Triangle>* triangles, uint32_t every);
 
+// The recorded grazing ray next to an edge of tessellatedCube(12, {0.2, -0.3, 0.4}, 1) with
+// insertDegenerates(7), IVM9, that a leaf box once culled (the near face at t 5.4569, the far one at
+// 5.706): one copy for the CPU and GPU regression tests.
+extern const double kGrazingCubeRayOrigin[3];
+extern const double kGrazingCubeRayDir[3];
+
 // A parsed, fully validated file that owns its bytes.
 struct LoadedFile {
     std::vector<uint8_t> bytes;
