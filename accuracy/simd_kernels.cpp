@@ -75,13 +75,39 @@ IVM_AVX2 inline void tallyEnd(const Tally& a, KernelResult* r) {
     }
 }
 
+// intersectRecord's arithmetic on eight (record, ray) pairs, in its order: q'.d, t = (1 - q'.o) / q'.d,
+// p = o + t d and the weights b_k = r_k . p, with the rows r_k at floats 0, s and 2 s of the record
+// and q' given (stored for IVM12, summed from the rows for IVM9).
+struct RecordLanes {
+    __m256 qd, t, b0, b1, b2;
+};
+IVM_AVX2 inline RecordLanes recordLanes(const std::vector<float>* rec, int s, __m256 q0, __m256 q1, __m256 q2,
+                                        const std::vector<float>* o, const std::vector<float>* d, size_t i) {
+    const __m256 ox = ld(o[0], i), oy = ld(o[1], i), oz = ld(o[2], i);
+    const __m256 dx = ld(d[0], i), dy = ld(d[1], i), dz = ld(d[2], i);
+    RecordLanes l;
+    l.qd = dot3v(q0, q1, q2, dx, dy, dz);
+    l.t = _mm256_div_ps(_mm256_sub_ps(_mm256_set1_ps(1.0f), dot3v(q0, q1, q2, ox, oy, oz)), l.qd);
+    const __m256 px = _mm256_add_ps(ox, _mm256_mul_ps(l.t, dx));
+    const __m256 py = _mm256_add_ps(oy, _mm256_mul_ps(l.t, dy));
+    const __m256 pz = _mm256_add_ps(oz, _mm256_mul_ps(l.t, dz));
+    l.b0 = dot3v(ld(rec[0], i), ld(rec[1], i), ld(rec[2], i), px, py, pz);
+    l.b1 = dot3v(ld(rec[s], i), ld(rec[s + 1], i), ld(rec[s + 2], i), px, py, pz);
+    l.b2 = dot3v(ld(rec[2 * s], i), ld(rec[2 * s + 1], i), ld(rec[2 * s + 2], i), px, py, pz);
+    return l;
+}
+IVM_AVX2 inline RecordLanes ivm12Lanes(const std::vector<float>* rec, const std::vector<float>* o,
+                                       const std::vector<float>* d, size_t i) {
+    return recordLanes(rec, 4, ld(rec[3], i), ld(rec[7], i), ld(rec[11], i), o, d, i);
+}
+
 template <int Floats>
 IVM_AVX2 KernelResult avx2Ivm(const PairBatch& b) {
     KernelResult r;
     Tally tally = tallyStart();
     const std::vector<float>* rec = Floats == 12 ? b.ivm12 : b.ivm9;
     const int s = Floats == 12 ? 4 : 3;
-    const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f);
+    const __m256 zero = _mm256_setzero_ps();
     for (size_t i = 0; i < b.n; i += 8) {
         __m256 q0, q1, q2;
         if (Floats == 12) {
@@ -91,16 +117,8 @@ IVM_AVX2 KernelResult avx2Ivm(const PairBatch& b) {
             q1 = _mm256_add_ps(_mm256_add_ps(ld(rec[1], i), ld(rec[4], i)), ld(rec[7], i));
             q2 = _mm256_add_ps(_mm256_add_ps(ld(rec[2], i), ld(rec[5], i)), ld(rec[8], i));
         }
-        const __m256 ox = ld(b.lo[0], i), oy = ld(b.lo[1], i), oz = ld(b.lo[2], i);
-        const __m256 dx = ld(b.ld[0], i), dy = ld(b.ld[1], i), dz = ld(b.ld[2], i);
-        const __m256 qd = dot3v(q0, q1, q2, dx, dy, dz);
-        const __m256 t = _mm256_div_ps(_mm256_sub_ps(one, dot3v(q0, q1, q2, ox, oy, oz)), qd);
-        const __m256 px = _mm256_add_ps(ox, _mm256_mul_ps(t, dx));
-        const __m256 py = _mm256_add_ps(oy, _mm256_mul_ps(t, dy));
-        const __m256 pz = _mm256_add_ps(oz, _mm256_mul_ps(t, dz));
-        const __m256 b0 = dot3v(ld(rec[0], i), ld(rec[1], i), ld(rec[2], i), px, py, pz);
-        const __m256 b1 = dot3v(ld(rec[s], i), ld(rec[s + 1], i), ld(rec[s + 2], i), px, py, pz);
-        const __m256 b2 = dot3v(ld(rec[2 * s], i), ld(rec[2 * s + 1], i), ld(rec[2 * s + 2], i), px, py, pz);
+        const RecordLanes l = recordLanes(rec, s, q0, q1, q2, b.lo, b.ld, i);
+        const __m256 qd = l.qd, t = l.t, b0 = l.b0, b1 = l.b1, b2 = l.b2;
         __m256 m = _mm256_cmp_ps(qd, zero, _CMP_NEQ_OQ);
         m = _mm256_and_ps(m, _mm256_cmp_ps(t, zero, _CMP_GT_OQ));
         m = _mm256_and_ps(m, _mm256_cmp_ps(b0, zero, _CMP_GE_OQ));
@@ -276,19 +294,10 @@ IVM_AVX2 KernelResult avx2IvmReorigin(const PairBatch& b) {
     KernelResult r;
     Tally tally = tallyStart();
     const std::vector<float>* rec = b.ivm12;
-    const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f);
+    const __m256 zero = _mm256_setzero_ps();
     for (size_t i = 0; i < b.n; i += 8) {
-        const __m256 q0 = ld(rec[3], i), q1 = ld(rec[7], i), q2 = ld(rec[11], i);
-        const __m256 ox = ld(b.ro[0], i), oy = ld(b.ro[1], i), oz = ld(b.ro[2], i);
-        const __m256 dx = ld(b.ld[0], i), dy = ld(b.ld[1], i), dz = ld(b.ld[2], i);
-        const __m256 qd = dot3v(q0, q1, q2, dx, dy, dz);
-        const __m256 t = _mm256_div_ps(_mm256_sub_ps(one, dot3v(q0, q1, q2, ox, oy, oz)), qd);
-        const __m256 px = _mm256_add_ps(ox, _mm256_mul_ps(t, dx));
-        const __m256 py = _mm256_add_ps(oy, _mm256_mul_ps(t, dy));
-        const __m256 pz = _mm256_add_ps(oz, _mm256_mul_ps(t, dz));
-        const __m256 b0 = dot3v(ld(rec[0], i), ld(rec[1], i), ld(rec[2], i), px, py, pz);
-        const __m256 b1 = dot3v(ld(rec[4], i), ld(rec[5], i), ld(rec[6], i), px, py, pz);
-        const __m256 b2 = dot3v(ld(rec[8], i), ld(rec[9], i), ld(rec[10], i), px, py, pz);
+        const RecordLanes l = ivm12Lanes(rec, b.ro, b.ld, i);
+        const __m256 qd = l.qd, t = l.t, b0 = l.b0, b1 = l.b1, b2 = l.b2;
         __m256 tw;
         __m256 m = _mm256_cmp_ps(qd, zero, _CMP_NEQ_OQ);
         m = _mm256_and_ps(m, positiveWorldT(b, i, t, &tw));
@@ -455,19 +464,10 @@ IVM_AVX2 KernelResult avx2Watertight(const PairBatch& b) {
     KernelResult r;
     Tally tally = tallyStart();
     const std::vector<float>* rec = b.ivm12;
-    const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f), inf = _mm256_set1_ps(INFINITY);
+    const __m256 zero = _mm256_setzero_ps(), inf = _mm256_set1_ps(INFINITY);
     for (size_t i = 0; i < b.n; i += 8) {
-        const __m256 q0 = ld(rec[3], i), q1 = ld(rec[7], i), q2 = ld(rec[11], i);
-        const __m256 ox = ld(b.ro[0], i), oy = ld(b.ro[1], i), oz = ld(b.ro[2], i);
-        const __m256 dx = ld(b.ld[0], i), dy = ld(b.ld[1], i), dz = ld(b.ld[2], i);
-        const __m256 qd = dot3v(q0, q1, q2, dx, dy, dz);
-        const __m256 t = _mm256_div_ps(_mm256_sub_ps(one, dot3v(q0, q1, q2, ox, oy, oz)), qd);
-        const __m256 px = _mm256_add_ps(ox, _mm256_mul_ps(t, dx));
-        const __m256 py = _mm256_add_ps(oy, _mm256_mul_ps(t, dy));
-        const __m256 pz = _mm256_add_ps(oz, _mm256_mul_ps(t, dz));
-        const __m256 b0 = dot3v(ld(rec[0], i), ld(rec[1], i), ld(rec[2], i), px, py, pz);
-        const __m256 b1 = dot3v(ld(rec[4], i), ld(rec[5], i), ld(rec[6], i), px, py, pz);
-        const __m256 b2 = dot3v(ld(rec[8], i), ld(rec[9], i), ld(rec[10], i), px, py, pz);
+        const RecordLanes l = ivm12Lanes(rec, b.ro, b.ld, i);
+        const __m256 qd = l.qd, t = l.t, b0 = l.b0, b1 = l.b1, b2 = l.b2;
         __m256 valid = _mm256_cmp_ps(qd, zero, _CMP_NEQ_OQ);
         valid = _mm256_and_ps(valid, _mm256_cmp_ps(t, ld(b.wtnear, i), _CMP_GT_OQ));
         valid = _mm256_and_ps(valid, _mm256_cmp_ps(t, inf, _CMP_LT_OQ));

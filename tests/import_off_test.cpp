@@ -14,6 +14,7 @@
 
 #include "convert.h"
 #include "import/import.h"
+#include "support/face_reader.h"
 
 namespace fs = std::filesystem;
 
@@ -21,22 +22,10 @@ namespace {
 
 const fs::path kShared = IVM_SHARED_MESHES_DIR;
 
-struct Read {
-    bool ok;
-    std::string error;
-    ivm::SourceMesh mesh;
-    ivm::FaceList faces;
-};
+using Read = ivm::test::FaceRead;
+using ivm::test::face;
 
-Read readOff(const std::string& bytes) {
-    Read r;
-    r.ok = ivm::readOff(bytes, &r.mesh, &r.faces, &r.error);
-    return r;
-}
-
-std::vector<uint32_t> face(const ivm::FaceList& f, size_t i) {
-    return std::vector<uint32_t>(f.corners.begin() + f.offsets[i], f.corners.begin() + f.offsets[i + 1]);
-}
+Read readOff(const std::string& bytes) { return ivm::test::readFaces(ivm::readOff, bytes); }
 
 TEST(ImportOff, Float64CoordinatesAreKept) {
     // 758318.60 is not a float32 (its nearest is 758318.625): the double must arrive as parsed.

@@ -15,6 +15,7 @@
 #include "support/temp_dir.h"
 #include "convert.h"
 #include "import/import.h"
+#include "support/face_reader.h"
 
 namespace fs = std::filesystem;
 
@@ -22,22 +23,10 @@ namespace {
 
 const fs::path kShared = IVM_SHARED_MESHES_DIR;
 
-struct Read {
-    bool ok;
-    std::string error;
-    ivm::SourceMesh mesh;
-    ivm::FaceList faces;
-};
+using Read = ivm::test::FaceRead;
+using ivm::test::face;
 
-Read readPly(const std::string& bytes) {
-    Read r;
-    r.ok = ivm::readPly(bytes, &r.mesh, &r.faces, &r.error);
-    return r;
-}
-
-std::vector<uint32_t> face(const ivm::FaceList& f, size_t i) {
-    return std::vector<uint32_t>(f.corners.begin() + f.offsets[i], f.corners.begin() + f.offsets[i + 1]);
-}
+Read readPly(const std::string& bytes) { return ivm::test::readFaces(ivm::readPly, bytes); }
 
 // Binary data in either byte order.
 class Bytes {
