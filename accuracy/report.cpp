@@ -55,6 +55,24 @@ uint64_t sumOverScales(const json& doc, const std::string& set, const std::strin
 
 // The criterion for one candidate: at every scale, each of max, p99.9 and median of the t and
 // barycentric errors within 2x of Moller-Trumbore's. Returns the worst ratio seen and where.
+// A table with a row per variant (those `keep(name)` accepts, in the document's order) and a column per
+// scale, headed `prefix` + the scale's R/s; `cell(name, scale)` gives a cell's text. The text before
+// the header ("| variant |") is the caller's.
+template <class Keep, class Cell>
+void variantByScaleTable(std::ostream& md, const json& doc, const char* prefix, Keep keep, Cell cell) {
+    for (const json& s : doc["scales"]) md << " " << prefix << ratioLabel(s["ratio"].get<double>()) << " |";
+    md << "\n|---|";
+    for (size_t i = 0; i < doc["scales"].size(); ++i) md << "---:|";
+    md << "\n";
+    for (const json& v : doc["variants"]) {
+        const std::string n = v["name"];
+        if (!keep(n)) continue;
+        md << "| " << v["label"].get<std::string>() << " |";
+        for (const json& s : doc["scales"]) md << " " << cell(n, s) << " |";
+        md << "\n";
+    }
+}
+
 struct Criterion {
     bool pass = true;
     double worst_ratio = 0;
@@ -288,31 +306,16 @@ std::string accuracyMarkdown(const json& doc) {
     // ---- per scale ----
     md << "## Against world scale\n\n![error against R/s](accuracy_scale.svg)\n\n"
        << "p99.9 barycentric error of the generic rays, end to end (arithmetic only in brackets):\n\n| variant |";
-    for (const json& s : doc["scales"]) md << " R/s " << ratioLabel(s["ratio"].get<double>()) << " |";
-    md << "\n|---|";
-    for (size_t i = 0; i < doc["scales"].size(); ++i) md << "---:|";
-    md << "\n";
-    for (const json& v : doc["variants"]) {
-        const std::string n = v["name"];
-        md << "| " << v["label"].get<std::string>() << " |";
-        for (const json& s : doc["scales"])
-            md << " " << num(s["sets"]["generic"][n]["bary"]["p999"].get<double>()) << " ("
-               << num(s["sets"]["generic"][n]["bary_own"]["p999"].get<double>()) << ") |";
-        md << "\n";
-    }
+    const auto every = [](const std::string&) { return true; };
+    variantByScaleTable(md, doc, "R/s ", every, [](const std::string& n, const json& s) {
+        const json& g = s["sets"]["generic"][n];
+        return num(g["bary"]["p999"].get<double>()) + " (" + num(g["bary_own"]["p999"].get<double>()) + ")";
+    });
     md << "\nEdge and vertex cracks on the closed sphere (of " << doc["scales"][0]["sets"]["edges"]["moller_trumbore"]["rays"]
        << " / " << doc["scales"][0]["sets"]["vertices"]["moller_trumbore"]["rays"] << " rays per scale):\n\n| variant |";
-    for (const json& s : doc["scales"]) md << " " << ratioLabel(s["ratio"].get<double>()) << " |";
-    md << "\n|---|";
-    for (size_t i = 0; i < doc["scales"].size(); ++i) md << "---:|";
-    md << "\n";
-    for (const json& v : doc["variants"]) {
-        const std::string n = v["name"];
-        md << "| " << v["label"].get<std::string>() << " |";
-        for (const json& s : doc["scales"])
-            md << " " << s["sets"]["edges"][n]["cracks"] << " / " << s["sets"]["vertices"][n]["cracks"] << " |";
-        md << "\n";
-    }
+    variantByScaleTable(md, doc, "", every, [](const std::string& n, const json& s) {
+        return s["sets"]["edges"][n]["cracks"].dump() + " / " + s["sets"]["vertices"][n]["cracks"].dump();
+    });
 
     // ---- against each ray's condition ----
     if (!doc["scales"].empty() && doc["scales"][0]["sets"]["generic"]["moller_trumbore"].contains("by_condition")) {
@@ -390,37 +393,18 @@ std::string accuracyMarkdown(const json& doc) {
               "the computed hit point itself (*raw*).\n\n"
            << "Self-hits with the derived offset / raw, of the spawned rays (primary hits in brackets: a primary that "
               "misses spawns nothing):\n\n| variant |";
-        for (const json& s : doc["scales"]) md << " R/s " << ratioLabel(s["ratio"].get<double>()) << " |";
-        md << "\n|---|";
-        for (size_t i = 0; i < doc["scales"].size(); ++i) md << "---:|";
-        md << "\n";
-        for (const json& v : doc["variants"]) {
-            const std::string n = v["name"];
-            if (!o0.contains(n)) continue;
-            md << "| " << v["label"].get<std::string>() << " |";
-            for (const json& s : doc["scales"]) {
-                const json& r = s["self_intersection"][n];
-                md << " " << r["self_hits"] << " / " << r["self_hits_raw"] << " of " << r["spawned"] << " (" << r["hits"]
-                   << ") |";
-            }
-            md << "\n";
-        }
+        const auto studied = [&o0](const std::string& n) { return o0.contains(n); };
+        variantByScaleTable(md, doc, "R/s ", studied, [](const std::string& n, const json& s) {
+            const json& r = s["self_intersection"][n];
+            return r["self_hits"].dump() + " / " + r["self_hits_raw"].dump() + " of " + r["spawned"].dump() + " (" +
+                   r["hits"].dump() + ")";
+        });
         md << "\nThe derived offset, median (max), in units of the triangle size s: how far from its surface a "
               "spawned ray starts (what it costs: contact shadows and thin gaps narrower than this are lost):\n\n| variant |";
-        for (const json& s : doc["scales"]) md << " R/s " << ratioLabel(s["ratio"].get<double>()) << " |";
-        md << "\n|---|";
-        for (size_t i = 0; i < doc["scales"].size(); ++i) md << "---:|";
-        md << "\n";
-        for (const json& v : doc["variants"]) {
-            const std::string n = v["name"];
-            if (!o0.contains(n)) continue;
-            md << "| " << v["label"].get<std::string>() << " |";
-            for (const json& s : doc["scales"]) {
-                const json& off = s["self_intersection"][n]["offset"];
-                md << " " << num(off["median"].get<double>()) << " (" << num(off["max"].get<double>()) << ") |";
-            }
-            md << "\n";
-        }
+        variantByScaleTable(md, doc, "R/s ", studied, [](const std::string& n, const json& s) {
+            const json& off = s["self_intersection"][n]["offset"];
+            return num(off["median"].get<double>()) + " (" + num(off["max"].get<double>()) + ")";
+        });
         md << "\nThe IVM forms' offsets stay at the cluster frame's scale at every R/s; the world-space forms' grow "
               "as gamma_7 R. The plain IVM12's maximum is set by primary rays that start far away: it rounds the ray "
               "origin into the frame where it is, so its hit point is off by u |o|; moving the ray to its closest "
