@@ -143,10 +143,10 @@ void printHuman(const std::string& path, const ivm_file& f, const Summary& s) {
                     " unrepresentable\n",
                     s.zero_area, s.repeated_index, s.non_finite, s.unrepresentable);
     if (f.bvh)
-        std::printf("  bvh         8-wide, %u top + %u bottom nodes, depth %u + %u, leaves of at most %u triangles, "
+        std::printf("  bvh         8-wide, %u top + %u bottom nodes, depth %u + %u, leaves of at most %u triangle%s, "
                     "%.1f bytes per triangle\n",
                     f.bvh->top_node_count, f.bvh_element_count - 1 - f.bvh->top_node_count, f.bvh->top_depth,
-                    f.bvh->bottom_depth, f.bvh->max_leaf_triangles,
+                    f.bvh->bottom_depth, f.bvh->max_leaf_triangles, f.bvh->max_leaf_triangles == 1 ? "" : "s",
                     f.triangle_count ? double(f.bvh_nodes_size) / f.triangle_count : 0.0);
     std::printf("  sections\n    %-5s %-3s %12s %12s %10s %6s %6s %10s\n", "type", "req", "offset", "size", "count",
                 "stride", "format", "crc32c");
