@@ -656,6 +656,24 @@ TEST(GpuTracer, EmptyBvhHitsNothing) {
     EXPECT_FALSE(h.valid());
 }
 
+// The issue's far sphere (radius 1000 at kFarSphereCentre), subdivided `subdivisions` times, as a
+// source mesh of separate triangles, converted with the default settings (per-cluster origins, its
+// BVHN) and loaded.
+constexpr double kFarSphereCentre[3] = {148376, 1234, -223423};  // integers: exact in float32 rays
+void convertFarSphere(int subdivisions, SourceMesh* source, LoadedFile* lf) {
+    for (const test::Triangle& t : test::icosphere(subdivisions, kFarSphereCentre, 1000.0))
+        for (int j = 0; j < 3; ++j) {
+            for (int k = 0; k < 3; ++k) source->positions.push_back(t[3 * j + k]);
+            source->indices.push_back(static_cast<uint32_t>(source->indices.size()));
+        }
+    PreparedMesh prepared;
+    ConvertStats stats;
+    std::string error;
+    ASSERT_TRUE(prepareMesh(*source, ConvertSettings(), &prepared, &stats, &error)) << error;
+    ASSERT_TRUE(test::load(prepared, lf));
+    ASSERT_NE(lf->file.bvh, nullptr);
+}
+
 // Watertight mode (Tracer::Settings::watertight, shaders/watertight.glsl): the far sphere of the
 // issue (radius 1000 at (148376, 1234, -223423), converted with its BVHN), rays from its centre at
 // every vertex and every edge's midpoint (the plain test loses some of these): the GPU gives the
@@ -669,22 +687,12 @@ TEST(GpuTracer, EmptyBvhHitsNothing) {
 // v bits, at the CPU's closest t); any other difference, and every same-triangle hit's bits, must agree.
 void watertightFarSphereAgrees(gpu::Traversal traversal, const char* name) {
     IVM_NEED_VULKAN();
-    const double c[3] = {148376, 1234, -223423};
-    SourceMesh source;
+    const double* c = kFarSphereCentre;
     const bool loop = traversal == gpu::Traversal::kClusters;
-    for (const test::Triangle& t : test::icosphere(loop ? 4 : 5, c, 1000.0)) {
-        for (int j = 0; j < 3; ++j) {
-            for (int k = 0; k < 3; ++k) source.positions.push_back(t[3 * j + k]);
-            source.indices.push_back(static_cast<uint32_t>(source.indices.size()));
-        }
-    }
-    PreparedMesh prepared;
-    ConvertStats stats;
-    std::string error;
-    ASSERT_TRUE(prepareMesh(source, ConvertSettings(), &prepared, &stats, &error)) << error;
+    SourceMesh source;
     LoadedFile lf;
-    ASSERT_TRUE(test::load(prepared, &lf));
-    ASSERT_NE(lf.file.bvh, nullptr);
+    convertFarSphere(loop ? 4 : 5, &source, &lf);
+    if (::testing::Test::HasFatalFailure()) return;
     std::vector<Ray> rays;
     const std::vector<double>& p = source.positions;
     for (size_t t = 0; t + 9 <= p.size(); t += 9)
@@ -908,20 +916,11 @@ TEST(GpuCommand, TraceBackendVulkanWritesTheCpuHits) {
 TEST(GpuCommand, TraceWatertightBackendVulkanWritesTheCpuHits) {
     IVM_NEED_VULKAN();
     test::TempDir dir("gpu_trace_watertight");
-    const double c[3] = {148376, 1234, -223423};  // integers: exact in the float32 RAYS origin
+    const double* c = kFarSphereCentre;  // integers: exact in the float32 RAYS origin
     SourceMesh source;
-    for (const test::Triangle& t : test::icosphere(4, c, 1000.0))
-        for (int j = 0; j < 3; ++j) {
-            for (int k = 0; k < 3; ++k) source.positions.push_back(t[3 * j + k]);
-            source.indices.push_back(static_cast<uint32_t>(source.indices.size()));
-        }
-    PreparedMesh prepared;
-    ConvertStats stats;
-    std::string error;
-    ASSERT_TRUE(prepareMesh(source, ConvertSettings(), &prepared, &stats, &error)) << error;
     LoadedFile lf;
-    ASSERT_TRUE(test::load(prepared, &lf));
-    ASSERT_NE(lf.file.bvh, nullptr);
+    convertFarSphere(4, &source, &lf);
+    if (HasFatalFailure()) return;
     const std::string input = dir.write("far_sphere.ivm", std::string(lf.bytes.begin(), lf.bytes.end()));
     std::vector<RayRecord> rays;
     const std::vector<double>& p = source.positions;
