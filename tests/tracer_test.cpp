@@ -537,6 +537,81 @@ TEST(TracerPaths, AllPathsAndBothBvhsGiveTheSameHitsIvm9) { pathsAgree(IVM_RECOR
 TEST(TracerPaths, WatertightAllPathsAndBothBvhsGiveTheSameHitsIvm12) { pathsAgree(IVM_RECORD_IVM12, true); }
 TEST(TracerPaths, WatertightAllPathsAndBothBvhsGiveTheSameHitsIvm9) { pathsAgree(IVM_RECORD_IVM9, true); }
 
+// The probes of the paths this CPU has (trace_data.h PathProbe), the scalar one first.
+std::vector<std::pair<const char*, PathProbe>> pathProbes() {
+    std::vector<std::pair<const char*, PathProbe>> probes = {{"scalar", pathProbeScalar()}};
+    if (tracePathSupported(TracePath::kAvx2)) probes.push_back({"avx2", pathProbeAvx2()});
+    if (tracePathSupported(TracePath::kAvx512)) probes.push_back({"avx512", pathProbeAvx512()});
+    return probes;
+}
+
+template <class T>
+bool sameBits(const T& a, const T& b) {
+    return std::memcmp(&a, &b, sizeof(T)) == 0;
+}
+
+// Each path builds a ray's TraceRay with its own instructions (the SIMD paths with the three axes in
+// one register, AVX-512 with the rounding mode in the conversion): every field the traversal reads
+// must be the scalar set-up's, bit for bit, and a ray is refused by all or by none. Rays with every
+// kind of component: random magnitudes over 2^-140..2^140 of either sign, zeros of both signs, tiny
+// direction components (below safeInverse's 1e-30), infinities and NaNs, tnear >= tfar, a tfar beyond
+// float32's range; with and without the watertight growth.
+TEST(TracerPaths, TheRaySetUpIsTheSameOnEveryPath) {
+    const auto probes = pathProbes();
+    std::mt19937_64 rng(11);
+    auto value = [&]() -> double {
+        switch (rng() % 16) {
+        case 0: return 0.0;
+        case 1: return -0.0;
+        case 2: return (rng() & 1 ? 1 : -1) * 1e-31;
+        case 3: return (rng() & 1 ? 1 : -1) * INFINITY;
+        case 4: return rng() % 8 ? 1.0 : NAN;
+        default: return std::ldexp(std::uniform_real_distribution<double>(-1, 1)(rng), int(rng() % 281) - 140);
+        }
+    };
+    size_t traced = 0, refused = 0;
+    for (int i = 0; i < 200000; ++i) {
+        double translation[3];
+        for (double& t : translation) t = std::ldexp(std::uniform_real_distribution<double>(-1, 1)(rng), int(rng() % 60) - 20);
+        TraceData d;
+        d.translation = translation;
+        d.top_pad[0] = static_cast<float>(std::ldexp(1.0 + double(rng() % 1000), -30));
+        d.top_pad[1] = static_cast<float>(std::ldexp(double(rng() % 1000), int(rng() % 40) - 20));
+        d.wt_top_pad = rng() % 2 ? 0.0 : std::ldexp(double(rng() % 1000 + 1), -40);
+        Ray ray;
+        for (int k = 0; k < 3; ++k) {
+            ray.origin[k] = rng() % 4 ? std::ldexp(std::uniform_real_distribution<double>(-1, 1)(rng), int(rng() % 60) - 20) : value();
+            ray.dir[k] = value();
+        }
+        ray.tnear = rng() % 4 ? 0.0 : value();
+        ray.tfar = rng() % 3 ? INFINITY : rng() % 2 ? 1e300 : value();
+        TraceRay ref{};
+        const bool ok = probes[0].second.make_trace_ray(d, ray, &ref);
+        (ok ? traced : refused)++;
+        for (size_t p = 1; p < probes.size(); ++p) {
+            TraceRay r{};
+            ASSERT_EQ(probes[p].second.make_trace_ray(d, ray, &r), ok) << probes[p].first << ", ray " << i;
+            if (!ok) continue;
+            for (int k = 0; k < 3; ++k) {
+                ASSERT_TRUE(sameBits(r.o_mesh[k], ref.o_mesh[k])) << probes[p].first << ", ray " << i << ", axis " << k;
+                ASSERT_TRUE(sameBits(r.d[k], ref.d[k])) << probes[p].first << ", ray " << i;
+                ASSERT_TRUE(sameBits(r.top.on[k], ref.top.on[k])) << probes[p].first << ", ray " << i << ", axis " << k;
+                ASSERT_TRUE(sameBits(r.top.of[k], ref.top.of[k])) << probes[p].first << ", ray " << i << ", axis " << k;
+                ASSERT_TRUE(sameBits(r.top.inv[k], ref.top.inv[k])) << probes[p].first << ", ray " << i;
+                ASSERT_EQ(r.top.near_off[k], ref.top.near_off[k]) << probes[p].first << ", ray " << i;
+                ASSERT_EQ(r.top.far_off[k], ref.top.far_off[k]) << probes[p].first << ", ray " << i;
+            }
+            ASSERT_TRUE(sameBits(r.d[3], ref.d[3])) << probes[p].first << ", ray " << i;
+            ASSERT_TRUE(sameBits(r.dd, ref.dd)) << probes[p].first << ", ray " << i;
+            ASSERT_TRUE(sameBits(r.tnear, ref.tnear)) << probes[p].first << ", ray " << i;
+            ASSERT_TRUE(sameBits(r.tfar, ref.tfar)) << probes[p].first << ", ray " << i;
+        }
+    }
+    // Both outcomes are exercised (about 1 ray in 3 has a non-finite component or an empty interval).
+    EXPECT_GT(traced, 50000u);
+    EXPECT_GT(refused, 20000u);
+}
+
 // A ray that grazes a cube face (|d_z| = 0.007) next to the edge between two of its triangles: the
 // IVM9 record test finds t = 5.45697 where the exact plane is crossed at 5.45691, so its hit point
 // lies 4e-5 along y outside the exact box of the triangle it hits (slot 1628), and the neighbour
@@ -630,13 +705,27 @@ TEST(Tracer, RoundUpAndDownAreDirectedRoundings) {
         if (!std::isnan(x)) values.push_back(x);
         values.push_back(std::ldexp(std::uniform_real_distribution<double>(-1, 1)(rng), int(rng() % 300) - 150));
     }
-    for (const double x : values) {
+    // Each path's compiled copies too: its roundUp / roundDown (AVX-512: one instruction) and its
+    // kernel's four-lane form (the SIMD set-up's), over the whole array.
+    const auto probes = pathProbes();
+    std::vector<std::vector<float>> path_up(2 * probes.size(), std::vector<float>(values.size()));
+    std::vector<std::vector<float>> path_down = path_up;
+    for (size_t p = 0; p < probes.size(); ++p) {
+        probes[p].second.round(values.data(), values.size(), path_up[2 * p].data(), path_down[2 * p].data());
+        probes[p].second.round_lanes(values.data(), values.size(), path_up[2 * p + 1].data(), path_down[2 * p + 1].data());
+    }
+    for (size_t i = 0; i < values.size(); ++i) {
+        const double x = values[i];
         const float f = static_cast<float>(x);
         const float up_ref = double(f) < x ? std::nextafter(f, INFINITY) : f;
         const float down_ref = double(f) > x ? std::nextafter(f, -INFINITY) : f;
         const float up = roundUp(x), down = roundDown(x);
         ASSERT_EQ(0, std::memcmp(&up, &up_ref, 4)) << x;
         ASSERT_EQ(0, std::memcmp(&down, &down_ref, 4)) << x;
+        for (size_t p = 0; p < 2 * probes.size(); ++p) {
+            ASSERT_EQ(0, std::memcmp(&path_up[p][i], &up_ref, 4)) << probes[p / 2].first << (p % 2 ? " lanes " : " ") << x;
+            ASSERT_EQ(0, std::memcmp(&path_down[p][i], &down_ref, 4)) << probes[p / 2].first << (p % 2 ? " lanes " : " ") << x;
+        }
     }
     EXPECT_TRUE(std::isnan(roundUp(NAN)) && std::isnan(roundDown(NAN)));
 }

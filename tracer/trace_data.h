@@ -4,7 +4,12 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstddef>
 #include <cstring>
+
+#ifdef __AVX512F__
+#include <immintrin.h>
+#endif
 
 #include "ivm.h"
 #include "tracer.h"
@@ -19,19 +24,22 @@ inline constexpr float kRobustWidening = 2.0f * kGammaF3;
 // A ray as a node test needs it: per axis the origin used for the near planes (on) and for the far
 // planes (of), 1 / d, and where the near and far planes of the axis are in an ivm_bvh_node, in floats
 // (the planes are chosen by the sign of d, so entry = (near - on) * inv and exit = (far - of) * inv).
+// Lane 3 of each array is padding (the SIMD set-up stores four lanes); nothing reads it.
 struct NodeRay {
-    float on[3], of[3], inv[3];
-    uint32_t near_off[3], far_off[3];
+    float on[4], of[4], inv[4];
+    uint32_t near_off[4], far_off[4];
 };
 
 struct LeafRay {
     float o[3], d[3];  // cluster frame
 };
 
+// A world ray as the traversal needs it (built once per ray by the path's makeTraceRay, traverse.h).
 struct TraceRay {
-    double o_mesh[3];  // world origin minus the frame translation, float64
-    float d[3];
-    float tnear, tfar;
+    double o_mesh[4];  // world origin minus the frame translation, float64 ([3] padding)
+    float d[4];        // float32 direction ([3] = 0)
+    double dd;         // d . d in float64, ((d0 d0 + d1 d1) + d2 d2): enterCluster's, per ray not per cluster
+    float tnear, tfar;  // tnear rounded to nearest, tfar down (MeshFrameRay's)
     NodeRay top;  // mesh frame; on/of rounded so that rounding o_mesh to float32 culls nothing
 };
 
@@ -84,20 +92,33 @@ inline float nextUp(float f) {
 }
 inline float nextDown(float f) { return -nextUp(-f); }
 
-// x in float32 rounded towards +inf (roundUp) or -inf (roundDown): the nearest float f, stepped one
-// ulp when it lies on the wrong side of x. Without branches: whether f steps is as good as random
-// (half the pads and interval ends per ray and cluster entry), and the mispredictions cost more than
-// the arithmetic. The step is nextUp / nextDown of f for every f it is taken from: in bits, +1 moves
-// away from zero and -1 towards it, so up is +1 for f >= +0 and -1 for f <= -0 (a sign bit), down
-// the opposite. The zero with the wrong sign never steps (f = -0 only when x <= 0, never below f
-// for up; +0 only when x >= 0, never above f for down), +-inf step to +-FLT_MAX only from the far
-// side, and NaN never steps (both compares are false).
+// x in float32 rounded towards +inf (roundUp) or -inf (roundDown). Compiled for AVX-512 (the
+// avx512 path's copy), one conversion with the rounding mode in the instruction (vcvtsd2ss {ru-sae} /
+// {rd-sae}). Elsewhere: the nearest float f, stepped one ulp when it lies on the wrong side of x,
+// without branches: whether f steps is as good as random (half the pads and interval ends per ray and
+// cluster entry), and a mispredicted branch costs more than the arithmetic (the step is a mask, not a
+// conditional: GCC 12 turned `cond ? away : 0` into a branch). The step is nextUp / nextDown of f
+// for every f it is taken from: in bits, +1 moves away from zero and -1 towards it, so up is +1 for
+// f >= +0 and -1 for f <= -0 (a sign bit), down the opposite. The zero with the wrong sign never
+// steps (f = -0 only when x <= 0, never below f for up; +0 only when x >= 0, never above f for
+// down), +-inf step to +-FLT_MAX only from the far side, and NaN never steps (both compares are
+// false). Both are the IEEE directed roundings, so every path gets the same bits
+// (Tracer.RoundUpAndDownAreDirectedRoundings checks each compiled copy).
+#ifdef __AVX512F__
+inline float roundUp(double x) {
+    return _mm_cvtss_f32(_mm_cvt_roundsd_ss(_mm_setzero_ps(), _mm_set_sd(x), _MM_FROUND_TO_POS_INF | _MM_FROUND_NO_EXC));
+}
+inline float roundDown(double x) {
+    return _mm_cvtss_f32(_mm_cvt_roundsd_ss(_mm_setzero_ps(), _mm_set_sd(x), _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC));
+}
+#else
 inline float roundUp(double x) {
     const float f = static_cast<float>(x);
     uint32_t bits;
     std::memcpy(&bits, &f, 4);
     const uint32_t away = 1u | static_cast<uint32_t>(static_cast<int32_t>(bits) >> 31);  // +1 or -1
-    bits += double(f) < x ? away : 0u;
+    const uint32_t step = 0u - static_cast<uint32_t>(double(f) < x);                    // all ones or 0
+    bits += away & step;
     float r;
     std::memcpy(&r, &bits, 4);
     return r;
@@ -107,11 +128,13 @@ inline float roundDown(double x) {
     uint32_t bits;
     std::memcpy(&bits, &f, 4);
     const uint32_t away = 1u | static_cast<uint32_t>(static_cast<int32_t>(bits) >> 31);
-    bits -= double(f) > x ? away : 0u;
+    const uint32_t step = 0u - static_cast<uint32_t>(double(f) > x);
+    bits -= away & step;
     float r;
     std::memcpy(&r, &bits, 4);
     return r;
 }
+#endif
 }  // namespace
 
 // Watertight mode: watertightVertexError of one file cluster (from its CLUS box's largest |local
@@ -131,6 +154,11 @@ struct TraceData {
     // not all >= 0 are tested again with intersectWatertight, and the bottom boxes grow by
     // 2 (max o_err + vertex_err) on top of the record pad (the top level's growth is in TraceRay::top).
     const double* vertex_err = nullptr;
+    // What the per-ray set-up (makeTraceRay) needs: the frame's translation (3 doubles), the top-level
+    // pad (scale, reach; topBoxPad) and, watertight, the top-level box growth (2 max vertex_err; else 0).
+    const double* translation = nullptr;
+    float top_pad[2] = {0, 0};
+    double wt_top_pad = 0;
 };
 
 struct RawHit {
@@ -139,14 +167,27 @@ struct RawHit {
     uint32_t slot, cluster;  // in the BVH's numbering
 };
 
-using TraceFn = bool (*)(const TraceData&, const TraceRay&, RawHit*, TraceCounters*);
+// The query entry points, one pair per path (tracer_scalar.cpp, tracer_avx2.cpp, tracer_avx512.cpp):
+// the ray's set-up (makeTraceRay) and the traversal, compiled for the path's instruction set. False
+// for no hit (and for a ray that hits nothing by definition, as toMeshFrame).
+using TraceFn = bool (*)(const TraceData&, const Ray&, RawHit*, TraceCounters*);
+bool traceClosestScalar(const TraceData&, const Ray&, RawHit*, TraceCounters*);
+bool traceAnyScalar(const TraceData&, const Ray&, RawHit*, TraceCounters*);
+bool traceClosestAvx2(const TraceData&, const Ray&, RawHit*, TraceCounters*);
+bool traceAnyAvx2(const TraceData&, const Ray&, RawHit*, TraceCounters*);
+bool traceClosestAvx512(const TraceData&, const Ray&, RawHit*, TraceCounters*);
+bool traceAnyAvx512(const TraceData&, const Ray&, RawHit*, TraceCounters*);
 
-// tracer_scalar.cpp, tracer_avx2.cpp, tracer_avx512.cpp.
-bool traceClosestScalar(const TraceData&, const TraceRay&, RawHit*, TraceCounters*);
-bool traceAnyScalar(const TraceData&, const TraceRay&, RawHit*, TraceCounters*);
-bool traceClosestAvx2(const TraceData&, const TraceRay&, RawHit*, TraceCounters*);
-bool traceAnyAvx2(const TraceData&, const TraceRay&, RawHit*, TraceCounters*);
-bool traceClosestAvx512(const TraceData&, const TraceRay&, RawHit*, TraceCounters*);
-bool traceAnyAvx512(const TraceData&, const TraceRay&, RawHit*, TraceCounters*);
+// Each path's own copy of what must agree bit for bit between the paths, for the tests
+// (TracerPaths.*): the per-ray set-up (false: a ray that hits nothing by definition) and the
+// directed roundings (n values).
+struct PathProbe {
+    bool (*make_trace_ray)(const TraceData&, const Ray&, TraceRay*);
+    void (*round)(const double* x, size_t n, float* up, float* down);        // roundUp / roundDown
+    void (*round_lanes)(const double* x, size_t n, float* up, float* down);  // the kernel's (SIMD: 4 lanes)
+};
+PathProbe pathProbeScalar();
+PathProbe pathProbeAvx2();
+PathProbe pathProbeAvx512();
 
 }  // namespace ivm

@@ -15,14 +15,6 @@ namespace {
 
 constexpr float kInfF = std::numeric_limits<float>::infinity();
 
-// Inverse of a direction component for slab tests. A zero component would give 0 * inf = NaN at a
-// slab plane; a huge finite inverse instead gives the same in/out answer everywhere else.
-float safeInverse(float d) {
-    const float tiny = 1e-30f;
-    if (std::fabs(d) < tiny) d = std::signbit(d) ? -tiny : tiny;
-    return 1.0f / d;
-}
-
 bool cpuHas(TracePath p) {
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
     if (p == TracePath::kAvx2) return __builtin_cpu_supports("avx2");
@@ -139,8 +131,25 @@ double clusterVertexError(const ivm_file& file, uint32_t cluster) {
     return watertightVertexError(file.frame->translation, cl.origin, extent);
 }
 
+// Everything a query reads that the Tracer owns, and the TraceData pointing into it (tracer.h state_).
+struct TracerState {
+    TraceData data;
+    std::vector<ivm_bvh_node> own_nodes;
+    std::vector<float> own_records;
+    std::vector<double> origins;     // 3 per cluster in the BVH's numbering
+    std::vector<float> pads;         // 2 per cluster in the BVH's numbering (trace_data.h)
+    std::vector<double> vertex_err;  // watertight: 1 per cluster in the BVH's numbering; else empty
+    std::vector<uint32_t> slot_of;     // built at load: BVH slot -> file slot (empty: identity)
+    std::vector<uint32_t> cluster_of;  // built at load: BVH cluster -> file cluster (empty: identity)
+};
+
 Tracer::Tracer(const ivm_file& file, const Settings& settings) : file_(file) {
-    ivm12_ = file.record_format == IVM_RECORD_IVM12;
+    auto state = std::make_shared<TracerState>();
+    TracerState& st = *state;
+    TraceData& d = st.data;
+    d.ivm12 = file.record_format == IVM_RECORD_IVM12;
+    d.record_floats = file.record_floats;
+    d.translation = file.frame->translation;
     path_ = choosePath(settings.path);
     switch (path_) {
     case TracePath::kAvx512:
@@ -162,14 +171,13 @@ Tracer::Tracer(const ivm_file& file, const Settings& settings) : file_(file) {
         // Stored, validated (IVM_CHECK_BVH): trace the mapped bytes as they are.
         uses_file_bvh_ = true;
         std::memcpy(&header, file.bvh, sizeof header);
-        nodes_ = file.bvh_elements;
+        d.nodes = file.bvh_elements;
         node_count_ = file.bvh_element_count - 1;
-        records_ = file.records;
+        d.records = file.records;
         static_assert(sizeof(ivm_cluster) == 64 && offsetof(ivm_cluster, origin) == 0, "origins are strided");
-        own_origins_.resize(3ull * file.cluster_count);
+        st.origins.resize(3ull * file.cluster_count);
         for (uint32_t c = 0; c < file.cluster_count; ++c)
-            for (int k = 0; k < 3; ++k) own_origins_[3ull * c + k] = file.clusters[c].origin[k];
-        origins_ = own_origins_.data();
+            for (int k = 0; k < 3; ++k) st.origins[3ull * c + k] = file.clusters[c].origin[k];
     } else {
         WideBvhSettings ws;
         ws.max_leaf_triangles = std::clamp<uint32_t>(settings.bottom_leaf_size, 1, IVM_BVH_MAX_LEAF_TRIANGLES);
@@ -177,55 +185,62 @@ Tracer::Tracer(const ivm_file& file, const Settings& settings) : file_(file) {
         ws.threads = settings.threads;
         WideBvh built = buildWideBvh(bvhInputOf(file), ws);
         header = built.header();
-        own_nodes_.swap(built.elements);
-        nodes_ = own_nodes_.data();
-        node_count_ = static_cast<uint32_t>(own_nodes_.size() - 1);
-        // Records in leaf order, so that a leaf is contiguous here too; slot_of_ maps back.
-        slot_of_.swap(built.triangle_order);
-        own_records_.resize(size_t{floats} * slot_of_.size());
-        for (size_t i = 0; i < slot_of_.size(); ++i)
-            std::memcpy(&own_records_[i * floats], file.records + size_t{slot_of_[i]} * floats, floats * sizeof(float));
-        records_ = own_records_.data();
-        cluster_of_.swap(built.cluster_order);
-        own_origins_.resize(3ull * cluster_of_.size());
-        for (size_t j = 0; j < cluster_of_.size(); ++j)
-            for (int k = 0; k < 3; ++k) own_origins_[3 * j + k] = file.clusters[cluster_of_[j]].origin[k];
-        origins_ = own_origins_.data();
+        st.own_nodes.swap(built.elements);
+        d.nodes = st.own_nodes.data();
+        node_count_ = static_cast<uint32_t>(st.own_nodes.size() - 1);
+        // Records in leaf order, so that a leaf is contiguous here too; slot_of maps back.
+        st.slot_of.swap(built.triangle_order);
+        st.own_records.resize(size_t{floats} * st.slot_of.size());
+        for (size_t i = 0; i < st.slot_of.size(); ++i)
+            std::memcpy(&st.own_records[i * floats], file.records + size_t{st.slot_of[i]} * floats, floats * sizeof(float));
+        d.records = st.own_records.data();
+        st.cluster_of.swap(built.cluster_order);
+        st.origins.resize(3ull * st.cluster_of.size());
+        for (size_t j = 0; j < st.cluster_of.size(); ++j)
+            for (int k = 0; k < 3; ++k) st.origins[3 * j + k] = file.clusters[st.cluster_of[j]].origin[k];
     }
+    d.origins = st.origins.data();
     // The box padding of each cluster (trace_data.h): its records' largest kappa and vertex reach.
-    const uint32_t bvh_clusters = static_cast<uint32_t>(own_origins_.size() / 3);
-    pads_.assign(2ull * bvh_clusters, 0.0f);
-    for (uint32_t j = 0; j < bvh_clusters; ++j) clusterBoxPad(file, cluster_of_.empty() ? j : cluster_of_[j], &pads_[2ull * j]);
-    if (cluster_of_.empty()) {
-        topBoxPad(file, pads_.data(), top_pad_);  // the file's BVH: pads_ is in file order already
+    const std::vector<uint32_t>& cluster_of = st.cluster_of;
+    const uint32_t bvh_clusters = static_cast<uint32_t>(st.origins.size() / 3);
+    st.pads.assign(2ull * bvh_clusters, 0.0f);
+    for (uint32_t j = 0; j < bvh_clusters; ++j) clusterBoxPad(file, cluster_of.empty() ? j : cluster_of[j], &st.pads[2ull * j]);
+    d.pads = st.pads.data();
+    if (cluster_of.empty()) {
+        topBoxPad(file, st.pads.data(), d.top_pad);  // the file's BVH: pads is in file order already
     } else {
         std::vector<float> file_pads(2ull * file.cluster_count);  // topBoxPad reads file order
         for (uint32_t j = 0; j < bvh_clusters; ++j)
-            std::memcpy(&file_pads[2ull * cluster_of_[j]], &pads_[2ull * j], 2 * sizeof(float));
-        topBoxPad(file, file_pads.data(), top_pad_);
+            std::memcpy(&file_pads[2ull * cluster_of[j]], &st.pads[2ull * j], 2 * sizeof(float));
+        topBoxPad(file, file_pads.data(), d.top_pad);
     }
     if (settings.watertight) {
         // Per cluster, how far its stored corners can be from the exact ones (watertight_ivm.h), from
         // the largest |local coordinate| of its vertices (the CLUS box's).
-        vertex_err_.assign(bvh_clusters, 0.0);
+        watertight_ = true;
+        st.vertex_err.assign(bvh_clusters, 0.0);
         for (uint32_t j = 0; j < bvh_clusters; ++j) {
-            vertex_err_[j] = clusterVertexError(file, cluster_of_.empty() ? j : cluster_of_[j]);
-            wt_top_pad_ = std::max(wt_top_pad_, 2 * vertex_err_[j]);
+            st.vertex_err[j] = clusterVertexError(file, cluster_of.empty() ? j : cluster_of[j]);
+            d.wt_top_pad = std::max(d.wt_top_pad, 2 * st.vertex_err[j]);
         }
+        d.vertex_err = st.vertex_err.data();
     }
     top_node_count_ = header.top_node_count;
     if (!top_node_count_) node_count_ = 0;
+    d.top_node_count = top_node_count_;
     for (int k = 0; k < 3; ++k) {
         bounds_lo_[k] = header.bounds_lo[k];
         bounds_hi_[k] = header.bounds_hi[k];
     }
     for (uint32_t t = 0; t < file.triangle_count; ++t) traceable_ += !(file.triangle_flags[t] & IVM_TRI_DEGENERATE);
     if (!top_node_count_) traceable_ = 0;
+    state_ = std::move(state);
 }
 
 uint64_t Tracer::tracedBytes() const {
+    const TracerState& st = *state_;
     return uint64_t{file_.triangle_count} * file_.record_floats * 4 + (uint64_t{node_count_} + 1) * IVM_BVH_STRIDE +
-           own_origins_.size() * sizeof(double) + slot_of_.size() * 4 + cluster_of_.size() * 4;
+           st.origins.size() * sizeof(double) + st.slot_of.size() * 4 + st.cluster_of.size() * 4;
 }
 
 bool Tracer::worldBounds(double lo[3], double hi[3]) const {
@@ -241,59 +256,15 @@ bool Tracer::worldBounds(double lo[3], double hi[3]) const {
 template <bool kAnyHit>
 bool Tracer::trace(const Ray& ray, Hit* hit, TraceCounters* counters) const {
     if (!top_node_count_) return false;
-    MeshFrameRay mr;
-    if (!toMeshFrame(ray, file_.frame->translation, &mr)) return false;
-    TraceRay r;
-    double o1 = 0;
-    for (int k = 0; k < 3; ++k) o1 += std::fabs(mr.origin[k]);
-    // The top-level pad (trace_data.h, topBoxPad).
-    const double pad = double(top_pad_[0]) * ((o1 + double(top_pad_[1])) * kTopPadMargin);
-    for (int k = 0; k < 3; ++k) {
-        r.o_mesh[k] = mr.origin[k];
-        r.d[k] = mr.dir[k];
-        const float inv = safeInverse(r.d[k]);
-        r.top.inv[k] = inv;
-        // Planes by the sign of d: lo is near when d >= 0. The mesh-frame origin moved by the pad
-        // (towards +d for the near planes, -d for the far ones: every box grows by pad) in float32,
-        // rounded towards the near planes for entries and away from them for exits, so that its
-        // rounding can only widen the interval (SPEC.md 6.9, step 4). Watertight: the boxes grow by
-        // wt_top_pad_ too (two clusters' copies of a shared vertex round apart; their boxes could
-        // leave a gap between them), plus the float64 rounding of o_mesh.
-        const double pk = wt_top_pad_ > 0 ? pad + (wt_top_pad_ + 0x1p-52 * std::fabs(r.o_mesh[k])) : pad;
-        const float up = roundUp(r.o_mesh[k] + pk);
-        const float down = roundDown(r.o_mesh[k] - pk);
-        const uint32_t lo_off = 8u * k, hi_off = 24u + 8u * k;
-        if (inv >= 0) {
-            r.top.near_off[k] = lo_off;
-            r.top.far_off[k] = hi_off;
-            r.top.on[k] = up;
-            r.top.of[k] = down;
-        } else {
-            r.top.near_off[k] = hi_off;
-            r.top.far_off[k] = lo_off;
-            r.top.on[k] = down;
-            r.top.of[k] = up;
-        }
-    }
-    r.tnear = mr.tnear;
-    r.tfar = mr.tfar;
-    TraceData d;
-    d.nodes = nodes_;
-    d.top_node_count = top_node_count_;
-    d.records = records_;
-    d.record_floats = file_.record_floats;
-    d.ivm12 = ivm12_;
-    d.origins = origins_;
-    d.pads = pads_.data();
-    d.vertex_err = vertex_err_.empty() ? nullptr : vertex_err_.data();
-    RawHit raw;
-    if (!(kAnyHit ? any_ : closest_)(d, r, &raw, counters)) return false;
+    const TracerState& st = *state_;
+    RawHit raw;  // the ray's set-up and the traversal are the path's (traverse.h traceRay)
+    if (!(kAnyHit ? any_ : closest_)(st.data, ray, &raw, counters)) return false;
     if (hit) {
         hit->t = raw.t;
         hit->u = raw.u;
         hit->v = raw.v;
-        hit->triangle = slot_of_.empty() ? raw.slot : slot_of_[raw.slot];
-        hit->cluster = cluster_of_.empty() ? raw.cluster : cluster_of_[raw.cluster];
+        hit->triangle = st.slot_of.empty() ? raw.slot : st.slot_of[raw.slot];
+        hit->cluster = st.cluster_of.empty() ? raw.cluster : st.cluster_of[raw.cluster];
     }
     return true;
 }

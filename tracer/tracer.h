@@ -21,6 +21,7 @@
 
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <vector>
 
 #include "ivm.h"
@@ -70,8 +71,8 @@ struct TraceCounters {
 };
 
 struct TraceData;
-struct TraceRay;
 struct RawHit;
+struct TracerState;
 
 // The instruction-set paths of the traversal.
 enum class TracePath { kAuto, kScalar, kAvx2, kAvx512 };
@@ -113,7 +114,7 @@ public:
     size_t bottomNodeCount() const { return node_count_ - top_node_count_; }
     bool usesFileBvh() const { return uses_file_bvh_; }
     TracePath path() const { return path_; }
-    bool watertight() const { return !vertex_err_.empty(); }
+    bool watertight() const { return watertight_; }
     // Bytes of everything a query reads: records, BVH nodes, cluster origins (and the slot map of a
     // structure built at load).
     uint64_t tracedBytes() const;
@@ -123,26 +124,18 @@ private:
     bool trace(const Ray& ray, Hit* hit, TraceCounters* counters) const;
 
     ivm_file file_;
-    bool ivm12_ = true;
     bool uses_file_bvh_ = false;
+    bool watertight_ = false;
     uint32_t traceable_ = 0;
     TracePath path_ = TracePath::kScalar;
     uint32_t top_node_count_ = 0, node_count_ = 0;
     float bounds_lo_[3] = {0, 0, 0}, bounds_hi_[3] = {0, 0, 0};  // mesh frame, all traceable triangles
-    const ivm_bvh_node* nodes_ = nullptr;  // file's BVHN elements or own_nodes_
-    const float* records_ = nullptr;       // file's IVMR (stored BVH) or own_records_
-    const double* origins_ = nullptr;      // 3 per cluster in the BVH's numbering
-    std::vector<float> pads_;              // 2 per cluster in the BVH's numbering (trace_data.h)
-    float top_pad_[2] = {0, 0};            // scale, reach of the top-level pad (trace_data.h topBoxPad)
-    std::vector<double> vertex_err_;       // watertight: 1 per cluster in the BVH's numbering; else empty
-    double wt_top_pad_ = 0;                // watertight: top-level box growth, 2 max vertex_err_
-    std::vector<ivm_bvh_node> own_nodes_;
-    std::vector<float> own_records_;
-    std::vector<double> own_origins_;
-    std::vector<uint32_t> slot_of_;     // built at load: BVH slot -> file slot (empty: identity)
-    std::vector<uint32_t> cluster_of_;  // built at load: BVH cluster -> file cluster (empty: identity)
-    bool (*closest_)(const TraceData&, const TraceRay&, RawHit*, TraceCounters*) = nullptr;
-    bool (*any_)(const TraceData&, const TraceRay&, RawHit*, TraceCounters*) = nullptr;
+    // What a query reads (TraceData, built once) and the arrays the Tracer owns that it points into.
+    // Immutable after construction and shared by copies, so the pointers stay valid whichever Tracer
+    // is copied, moved or destroyed.
+    std::shared_ptr<const TracerState> state_;
+    bool (*closest_)(const TraceData&, const Ray&, RawHit*, TraceCounters*) = nullptr;
+    bool (*any_)(const TraceData&, const Ray&, RawHit*, TraceCounters*) = nullptr;
 };
 
 }  // namespace ivm

@@ -3,11 +3,12 @@
 
 namespace ivm {
 
-bool traceClosestAvx2(const TraceData& d, const TraceRay& r, RawHit* h, TraceCounters* c) {
-    return traverseBvh<SimdKernel, false>(d, r, h, c);
+bool traceClosestAvx2(const TraceData& d, const Ray& r, RawHit* h, TraceCounters* c) {
+    return traceRay<SimdKernel, false>(d, r, h, c);
 }
-bool traceAnyAvx2(const TraceData& d, const TraceRay& r, RawHit* h, TraceCounters* c) {
-    return traverseBvh<SimdKernel, true>(d, r, h, c);
+bool traceAnyAvx2(const TraceData& d, const Ray& r, RawHit* h, TraceCounters* c) {
+    return traceRay<SimdKernel, true>(d, r, h, c);
 }
+PathProbe pathProbeAvx2() { return pathProbe<SimdKernel>(); }
 
 }  // namespace ivm

@@ -1,15 +1,17 @@
 // The AVX-512 path (compiled with -mavx512f -mavx512vl, FMA contraction off): traverse.h over
-// SimdKernel with its compares going straight into mask registers.
+// SimdKernel with its compares going straight into mask registers and its directed roundings in
+// one instruction.
 #define IVM_SIMD_AVX512 1
 #include "traverse_simd.h"
 
 namespace ivm {
 
-bool traceClosestAvx512(const TraceData& d, const TraceRay& r, RawHit* h, TraceCounters* c) {
-    return traverseBvh<SimdKernel, false>(d, r, h, c);
+bool traceClosestAvx512(const TraceData& d, const Ray& r, RawHit* h, TraceCounters* c) {
+    return traceRay<SimdKernel, false>(d, r, h, c);
 }
-bool traceAnyAvx512(const TraceData& d, const TraceRay& r, RawHit* h, TraceCounters* c) {
-    return traverseBvh<SimdKernel, true>(d, r, h, c);
+bool traceAnyAvx512(const TraceData& d, const Ray& r, RawHit* h, TraceCounters* c) {
+    return traceRay<SimdKernel, true>(d, r, h, c);
 }
+PathProbe pathProbeAvx512() { return pathProbe<SimdKernel>(); }
 
 }  // namespace ivm

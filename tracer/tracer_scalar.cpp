@@ -3,11 +3,12 @@
 
 namespace ivm {
 
-bool traceClosestScalar(const TraceData& d, const TraceRay& r, RawHit* h, TraceCounters* c) {
-    return traverseBvh<ScalarKernel, false>(d, r, h, c);
+bool traceClosestScalar(const TraceData& d, const Ray& r, RawHit* h, TraceCounters* c) {
+    return traceRay<ScalarKernel, false>(d, r, h, c);
 }
-bool traceAnyScalar(const TraceData& d, const TraceRay& r, RawHit* h, TraceCounters* c) {
-    return traverseBvh<ScalarKernel, true>(d, r, h, c);
+bool traceAnyScalar(const TraceData& d, const Ray& r, RawHit* h, TraceCounters* c) {
+    return traceRay<ScalarKernel, true>(d, r, h, c);
 }
+PathProbe pathProbeScalar() { return pathProbe<ScalarKernel>(); }
 
 }  // namespace ivm

@@ -26,8 +26,72 @@ namespace {
 inline float maxf(float a, float b) { return a > b ? a : b; }  // = maxps(a, b): b when equal
 inline float minf(float a, float b) { return a < b ? a : b; }  // = minps(a, b): b when equal
 
+// d . d in float64 of a float32 direction, ((d0 d0 + d1 d1) + d2 d2): enterCluster's divisor.
+inline double directionDot(const float d[3]) {
+    return (double(d[0]) * double(d[0]) + double(d[1]) * double(d[1])) + double(d[2]) * double(d[2]);
+}
+
+// Inverse of a direction component for slab tests. A zero component would give 0 * inf = NaN at a
+// slab plane; a huge finite inverse instead gives the same in/out answer everywhere else.
+inline float safeInverse(float d) {
+    const float tiny = 1e-30f;
+    if (std::fabs(d) < tiny) d = std::signbit(d) ? -tiny : tiny;
+    return 1.0f / d;
+}
+
 // The reference kernel: the definition of every operation the SIMD kernels perform per lane.
 struct ScalarKernel {
+    static void roundLanes(const double* x, size_t n, float* up, float* down) {
+        for (size_t i = 0; i < n; ++i) {
+            up[i] = roundUp(x[i]);
+            down[i] = roundDown(x[i]);
+        }
+    }
+
+    // A world ray's set-up, once per ray: into the mesh frame (toMeshFrame), then the top-level node
+    // ray with its pad. False for a ray that hits nothing by definition.
+    static bool makeTraceRay(const TraceData& D, const Ray& ray, TraceRay* r) {
+        MeshFrameRay mr;
+        if (!toMeshFrame(ray, D.translation, &mr)) return false;
+        double o1 = 0;
+        for (int k = 0; k < 3; ++k) o1 += std::fabs(mr.origin[k]);
+        // The top-level pad (trace_data.h, topBoxPad).
+        const double pad = double(D.top_pad[0]) * ((o1 + double(D.top_pad[1])) * kTopPadMargin);
+        for (int k = 0; k < 3; ++k) {
+            r->o_mesh[k] = mr.origin[k];
+            r->d[k] = mr.dir[k];
+            const float inv = safeInverse(r->d[k]);
+            r->top.inv[k] = inv;
+            // Planes by the sign of d: lo is near when d >= 0. The mesh-frame origin moved by the pad
+            // (towards +d for the near planes, -d for the far ones: every box grows by pad) in float32,
+            // rounded towards the near planes for entries and away from them for exits, so that its
+            // rounding can only widen the interval (SPEC.md 6.9, step 4). Watertight: the boxes grow by
+            // wt_top_pad too (two clusters' copies of a shared vertex round apart; their boxes could
+            // leave a gap between them), plus the float64 rounding of o_mesh.
+            const double pk = D.wt_top_pad > 0 ? pad + (D.wt_top_pad + 0x1p-52 * std::fabs(r->o_mesh[k])) : pad;
+            const float up = roundUp(r->o_mesh[k] + pk);
+            const float down = roundDown(r->o_mesh[k] - pk);
+            const uint32_t lo_off = 8u * k, hi_off = 24u + 8u * k;
+            if (inv >= 0) {
+                r->top.near_off[k] = lo_off;
+                r->top.far_off[k] = hi_off;
+                r->top.on[k] = up;
+                r->top.of[k] = down;
+            } else {
+                r->top.near_off[k] = hi_off;
+                r->top.far_off[k] = lo_off;
+                r->top.on[k] = down;
+                r->top.of[k] = up;
+            }
+        }
+        r->o_mesh[3] = 0;
+        r->d[3] = 0;
+        r->dd = directionDot(r->d);
+        r->tnear = mr.tnear;
+        r->tfar = mr.tfar;
+        return true;
+    }
+
     static uint32_t node(const ivm_bvh_node* n, const NodeRay& r, float tnear, float tfar, float* entry) {
         const float* f = reinterpret_cast<const float*>(n);
         uint32_t mask = 0;
@@ -109,13 +173,12 @@ struct ClusterEntry {
     LeafRay lr;
 };
 
-inline ClusterEntry enterCluster(const double o_mesh[3], const float d[3], const double origin[3]) {
+inline ClusterEntry enterCluster(const double o_mesh[3], const float d[3], double dd, const double origin[3]) {
     ClusterEntry e;
-    double rel[3], rd = 0, dd = 0;
+    double rel[3], rd = 0;  // dd = d . d, the same for every cluster (TraceRay::dd)
     for (int k = 0; k < 3; ++k) {
         rel[k] = o_mesh[k] - origin[k];
         rd += rel[k] * double(d[k]);
-        dd += double(d[k]) * double(d[k]);
     }
     e.t0 = dd > 0 ? -rd / dd : 0.0;
     if (!std::isfinite(e.t0)) e.t0 = 0.0;  // overflow of rel . d at absurd coordinates: the unmoved origin
@@ -124,6 +187,11 @@ inline ClusterEntry enterCluster(const double o_mesh[3], const float d[3], const
         e.lr.d[k] = d[k];
     }
     return e;
+}
+
+// The same for a ray whose d . d is not at hand.
+inline ClusterEntry enterCluster(const double o_mesh[3], const float d[3], const double origin[3]) {
+    return enterCluster(o_mesh, d, directionDot(d), origin);
 }
 
 template <class K, bool kAnyHit>
@@ -161,7 +229,7 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
         }
         // A cluster reference: into the cluster's frame once (enterCluster), then its bottom tree.
         const uint32_t cluster = top.meta & IVM_BVH_META_INDEX_MASK;
-        const ClusterEntry ce = enterCluster(R.o_mesh, R.d, D.origins + 3ull * cluster);
+        const ClusterEntry ce = enterCluster(R.o_mesh, R.d, R.dd, D.origins + 3ull * cluster);
         const LeafRay& lr = ce.lr;
         // The ray interval in the cluster's parameter t_local = t - t0, rounded outward: the box and
         // record tests filter with these, and a record's hit is then checked exactly in float64.
@@ -257,6 +325,29 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
         }
     }
     return found;
+}
+
+// A query: the ray's set-up and the traversal, both compiled for K's instruction set.
+template <class K, bool kAnyHit>
+bool traceRay(const TraceData& D, const Ray& ray, RawHit* hit, TraceCounters* counters) {
+    TraceRay r;
+    if (!K::makeTraceRay(D, ray, &r)) return false;
+    return traverseBvh<K, kAnyHit>(D, r, hit, counters);
+}
+
+// The probe of a path (trace_data.h PathProbe): K's set-up and this copy's directed roundings.
+template <class K>
+PathProbe pathProbe() {
+    PathProbe p;
+    p.make_trace_ray = [](const TraceData& D, const Ray& ray, TraceRay* r) { return K::makeTraceRay(D, ray, r); };
+    p.round = [](const double* x, size_t n, float* up, float* down) {
+        for (size_t i = 0; i < n; ++i) {
+            up[i] = roundUp(x[i]);
+            down[i] = roundDown(x[i]);
+        }
+    };
+    p.round_lanes = K::roundLanes;
+    return p;
 }
 
 }  // namespace

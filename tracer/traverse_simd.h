@@ -6,6 +6,8 @@
 
 #include <immintrin.h>
 
+#include <cstddef>
+
 #include "traverse.h"
 
 namespace ivm {
@@ -39,7 +41,104 @@ inline uint32_t usedSlots(const ivm_bvh_node* n) {
 }
 #endif
 
+// Four float64 lanes rounded to float32 towards +inf (roundUp4) and -inf (roundDown4): per lane
+// trace_data.h's roundUp / roundDown (the IEEE directed roundings, so the same bits). AVX-512: the
+// rounding mode in the conversion ({ru-sae} / {rd-sae}, on a 512-bit register, the only width that
+// takes one). AVX2: the nearest float, stepped one ulp in its bits where it lies on the wrong side.
+#ifdef IVM_SIMD_AVX512
+// (Lanes 4..7 of the cast are undefined: the mask leaves them out. The unmasked conversion reads an
+// undefined register in GCC 12 and warns.)
+inline __m128 roundUp4(__m256d x) {
+    return _mm256_castps256_ps128(
+        _mm512_maskz_cvt_roundpd_ps(0x0F, _mm512_castpd256_pd512(x), _MM_FROUND_TO_POS_INF | _MM_FROUND_NO_EXC));
+}
+inline __m128 roundDown4(__m256d x) {
+    return _mm256_castps256_ps128(
+        _mm512_maskz_cvt_roundpd_ps(0x0F, _mm512_castpd256_pd512(x), _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC));
+}
+#else
+inline __m128i wrongSide(__m256d wrong) {  // the four 64-bit compare masks as four 32-bit ones
+    return _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(_mm256_castpd_si256(wrong), _mm256_setr_epi32(0, 2, 4, 6, 0, 0, 0, 0)));
+}
+inline __m128 roundUp4(__m256d x) {
+    const __m128 f = _mm256_cvtpd_ps(x);
+    const __m128i bits = _mm_castps_si128(f);
+    const __m128i away = _mm_or_si128(_mm_set1_epi32(1), _mm_srai_epi32(bits, 31));  // +1 or -1
+    const __m128i step = wrongSide(_mm256_cmp_pd(_mm256_cvtps_pd(f), x, _CMP_LT_OQ));
+    return _mm_castsi128_ps(_mm_add_epi32(bits, _mm_and_si128(away, step)));
+}
+inline __m128 roundDown4(__m256d x) {
+    const __m128 f = _mm256_cvtpd_ps(x);
+    const __m128i bits = _mm_castps_si128(f);
+    const __m128i away = _mm_or_si128(_mm_set1_epi32(1), _mm_srai_epi32(bits, 31));
+    const __m128i step = wrongSide(_mm256_cmp_pd(_mm256_cvtps_pd(f), x, _CMP_GT_OQ));
+    return _mm_castsi128_ps(_mm_sub_epi32(bits, _mm_and_si128(away, step)));
+}
+#endif
+
 struct SimdKernel {
+    static void roundLanes(const double* x, size_t n, float* up, float* down) {
+        for (size_t i = 0; i < n; i += 4) {
+            double in[4] = {0, 0, 0, 0};
+            float u[4], d[4];
+            std::memcpy(in, x + i, (n - i < 4 ? n - i : 4) * sizeof(double));
+            _mm_storeu_ps(u, roundUp4(_mm256_loadu_pd(in)));
+            _mm_storeu_ps(d, roundDown4(_mm256_loadu_pd(in)));
+            std::memcpy(up + i, u, (n - i < 4 ? n - i : 4) * sizeof(float));
+            std::memcpy(down + i, d, (n - i < 4 ? n - i : 4) * sizeof(float));
+        }
+    }
+
+    // ScalarKernel::makeTraceRay's operations, the three axes in the lanes of one register (lane 3
+    // padding): the same bits (TracerPaths.TheRaySetUpIsTheSameOnEveryPath).
+    static bool makeTraceRay(const TraceData& D, const Ray& ray, TraceRay* r) {
+        static_assert(sizeof(Ray) == 8 * sizeof(double) && offsetof(Ray, dir) == 3 * sizeof(double) &&
+                          offsetof(Ray, tnear) == 6 * sizeof(double), "Ray is 8 doubles: o, d, tnear, tfar");
+        const double* rd = reinterpret_cast<const double*>(&ray);
+        const __m256d lo = _mm256_loadu_pd(rd);      // o0 o1 o2 d0
+        const __m256d hi = _mm256_loadu_pd(rd + 4);  // d1 d2 tnear tfar
+        const __m256d abs_mask = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7FFFFFFFFFFFFFFF));
+        const __m256d inf = _mm256_set1_pd(INFINITY);
+        // toMeshFrame's checks: every o and d component finite (|x| < inf fails for inf and NaN), and
+        // tnear < tfar (false for a NaN bound).
+        const int finite_lo = _mm256_movemask_pd(_mm256_cmp_pd(_mm256_and_pd(lo, abs_mask), inf, _CMP_LT_OQ));
+        const int finite_hi = _mm256_movemask_pd(_mm256_cmp_pd(_mm256_and_pd(hi, abs_mask), inf, _CMP_LT_OQ));
+        if (((finite_lo | finite_hi << 4) & 0x3F) != 0x3F) return false;  // lanes o0 o1 o2 d0 d1 d2
+        if (!(ray.tnear < ray.tfar)) return false;
+        const __m256d t = _mm256_maskload_pd(D.translation, _mm256_setr_epi64x(-1, -1, -1, 0));
+        const __m256d om = _mm256_blend_pd(_mm256_sub_pd(lo, t), _mm256_setzero_pd(), 0x8);  // lane 3: 0
+        // d = (d0 d1 d2 tnear) from (d1 d2 tnear d0), rounded to float32, lane 3 zeroed.
+        const __m256d d64 = _mm256_permute4x64_pd(_mm256_blend_pd(lo, hi, 0x7), 0x93);
+        const __m128 d = _mm_blend_ps(_mm256_cvtpd_ps(d64), _mm_setzero_ps(), 0x8);
+        _mm256_storeu_pd(r->o_mesh, om);
+        _mm_storeu_ps(r->d, d);
+        // |o_mesh|_1 as ((0 + |o0|) + |o1|) + |o2| (0 + x = x for x >= 0).
+        const __m256d a = _mm256_and_pd(om, abs_mask);
+        const __m128d a01 = _mm256_castpd256_pd128(a);
+        const double o1 = (_mm_cvtsd_f64(a01) + _mm_cvtsd_f64(_mm_unpackhi_pd(a01, a01))) +
+                          _mm_cvtsd_f64(_mm256_extractf128_pd(a, 1));
+        const double pad = double(D.top_pad[0]) * ((o1 + double(D.top_pad[1])) * kTopPadMargin);
+        __m256d pk = _mm256_set1_pd(pad);
+        if (D.wt_top_pad > 0)
+            pk = _mm256_add_pd(pk, _mm256_add_pd(_mm256_set1_pd(D.wt_top_pad), _mm256_mul_pd(_mm256_set1_pd(0x1p-52), a)));
+        const __m128 up = roundUp4(_mm256_add_pd(om, pk)), down = roundDown4(_mm256_sub_pd(om, pk));
+        // safeInverse: |d| < tiny becomes +-tiny (the sign of d), then 1 / d.
+        const __m128 sign = _mm_set1_ps(-0.0f), tiny = _mm_set1_ps(1e-30f);
+        const __m128 small = _mm_cmplt_ps(_mm_andnot_ps(sign, d), tiny);
+        const __m128 inv = _mm_div_ps(_mm_set1_ps(1.0f), _mm_blendv_ps(d, _mm_or_ps(_mm_and_ps(d, sign), tiny), small));
+        const __m128 near_lo = _mm_cmpge_ps(inv, _mm_setzero_ps());  // lo planes are near: d >= 0
+        const __m128 lo_off = _mm_castsi128_ps(_mm_setr_epi32(0, 8, 16, 0)), hi_off = _mm_castsi128_ps(_mm_setr_epi32(24, 32, 40, 0));
+        _mm_storeu_ps(r->top.inv, inv);
+        _mm_storeu_ps(r->top.on, _mm_blendv_ps(down, up, near_lo));
+        _mm_storeu_ps(r->top.of, _mm_blendv_ps(up, down, near_lo));
+        _mm_storeu_ps(reinterpret_cast<float*>(r->top.near_off), _mm_blendv_ps(hi_off, lo_off, near_lo));
+        _mm_storeu_ps(reinterpret_cast<float*>(r->top.far_off), _mm_blendv_ps(lo_off, hi_off, near_lo));
+        r->dd = directionDot(r->d);
+        r->tnear = static_cast<float>(ray.tnear);
+        r->tfar = roundDown(ray.tfar);
+        return true;
+    }
+
     static uint32_t node(const ivm_bvh_node* n, const NodeRay& r, float tnear, float tfar, float* entry) {
         const float* f = reinterpret_cast<const float*>(n);
         __m256 tn[3], tf[3];
