@@ -62,7 +62,12 @@ inline bool finite3(const double* p) { return std::isfinite(p[0]) && std::isfini
 using vec3::cross;
 inline double norm(const double* a) { return std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]); }
 
-bool triangleGeometry(const double* a, const double* b, const double* c, const double* T, TriangleGeometry* g) {
+inline double norm2(const double* a) { return a[0] * a[0] + a[1] * a[1] + a[2] * a[2]; }
+
+// `with_normal`: fill g->n (only the global score reads it). Without it the test for a usable normal
+// is done on the squared length: sqrt(x) > 0 and finite exactly when x is, so the same triangles pass.
+bool triangleGeometry(const double* a, const double* b, const double* c, const double* T, TriangleGeometry* g,
+                      bool with_normal = true) {
     for (int j = 0; j < 3; ++j) {
         g->p[0][j] = a[j] - T[j];
         g->p[1][j] = b[j] - T[j];
@@ -75,13 +80,18 @@ bool triangleGeometry(const double* a, const double* b, const double* c, const d
         e3[j] = g->p[2][j] - g->p[1][j];
     }
     cross(e1, e2, n);
-    const double len = norm(n);
-    if (!(len > 0) || !std::isfinite(len)) return false;
-    for (int j = 0; j < 3; ++j) {
-        g->c[j] = (g->p[0][j] + g->p[1][j] + g->p[2][j]) / 3.0;
-        g->n[j] = n[j] / len;
+    if (with_normal) {
+        const double len = norm(n);
+        if (!(len > 0) || !std::isfinite(len)) return false;
+        for (int j = 0; j < 3; ++j) g->n[j] = n[j] / len;
+    } else {
+        const double len2 = norm2(n);
+        if (!(len2 > 0) || !std::isfinite(len2)) return false;
     }
-    g->s = std::max(norm(e1), std::max(norm(e2), norm(e3)));
+    for (int j = 0; j < 3; ++j) g->c[j] = (g->p[0][j] + g->p[1][j] + g->p[2][j]) / 3.0;
+    // The longest edge: sqrt is correctly rounded and monotone, so the root of the largest square is
+    // the largest root, bit for bit.
+    g->s = std::sqrt(std::max(norm2(e1), std::max(norm2(e2), norm2(e3))));
     return true;
 }
 
@@ -110,22 +120,53 @@ struct CornerLanes {
 #pragma GCC diagnostic ignored "-Wpsabi"
 typedef double Lanes __attribute__((vector_size(32)));
 typedef long long LaneBits __attribute__((vector_size(32)));
+typedef double Lanes8 __attribute__((vector_size(64)));
+typedef long long LaneBits8 __attribute__((vector_size(64)));
 
 inline __attribute__((always_inline)) Lanes loadLanes(const double* p) {
     Lanes v;
     std::memcpy(&v, p, sizeof v);
     return v;
 }
-inline __attribute__((always_inline)) Lanes absLanes(Lanes v) {
-    const LaneBits mask = {0x7fffffffffffffffll, 0x7fffffffffffffffll, 0x7fffffffffffffffll, 0x7fffffffffffffffll};
-    return reinterpret_cast<Lanes>(reinterpret_cast<LaneBits>(v) & mask);
+// |v| lane by lane (clears the sign bit), for either width.
+template <typename V, typename Bits>
+inline __attribute__((always_inline)) V absOf(V v) {
+    return reinterpret_cast<V>(reinterpret_cast<Bits>(v) & 0x7fffffffffffffffll);
 }
+inline __attribute__((always_inline)) Lanes absLanes(Lanes v) { return absOf<Lanes, LaneBits>(v); }
 // std::max(a, b) lane by lane: (a < b) ? b : a, the same choice for every input, NaN included.
-inline __attribute__((always_inline)) Lanes maxLanes(Lanes a, Lanes b) { return a < b ? b : a; }
+template <typename V>
+inline __attribute__((always_inline)) V maxLanes(V a, V b) {
+    return a < b ? b : a;
+}
 
-// kappa_inf of M = [v0 v1 v2] with v_k = p_k - o, as compute_ivm.cpp defines it (in double here: it
-// only steers the choice), for triangles first .. first+3 of `lanes`; infinite when the plane passes
-// through o; 0 for lanes at index >= end.
+// kappa_inf of M = [v0 v1 v2] lane by lane, as compute_ivm.cpp defines it (in double here: it only
+// steers the choice), from the columns v[k][axis]; infinite when the plane passes through the origin.
+// The one formula behind both layouts below (lanes = triangles, lanes = origins) and both widths, so
+// a (triangle, origin) pair gets the same bits in each: IEEE +, -, *, / lane by lane, in one order.
+template <typename V, typename Bits>
+inline __attribute__((always_inline)) V kappaOfColumns(const V (&v)[3][3]) {
+    V c[3][3];
+    for (int k = 0; k < 3; ++k) {
+        const V* a = v[(k + 1) % 3];
+        const V* b = v[(k + 2) % 3];
+        c[k][0] = a[1] * b[2] - a[2] * b[1];
+        c[k][1] = a[2] * b[0] - a[0] * b[2];
+        c[k][2] = a[0] * b[1] - a[1] * b[0];
+    }
+    const auto abs = [](V x) { return absOf<V, Bits>(x); };
+    const V det = abs(v[0][0] * c[0][0] + v[0][1] * c[0][1] + v[0][2] * c[0][2]);
+    const V zero = {};
+    V nm = zero, ni = zero;
+    for (int j = 0; j < 3; ++j) nm = maxLanes(nm, abs(v[0][j]) + abs(v[1][j]) + abs(v[2][j]));
+    for (int k = 0; k < 3; ++k) ni = maxLanes(ni, abs(c[k][0]) + abs(c[k][1]) + abs(c[k][2]));
+    const V kap = nm * ni / det;
+    // isfinite(kap) ? kap : HUGE_VAL (kap is never negative; NaN fails the comparison).
+    const V huge = zero + HUGE_VAL;
+    return abs(kap) <= DBL_MAX ? kap : huge;
+}
+
+// kappa with v_k = p_k - o for triangles first .. first+3 of `lanes`; 0 for lanes at index >= end.
 inline __attribute__((always_inline)) Lanes kappaLanes(const CornerLanes& lanes, size_t first, size_t end,
                                                        const double* o) {
     const double* x = lanes.x.data() + first;
@@ -133,26 +174,31 @@ inline __attribute__((always_inline)) Lanes kappaLanes(const CornerLanes& lanes,
     Lanes v[3][3];
     for (int k = 0; k < 3; ++k)
         for (int j = 0; j < 3; ++j) v[k][j] = loadLanes(x + (3 * k + j) * stride) - o[j];
-    Lanes c[3][3];
-    for (int k = 0; k < 3; ++k) {
-        const Lanes* a = v[(k + 1) % 3];
-        const Lanes* b = v[(k + 2) % 3];
-        c[k][0] = a[1] * b[2] - a[2] * b[1];
-        c[k][1] = a[2] * b[0] - a[0] * b[2];
-        c[k][2] = a[0] * b[1] - a[1] * b[0];
-    }
-    const Lanes det = absLanes(v[0][0] * c[0][0] + v[0][1] * c[0][1] + v[0][2] * c[0][2]);
-    Lanes nm = {0, 0, 0, 0}, ni = {0, 0, 0, 0};
-    for (int j = 0; j < 3; ++j) nm = maxLanes(nm, absLanes(v[0][j]) + absLanes(v[1][j]) + absLanes(v[2][j]));
-    for (int k = 0; k < 3; ++k) ni = maxLanes(ni, absLanes(c[k][0]) + absLanes(c[k][1]) + absLanes(c[k][2]));
-    const Lanes kap = nm * ni / det;
-    const Lanes huge = {HUGE_VAL, HUGE_VAL, HUGE_VAL, HUGE_VAL};
-    // isfinite(kap) ? kap : HUGE_VAL (kap is never negative; NaN fails the comparison).
-    Lanes result = absLanes(kap) <= DBL_MAX ? kap : huge;
+    const Lanes result = kappaOfColumns<Lanes, LaneBits>(v);
     const Lanes zero = {0, 0, 0, 0};
     const LaneBits lane = {0, 1, 2, 3};
     const LaneBits past = static_cast<long long>(end - first) <= lane;  // all ones where past the end
     return past ? zero : result;  // vector ?: selects per lane
+}
+
+// The exact worst kappa over triangles geo[0 .. count) for each of 8 origins (lanes = origins): the
+// pattern search's moves of one round are scored together, which keeps the vector units busy where one
+// move over a few triangles was a chain of dependent operations. 8 lanes are one AVX-512 register
+// (and 32 of them hold the whole formula without spilling); the other clones split them.
+__attribute__((target_clones("avx512f", "avx2", "default"))) void worstKappaPerOrigin(const TriangleGeometry* geo,
+                                                                                       size_t count,
+                                                                                       const double (&origins)[3][8],
+                                                                                       double* out) {
+    Lanes8 o[3];
+    for (int j = 0; j < 3; ++j) std::memcpy(&o[j], origins[j], sizeof o[j]);
+    Lanes8 worst = {};
+    for (size_t i = 0; i < count; ++i) {
+        Lanes8 v[3][3];
+        for (int k = 0; k < 3; ++k)
+            for (int j = 0; j < 3; ++j) v[k][j] = geo[i].p[k][j] - o[j];
+        worst = maxLanes(worst, kappaOfColumns<Lanes8, LaneBits8>(v));
+    }
+    std::memcpy(out, &worst, sizeof worst);
 }
 
 inline __attribute__((always_inline)) double maxOfLanes(Lanes v) {
@@ -206,7 +252,8 @@ void gatherRange(const SourceMesh& mesh, const PreparedMesh& out, uint32_t begin
         if (out.triangle_flags[i] & IVM_TRI_DEGENERATE) continue;
         const uint32_t* v = &mesh.indices[3ull * out.source_triangles[i]];
         TriangleGeometry g;
-        if (triangleGeometry(&mesh.positions[3ull * v[0]], &mesh.positions[3ull * v[1]], &mesh.positions[3ull * v[2]], T, &g)) {
+        if (triangleGeometry(&mesh.positions[3ull * v[0]], &mesh.positions[3ull * v[1]], &mesh.positions[3ull * v[2]], T, &g,
+                             /*with_normal=*/false)) {
             geo->push_back(g);
             if (file_index) file_index->push_back(i);
         }
@@ -237,7 +284,6 @@ struct ClusterTriangles {
     std::vector<uint32_t> file_index;    // file triangle index of geo[i]
     CornerLanes lanes;                   // geo's corners, four triangles at a time
     std::vector<TriangleGeometry> active_geo;
-    CornerLanes active;                  // the refinement's few worst triangles
     std::vector<double> kappas;          // scratch for allKappas
     std::vector<std::pair<double, size_t>> order;  // scratch for picking the worst
 };
@@ -281,15 +327,37 @@ double chooseOrigin(ClusterTriangles* t, size_t gb, size_t ge, double* origin) {
             std::copy(o, o + 3, origin);
         }
     };
+    // The candidates, in the order they are tried (ties go to the earlier one).
+    double cand[3][16];
+    int candidates = 0;
+    const auto add = [&](double x, double y, double z) {
+        cand[0][candidates] = x, cand[1][candidates] = y, cand[2][candidates] = z;
+        ++candidates;
+    };
     if (has_normal)
         for (double step : {0.5 * r, r, 2 * r})
-            for (int sgn = -1; sgn <= 1; sgn += 2) {
-                const double o[3] = {centre[0] + sgn * step * dirs[0][0], centre[1] + sgn * step * dirs[0][1],
-                                     centre[2] + sgn * step * dirs[0][2]};
-                consider(o);
-            }
-    for (int d = 1; d < 7; ++d) {
-        const double o[3] = {centre[0] + r * dirs[d][0], centre[1] + r * dirs[d][1], centre[2] + r * dirs[d][2]};
+            for (int sgn = -1; sgn <= 1; sgn += 2)
+                add(centre[0] + sgn * step * dirs[0][0], centre[1] + sgn * step * dirs[0][1],
+                    centre[2] + sgn * step * dirs[0][2]);
+    for (int d = 1; d < 7; ++d) add(centre[0] + r * dirs[d][0], centre[1] + r * dirs[d][1], centre[2] + r * dirs[d][2]);
+    // A lower bound for every candidate at once: its worst kappa over the block of four that set the
+    // centre's maximum. A candidate whose bound already reaches the best so far cannot win (its full
+    // maximum is at least the bound), so it is dropped without a scan; the others are scanned as before.
+    double bound[16];
+    {
+        const size_t block_first = 4 * hint;
+        const size_t block_count = std::min<size_t>(4, count - block_first);
+        for (int half = 0; half < 2; ++half) {
+            double part[3][8];
+            for (int j = 0; j < 3; ++j)
+                for (int l = 0; l < 8; ++l) part[j][l] = cand[j][std::min(8 * half + l, std::max(candidates - 1, 0))];
+            worstKappaPerOrigin(first + block_first, block_count, part, bound + 8 * half);
+            if (candidates <= 8) break;
+        }
+    }
+    for (int i = 0; i < candidates; ++i) {
+        if (bound[i] >= best) continue;
+        const double o[3] = {cand[0][i], cand[1][i], cand[2][i]};
         consider(o);
     }
     // Pattern search over the worst few triangles (they decide the maximum), then a full re-check.
@@ -307,24 +375,38 @@ double chooseOrigin(ClusterTriangles* t, size_t gb, size_t ge, double* origin) {
         std::nth_element(order.begin(), order.begin() + (kActiveTriangles - 1), order.end());
         for (size_t i = 0; i < kActiveTriangles; ++i) active.push_back(first[order[i].second]);
     }
-    t->active.assign(active);
+    // The pattern search, move by move: a move (axis a, sign) from the current point is taken when
+    // it beats the best so far, and the later moves of the round start from the point it reached.
+    // All six moves of a round are scored at once from the current point; after a taken move the
+    // rest are scored again from the new point. The same moves are compared as one at a time: the
+    // worst kappa over the active set is exact either way.
     double o[3] = {origin[0], origin[1], origin[2]};
-    size_t active_hint = 0;
-    double local_best = worstKappa(t->active, 0, active.size(), o, HUGE_VAL, &active_hint);
+    double local_best;
+    {
+        double same[3][8], k[8];
+        for (int j = 0; j < 3; ++j) std::fill(same[j], same[j] + 8, o[j]);
+        worstKappaPerOrigin(active.data(), active.size(), same, k);
+        local_best = k[0];
+    }
     double step = 0.25 * r;
     for (int iteration = 0; iteration < kRefineSteps; ++iteration) {
         bool improved = false;
-        for (int a = 0; a < 3; ++a)
-            for (int sgn = -1; sgn <= 1; sgn += 2) {
-                double m[3] = {o[0], o[1], o[2]};
-                m[a] += sgn * step;
-                const double k = worstKappa(t->active, 0, active.size(), m, local_best, &active_hint);
-                if (k < local_best) {
-                    local_best = k;
-                    std::copy(m, m + 3, o);
-                    improved = true;
-                }
-            }
+        for (int next = 0; next < 6;) {
+            double m[3][8];
+            for (int move = 0; move < 8; ++move)
+                for (int j = 0; j < 3; ++j) m[j][move] = o[j];
+            for (int move = 0; move < 6; ++move) m[move / 2][move] += (move % 2 ? 1 : -1) * step;
+            double k[8];
+            worstKappaPerOrigin(active.data(), active.size(), m, k);
+            int taken = -1;
+            for (int move = next; move < 6 && taken < 0; ++move)
+                if (k[move] < local_best) taken = move;
+            if (taken < 0) break;
+            local_best = k[taken];
+            for (int j = 0; j < 3; ++j) o[j] = m[j][taken];
+            improved = true;
+            next = taken + 1;
+        }
         if (!improved) step *= 0.5;
     }
     // Re-scored on all triangles, unless the search never moved: `origin` itself scores `best`.
