@@ -8,10 +8,16 @@
 //
 // Each RMSE is the root of the mean squared error over --seeds renders with different seeds (one
 // realisation is a noisy statistic, especially with dependent samples, whose error is one shared
-// sample set); times are the median of --runs renders of the first seed, the three estimators
-// taking turns.
+// sample set), with its standard error over seeds; "MSE / combined MSE" compares each estimator with
+// the combination seed by seed (the same seed draws the same light samples for all three), which is
+// far steadier than comparing two RMSEs. Times: --runs rounds of the first seed's render, the three
+// estimators taking turns; the time ratio is the median of the per-round ratios. Equal time is given
+// two ways: RMSE x sqrt(time / combined time) (MSE x time, the usual efficiency measure: continuous,
+// so timing noise moves it a little instead of by whole samples) and the integer sample count each
+// estimator affords in the combined estimator's time, rendered.
 //
 // Usage: bench_scenes [--size W H] [--samples N] [--reference-samples N] [--runs R] [--seeds K] [--images DIR]
+//                     [--only NAME]   (only the scenes whose name contains NAME)
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -87,23 +93,60 @@ std::string writeSky(const std::string& dir, bool sun_disc) {
     return path;
 }
 
-double rmse(const scene::FloatImage& a, const scene::FloatImage& ref) {
+double mse(const scene::FloatImage& a, const scene::FloatImage& ref) {
     double s = 0;
     for (size_t i = 0; i < a.rgb.size(); ++i) s += (double(a.rgb[i]) - ref.rgb[i]) * (double(a.rgb[i]) - ref.rgb[i]);
-    return std::sqrt(s / a.rgb.size());
+    return s / a.rgb.size();
 }
 
-// RMSE over `seeds` seeds (1, 2, ...): sqrt of the mean of the per-seed mean squared errors; the
-// first seed's render is `first` (already made).
-double rmseOverSeeds(const scene::Scene& s, scene::RenderOptions o, const scene::FloatImage& first,
-                     const scene::FloatImage& reference, int seeds) {
-    double mse = rmse(first, reference) * rmse(first, reference);
+// The mean squared error of one render per seed (1, 2, ..., seeds); the first seed's render is
+// `first` (already made).
+std::vector<double> msePerSeed(const scene::Scene& s, scene::RenderOptions o, const scene::FloatImage& first,
+                               const scene::FloatImage& reference, int seeds) {
+    std::vector<double> m = {mse(first, reference)};
     for (int k = 1; k < seeds; ++k) {
         o.seed = 1 + uint64_t(k);
-        const double e = rmse(scene::renderScene(s, o), reference);
-        mse += e * e;
+        m.push_back(mse(scene::renderScene(s, o), reference));
     }
-    return std::sqrt(mse / seeds);
+    return m;
+}
+
+double mean(const std::vector<double>& v) {
+    double s = 0;
+    for (double x : v) s += x;
+    return s / double(v.size());
+}
+
+// The standard error of the mean of v (0 for one value).
+double standardError(const std::vector<double>& v) {
+    if (v.size() < 2) return 0;
+    const double m = mean(v);
+    double s = 0;
+    for (double x : v) s += (x - m) * (x - m);
+    return std::sqrt(s / double(v.size() - 1) / double(v.size()));
+}
+
+// RMSE over seeds (the root of the mean of the per-seed MSEs) and its standard error (delta method:
+// se(sqrt(m)) = se(m) / (2 sqrt(m))).
+double rmseOf(const std::vector<double>& m) { return std::sqrt(mean(m)); }
+double rmseError(const std::vector<double>& m) {
+    const double r = rmseOf(m);
+    return r > 0 ? standardError(m) / (2 * r) : 0;
+}
+
+// mean(a) / mean(b) over paired seeds (a_k, b_k from the same seed, i.e. the same light samples in
+// dependent mode), and its standard error by the delta method: se of mean(a_k - R b_k) / mean(b).
+void pairedRatio(const std::vector<double>& a, const std::vector<double>& b, double* ratio, double* error) {
+    const double mb = mean(b);
+    *ratio = mb > 0 ? mean(a) / mb : 0;
+    std::vector<double> r;
+    for (size_t k = 0; k < a.size(); ++k) r.push_back(a[k] - *ratio * b[k]);
+    *error = mb > 0 ? standardError(r) / mb : 0;
+}
+
+double median(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
 }
 
 void writePng(const scene::FloatImage& img, const std::string& path) {
@@ -118,7 +161,7 @@ void writePng(const scene::FloatImage& img, const std::string& path) {
 int main(int argc, char** argv) {
     uint32_t width = 96, height = 72, samples = 16, reference_samples = 2048;
     int runs = 3, seeds = 1;
-    std::string images;
+    std::string images, only;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
         if (a == "--size" && i + 2 < argc) {
@@ -134,8 +177,10 @@ int main(int argc, char** argv) {
             seeds = std::max(1, std::atoi(argv[++i]));
         } else if (a == "--images" && i + 1 < argc) {
             images = argv[++i];
+        } else if (a == "--only" && i + 1 < argc) {
+            only = argv[++i];
         } else {
-            std::fprintf(stderr, "usage: bench_scenes [--size W H] [--samples N] [--reference-samples N] [--runs R] [--seeds K] [--images DIR]\n");
+            std::fprintf(stderr, "usage: bench_scenes [--size W H] [--samples N] [--reference-samples N] [--runs R] [--seeds K] [--images DIR] [--only NAME]\n");
             return 2;
         }
     }
@@ -168,10 +213,12 @@ int main(int argc, char** argv) {
     out["runs"] = runs;
     out["seeds"] = seeds;
     out["threads"] = "all cores";
-    std::string table =
-        "| scene | light samples | estimator | RMSE, equal samples (" + std::to_string(samples) +
-        ") | time (s) | samples at equal time | RMSE, equal time | importance RMSE / this RMSE (equal samples) |\n|---|---|---|---|---|---|---|---|\n";
+    std::string table = "| scene | light samples | estimator | RMSE, " + std::to_string(samples) +
+                        " samples (± s.e.) | MSE / combined MSE (paired ± s.e.) | time (s) | time / combined time | "
+                        "RMSE at the combined time (RMSE x sqrt(time ratio)) | samples at equal time | RMSE at equal time "
+                        "(measured) | importance RMSE / this RMSE |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
     for (const Case& c : cases) {
+        if (!only.empty() && std::string(c.name).find(only) == std::string::npos) continue;
         scene::Scene s;
         std::string error;
         if (!scene::loadScene(c.path, &s, &error)) {
@@ -200,58 +247,76 @@ int main(int argc, char** argv) {
             o.dependent = dependent;
             o.seed = 1;
             o.samples = samples;
-            double t_combined = 0, rmse_importance = 0;
             struct Row {
                 Estimator e;
-                double rmse, seconds;
+                std::vector<double> mse;     // per seed, equal samples
+                std::vector<double> seconds;  // per timing round
+                std::vector<double> ratio;    // per timing round: seconds / the combined estimator's
             };
             std::vector<Row> rows;
-            std::vector<scene::FloatImage> first;
             for (Estimator e : {Estimator::kImportance, Estimator::kCorrelated, Estimator::kCombined}) {
                 o.estimator = e;
-                first.push_back(scene::renderScene(s, o));
-                rows.push_back({e, rmseOverSeeds(s, o, first.back(), reference, seeds), 0});
-                if (e == Estimator::kImportance) rmse_importance = rows.back().rmse;
+                const scene::FloatImage first = scene::renderScene(s, o);
+                rows.push_back({e, msePerSeed(s, o, first, reference, seeds), {}, {}});
                 if (!images.empty() && !dependent && (e != Estimator::kCorrelated))
-                    writePng(first.back(), images + "/" + slug + "_" + scene::estimatorName(e) + ".png");
+                    writePng(first, images + "/" + slug + "_" + scene::estimatorName(e) + ".png");
             }
-            // Times: the three estimators round-robin, `runs` times, median each, so that a burst of
-            // load on the shared machine hits all three alike.
-            std::vector<std::vector<double>> times(rows.size());
-            for (int k = 0; k < runs; ++k)
+            const Row& combined = rows.back();
+            // Times: the three estimators take turns, `runs` rounds, so that a burst of load on the
+            // shared machine hits all three alike; the time ratio is the median of the per-round
+            // ratios (each from renders seconds apart), steadier than a ratio of medians.
+            for (int k = 0; k < runs; ++k) {
+                double round[3];
                 for (size_t r = 0; r < rows.size(); ++r) {
                     o.estimator = rows[r].e;
                     const auto start = std::chrono::steady_clock::now();
                     (void)scene::renderScene(s, o);
-                    times[r].push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+                    round[r] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+                    rows[r].seconds.push_back(round[r]);
                 }
-            for (size_t r = 0; r < rows.size(); ++r) {
-                std::sort(times[r].begin(), times[r].end());
-                rows[r].seconds = times[r][times[r].size() / 2];
-                if (rows[r].e == Estimator::kCombined) t_combined = rows[r].seconds;
+                for (size_t r = 0; r < rows.size(); ++r) rows[r].ratio.push_back(round[r] / round[rows.size() - 1]);
             }
+            const double rmse_importance = rmseOf(rows[0].mse);
             for (const Row& r : rows) {
-                // Equal time: the sample count this estimator can afford in the combined estimator's time.
+                const double rmse16 = rmseOf(r.mse), time_ratio = median(r.ratio);
+                double mse_ratio = 1, mse_ratio_error = 0;
+                if (&r != &combined) pairedRatio(r.mse, combined.mse, &mse_ratio, &mse_ratio_error);
+                // Equal time, continuous: MSE x time is the efficiency measure (MSE ~ 1 / samples ~ 1 /
+                // time), so at the combined estimator's time this estimator's RMSE would be
+                // RMSE x sqrt(time / combined time). And the integer version: the sample count it
+                // affords in that time, rendered.
+                const double rmse_at_combined_time = rmse16 * std::sqrt(time_ratio);
                 o.estimator = r.e;
-                const uint32_t eq_samples = std::max(1u, uint32_t(std::lround(samples * t_combined / r.seconds)));
+                const uint32_t eq_samples = std::max(1u, uint32_t(std::lround(samples / time_ratio)));
                 o.samples = eq_samples;
-                const double eq = rmseOverSeeds(s, o, scene::renderScene(s, o), reference, seeds);
+                const double eq = rmseOf(msePerSeed(s, o, scene::renderScene(s, o), reference, seeds));
                 o.samples = samples;
                 nlohmann::ordered_json jr = {{"estimator", scene::estimatorName(r.e)},
                                              {"light_samples", dependent ? "dependent" : "independent"},
-                                             {"rmse_equal_samples", r.rmse},
-                                             {"seconds", r.seconds},
+                                             {"rmse_equal_samples", rmse16},
+                                             {"rmse_equal_samples_error", rmseError(r.mse)},
+                                             {"mse_over_combined", mse_ratio},
+                                             {"mse_over_combined_error", mse_ratio_error},
+                                             {"seconds", median(r.seconds)},
+                                             {"time_over_combined", time_ratio},
+                                             {"rmse_at_combined_time", rmse_at_combined_time},
                                              {"equal_time_samples", eq_samples},
                                              {"rmse_equal_time", eq}};
                 jc["results"].push_back(jr);
-                char line[512], ratio[32];
-                if (r.rmse > 0)
-                    std::snprintf(ratio, sizeof ratio, "%.2fx", rmse_importance / r.rmse);
+                char line[640], ratio[32], versus[64];
+                if (rmse16 > 0)
+                    std::snprintf(ratio, sizeof ratio, "%.2fx", rmse_importance / rmse16);
                 else
                     std::snprintf(ratio, sizeof ratio, "exact");
-                std::snprintf(line, sizeof line, "| %s | %s | %s | %.4g | %.3f | %u | %.4g | %s |\n", c.name,
-                              dependent ? "dependent" : "independent", scene::estimatorName(r.e), r.rmse, r.seconds, eq_samples, eq,
-                              ratio);
+                if (&r == &combined)
+                    std::snprintf(versus, sizeof versus, "1");
+                else if (mean(combined.mse) > 0)
+                    std::snprintf(versus, sizeof versus, "%.4f ± %.4f", mse_ratio, mse_ratio_error);
+                else
+                    std::snprintf(versus, sizeof versus, "%s", mean(r.mse) > 0 ? "inf (combined exact)" : "1 (both exact)");
+                std::snprintf(line, sizeof line, "| %s | %s | %s | %.4g ± %.2g | %s | %.3f | %.3f | %.4g | %u | %.4g | %s |\n", c.name,
+                              dependent ? "dependent" : "independent", scene::estimatorName(r.e), rmse16, rmseError(r.mse), versus,
+                              median(r.seconds), time_ratio, rmse_at_combined_time, eq_samples, eq, ratio);
                 table += line;
             }
         }

@@ -14,51 +14,114 @@ const char* estimatorName(Estimator e) {
     return "?";
 }
 
+Vec3 estimate(const LightSamples& s, Estimator e, size_t pixel_samples) {
+    if (!pixel_samples) return {};
+    const bool subtract_d = e == Estimator::kCorrelated || (e == Estimator::kCombined && s.beta_applied);
+    Vec3 sum;
+    for (size_t i = 0; i < s.h.size(); ++i) sum += subtract_d ? s.h[i] - s.d[i] : s.h[i];
+    return sum * (1.0 / pixel_samples);
+}
+
+PixelMoments momentsOf(const LightSamples& s) {
+    PixelMoments m;
+    for (uint8_t half = 0; half < 2; ++half) {
+        size_t n = 0;
+        Vec3 mh, md;
+        for (size_t i = 0; i < s.h.size(); ++i)
+            if (s.odd[i] == half) {
+                mh += s.h[i];
+                md += s.d[i];
+                ++n;
+            }
+        if (!n) continue;
+        const Vec3 sum_d = md;
+        mh = mh * (1.0 / n);
+        md = md * (1.0 / n);
+        Vec3 var, cov;
+        for (size_t i = 0; i < s.h.size(); ++i)
+            if (s.odd[i] == half) {
+                const Vec3 dd = s.d[i] - md;
+                var += dd * dd;
+                cov += (s.h[i] - mh) * dd;
+            }
+        HalfMoments& out = m.half[half];
+        out.count = float(n);
+        for (int k = 0; k < 3; ++k) {
+            out.sum_d[k] = float(sum_d[k]);
+            out.var_d[k] = float(var[k]);
+            out.cov_hd[k] = float(cov[k]);
+        }
+    }
+    return m;
+}
+
 namespace {
 
-// beta per channel from the samples with index parity `parity`.
-Vec3 betaOf(const LightSamples& s, size_t parity) {
-    Vec3 mh, md;
-    size_t n = 0;
-    for (size_t i = parity; i < s.h.size(); i += 2, ++n) {
-        mh += s.h[i];
-        md += s.d[i];
-    }
-    Vec3 beta{1, 1, 1};
-    if (n < 2) return beta;
-    mh = mh * (1.0 / n);
-    md = md * (1.0 / n);
-    Vec3 cov, var, scale;
-    for (size_t i = parity; i < s.h.size(); i += 2) {
-        const Vec3 dh = s.h[i] - mh, dd = s.d[i] - md;
-        cov += dh * dd;
-        var += dd * dd;
-        scale += s.d[i] * s.d[i];
-    }
+// The pooled within-half regression slope sum Cov / sum Var over the halves `use(dx, dy, half)`
+// accepts of the pixels (x + dx, y + dy) within kPoolRadius, per channel, and the degrees of
+// freedom behind it (sum of count - 1); slope 1 where a channel has no variance.
+struct Pooled {
+    Vec3 slope{1, 1, 1};
+    double dof = 0;
+};
+template <typename Use>
+Pooled pool(const std::vector<PixelMoments>& grid, uint32_t width, uint32_t height, uint32_t x, uint32_t y, Use use) {
+    Vec3 var, cov;
+    Pooled p;
+    for (int dy = -kPoolRadius; dy <= kPoolRadius; ++dy)
+        for (int dx = -kPoolRadius; dx <= kPoolRadius; ++dx) {
+            const int64_t nx = int64_t(x) + dx, ny = int64_t(y) + dy;
+            if (nx < 0 || ny < 0 || nx >= int64_t(width) || ny >= int64_t(height)) continue;
+            const PixelMoments& m = grid[size_t(ny) * width + size_t(nx)];
+            for (int half = 0; half < 2; ++half) {
+                const HalfMoments& hm = m.half[half];
+                if (!use(dx, dy, half) || hm.count < 2) continue;
+                p.dof += hm.count - 1;
+                for (int k = 0; k < 3; ++k) {
+                    var[k] += hm.var_d[k];
+                    cov[k] += hm.cov_hd[k];
+                }
+            }
+        }
     for (int k = 0; k < 3; ++k)
-        if (var[k] > 1e-12 * scale[k] && var[k] > 0) beta[k] = std::clamp(cov[k] / var[k], 0.0, 1.0);
+        if (var[k] > 0) p.slope[k] = std::clamp(cov[k] / var[k], 0.0, 1.0);
+    return p;
+}
+
+// The slope shrunk towards the unoccluded optimum 1 with weight n / (n + kShrinkSamples), n the number
+// of independent light samples behind it; 1 from fewer than 3 degrees of freedom.
+Vec3 shrunk(const Pooled& p, double independent_samples) {
+    if (p.dof < 3) return {1, 1, 1};
+    const double n = std::max(0.0, independent_samples), weight = n / (n + kShrinkSamples);
+    Vec3 beta;
+    for (int k = 0; k < 3; ++k) beta[k] = 1 - weight * (1 - p.slope[k]);
     return beta;
 }
 
 }  // namespace
 
-Vec3 estimate(const LightSamples& s, Estimator e, size_t pixel_samples) {
+Vec3 pooledCorrection(const std::vector<PixelMoments>& grid, uint32_t width, uint32_t height, uint32_t x, uint32_t y,
+                      bool dependent, size_t pixel_samples) {
     if (!pixel_samples) return {};
-    const size_t n = s.h.size();
+    const PixelMoments& own = grid[size_t(y) * width + x];
+    Vec3 beta[2];
+    if (dependent) {
+        // Cross-fitted: half j's beta from the other halves of the 3 x 3, pixel included. Their
+        // samples of one index share its light sample numbers in every pixel, so they hold as many
+        // independent light samples as one pixel's half: that is the n of the shrinkage.
+        for (int half = 0; half < 2; ++half) {
+            const Pooled p = pool(grid, width, height, x, y, [half](int, int, int h) { return h != half; });
+            beta[half] = shrunk(p, own.half[1 - half].count - 1.0);
+        }
+    } else {
+        // The 8 neighbours, both halves: independent of every sample of this pixel.
+        const Pooled p = pool(grid, width, height, x, y, [](int dx, int dy, int) { return dx || dy; });
+        beta[0] = beta[1] = shrunk(p, p.dof);
+    }
     Vec3 sum;
-    if (e == Estimator::kImportance || e == Estimator::kCorrelated || n < 4) {
-        const bool correlated = e != Estimator::kImportance;
-        for (size_t i = 0; i < n; ++i) sum += correlated ? s.h[i] - s.d[i] : s.h[i];
-        return sum * (1.0 / pixel_samples);
-    }
-    if (s.beta_applied) {
-        for (size_t i = 0; i < n; ++i) sum += s.h[i] - s.d[i];
-        return sum * (1.0 / pixel_samples);
-    }
-    // Cross-fitting: the even samples use the odd half's beta and the other way round.
-    const Vec3 beta_even = betaOf(s, 1), beta_odd = betaOf(s, 0);
-    for (size_t i = 0; i < n; ++i) sum += s.h[i] - (i % 2 ? beta_odd : beta_even) * s.d[i];
-    return sum * (1.0 / pixel_samples);
+    for (int half = 0; half < 2; ++half)
+        for (int k = 0; k < 3; ++k) sum[k] += beta[half][k] * own.half[half].sum_d[k];
+    return sum * (-1.0 / pixel_samples);
 }
 
 }  // namespace ivm::scene

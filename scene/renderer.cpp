@@ -125,7 +125,10 @@ public:
         use_glossy_bounce_ = effects.at("glossy").ran && o.max_depth > 0;
     }
 
-    Vec3 pixel(uint32_t x, uint32_t y, Counters* c) const {
+    // The pixel's value; with `moments` (the combined estimator with an area light) the area light's
+    // part is only its importance estimate mean(h), and *moments gets what pooledCorrection needs to
+    // turn it into the combination once the neighbours are rendered too.
+    Vec3 pixel(uint32_t x, uint32_t y, Counters* c, PixelMoments* moments) const {
         const uint64_t pixel_id = uint64_t(y) * o_.width + x;
         Vec3 other;
         area_samples_.clear();
@@ -141,8 +144,14 @@ public:
             other += path(camera_.eye, cameraRay(camera_, o_, x + jx, y + jy), pixel_id, s, rng, c);
         }
         const double inv = 1.0 / o_.samples;
-        return other * inv + estimate(area_samples_, o_.estimator, o_.samples) +
-               estimate(env_samples_, o_.estimator, o_.samples);
+        Vec3 area;
+        if (moments) {
+            *moments = momentsOf(area_samples_);
+            area = estimate(area_samples_, Estimator::kImportance, o_.samples);
+        } else {
+            area = estimate(area_samples_, o_.estimator, o_.samples);
+        }
+        return other * inv + area + estimate(env_samples_, o_.estimator, o_.samples);
     }
 
 private:
@@ -303,7 +312,7 @@ private:
             const Vec3 analytic = area_.irradiance(p, n);
             Vec3 h;
             if (maxComponent(a.contribution) > 0 && visible(x, a.dir, a.distance, kAreaLight, rng, c)) h = a.contribution;
-            area_samples_.add(w * h, w * (a.contribution - analytic));
+            area_samples_.add(w * h, w * (a.contribution - analytic), s);
         }
         if (use_env_) {
             Rng lr = lightRng(pixel_id, s, 2, bounce);
@@ -322,7 +331,7 @@ private:
             // The combined estimator's beta for this normal, tabulated with the map (environment.h):
             // applied here, per sample, since it depends on the shading point only.
             const Vec3 beta = o_.estimator == Estimator::kCombined ? env.combinedBeta(n) : Vec3{1, 1, 1};
-            env_samples_.add(w * h, beta * w * (g - env.approxIrradiance(n)));
+            env_samples_.add(w * h, beta * w * (g - env.approxIrradiance(n)), s);
         }
         if (use_ao_) {
             // Cosine-weighted directions: the unoccluded fraction times the ambient radiance is the
@@ -448,6 +457,10 @@ FloatImage renderScene(const Scene& scene, const RenderOptions& o, RenderStats* 
     constexpr uint32_t kTile = 16;
     const uint32_t tiles_x = (o.width + kTile - 1) / kTile, tiles_y = (o.height + kTile - 1) / kTile;
     std::vector<Counters> tile_counters(size_t(tiles_x) * tiles_y);
+    // The combined estimator's area-light beta is pooled over each pixel's neighbours
+    // (estimator.h): a second pass, after every pixel's moments exist.
+    const bool pooled = o.estimator == Estimator::kCombined && effects.at("area_light").ran;
+    std::vector<PixelMoments> moments(pooled ? size_t(o.width) * o.height : 0);
     std::atomic<uint32_t> done{0};
     std::mutex progress_lock;
     const auto start = std::chrono::steady_clock::now();
@@ -459,7 +472,7 @@ FloatImage renderScene(const Scene& scene, const RenderOptions& o, RenderStats* 
                 const uint32_t x0 = (tile % tiles_x) * kTile, y0 = (tile / tiles_x) * kTile;
                 for (uint32_t y = y0; y < std::min(o.height, y0 + kTile); ++y)
                     for (uint32_t x = x0; x < std::min(o.width, x0 + kTile); ++x) {
-                        const Vec3 v = renderer.pixel(x, y, &tile_counters[tile]);
+                        const Vec3 v = renderer.pixel(x, y, &tile_counters[tile], pooled ? &moments[size_t(y) * o.width + x] : nullptr);
                         float* px = &img.rgb[3 * (size_t(y) * o.width + x)];
                         for (int k = 0; k < 3; ++k) px[k] = float(v[k]);
                     }
@@ -470,6 +483,15 @@ FloatImage renderScene(const Scene& scene, const RenderOptions& o, RenderStats* 
                 }
             }
         });
+        if (pooled)
+            tbb::parallel_for(tbb::blocked_range<uint32_t>(0, o.height), [&](const tbb::blocked_range<uint32_t>& r) {
+                for (uint32_t y = r.begin(); y != r.end(); ++y)
+                    for (uint32_t x = 0; x < o.width; ++x) {
+                        const Vec3 v = pooledCorrection(moments, o.width, o.height, x, y, o.dependent, o.samples);
+                        float* px = &img.rgb[3 * (size_t(y) * o.width + x)];
+                        for (int k = 0; k < 3; ++k) px[k] = float(double(px[k]) + v[k]);
+                    }
+            });
     });
     const auto end = std::chrono::steady_clock::now();
     if (stats) {

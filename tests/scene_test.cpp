@@ -203,33 +203,81 @@ TEST(SceneEstimators, UnoccludedAreaLightAllUnbiasedAndCorrelatedNoiseFree) {
     EXPECT_GT(is_variance, 0.0) << "importance sampling alone is noisy";
 }
 
+// With occlusion the combination's beta (estimator.h) is pooled over the pixel's neighbours: the 8
+// neighbours' samples with independent light samples, and with dependent ones (sample s uses the
+// same numbers in every pixel) the other half's samples of the 3 x 3, cross-fitted. Both must stay
+// unbiased; a beta that saw the light samples it multiplies would not.
 TEST(SceneEstimators, HalfOccludedAreaLightUnbiased) {
     TempDir dir("scene_occluded");
     const GroundScene g = groundScene(dir, "ground", true, true);
     scene::Scene s;
     ASSERT_TRUE(load(g.gltf, &s));
-    scene::RenderOptions o = smallOptions();
-    double variance[3] = {0, 0, 0};
-    int which = 0;
-    for (scene::Estimator e : {scene::Estimator::kImportance, scene::Estimator::kCorrelated, scene::Estimator::kCombined}) {
-        o.estimator = e;
-        const SeedStatistics st = overSeeds(s, o, kSeeds);
-        for (uint32_t y = 0; y < o.height; ++y)
-            for (uint32_t x = 0; x < o.width; ++x) {
-                const size_t i = size_t(y) * o.width + x;
-                const Vec3 p = groundPoint(s, o, x, y);
-                // The occluder's edge (x = 0, y = 0.5) halfway up casts the light's part x > -p.x away.
-                const double ref = g.albedo / kPi * rectangleIrradiance(g.radiance, 1, -0.5 - p.x, std::min(0.5, -p.x) - p.x, -0.5 - p.z, 0.5 - p.z);
-                EXPECT_NEAR(st.mean[i], ref, kSigmas * st.standard_error[i] + kDeterministic * ref)
-                    << scene::estimatorName(e) << " pixel " << x << "," << y;
-                variance[which] += st.variance[i];
-            }
-        ++which;
+    for (bool dependent : {false, true}) {
+        scene::RenderOptions o = smallOptions();
+        o.dependent = dependent;
+        double variance[3] = {0, 0, 0};
+        int which = 0;
+        for (scene::Estimator e : {scene::Estimator::kImportance, scene::Estimator::kCorrelated, scene::Estimator::kCombined}) {
+            o.estimator = e;
+            const SeedStatistics st = overSeeds(s, o, kSeeds);
+            for (uint32_t y = 0; y < o.height; ++y)
+                for (uint32_t x = 0; x < o.width; ++x) {
+                    const size_t i = size_t(y) * o.width + x;
+                    const Vec3 p = groundPoint(s, o, x, y);
+                    // The occluder's edge (x = 0, y = 0.5) halfway up casts the light's part x > -p.x away.
+                    const double ref =
+                        g.albedo / kPi * rectangleIrradiance(g.radiance, 1, -0.5 - p.x, std::min(0.5, -p.x) - p.x, -0.5 - p.z, 0.5 - p.z);
+                    EXPECT_NEAR(st.mean[i], ref, kSigmas * st.standard_error[i] + kDeterministic * ref)
+                        << scene::estimatorName(e) << (dependent ? " dependent" : " independent") << " pixel " << x << "," << y;
+                    variance[which] += st.variance[i];
+                }
+            ++which;
+        }
+        std::printf("[ scene ] half-occluded light, %s samples, summed pixel variance: importance %.4g, correlated %.4g, combined %.4g\n",
+                    dependent ? "dependent" : "independent", variance[0], variance[1], variance[2]);
+        // The combination is never worse than the better of the two. Measured (48 fixed seeds, so
+        // deterministic): combined / correlated 0.910 independent (0.929 with the pixel's own
+        // cross-fitted beta before the pooling), 0.996 dependent. Bounds: 1.0 independent; 1.03
+        // dependent, where the gain is small (the neighbours bring no new light samples, estimator.h)
+        // and a variance summed over 48 seeds has a relative standard error of a few per cent.
+        EXPECT_LE(variance[2], (dependent ? 1.03 : 1.0) * std::min(variance[0], variance[1])) << (dependent ? "dependent" : "independent");
     }
-    std::printf("[ scene ] half-occluded light, summed pixel variance: importance %.4g, correlated %.4g, combined %.4g\n",
-                variance[0], variance[1], variance[2]);
-    // The combination is never worse than the better of the two (margin: see the measurement printed above).
-    EXPECT_LE(variance[2], 1.25 * std::min(variance[0], variance[1]));
+}
+
+// The pooled beta's inputs (estimator.h), which its unbiasedness rests on: with independent light
+// samples the pixel's own co-moments never enter its beta (only its sums of d do), and with
+// dependent ones the even half's beta uses odd halves only and vice versa.
+TEST(SceneEstimators, PooledBetaNeverSeesTheSamplesItMultiplies) {
+    const uint32_t w = 3, h = 3;
+    std::vector<scene::PixelMoments> grid(w * h);
+    for (size_t i = 0; i < grid.size(); ++i)
+        for (int half = 0; half < 2; ++half) {
+            scene::HalfMoments& m = grid[i].half[half];
+            m.count = 8;
+            for (int k = 0; k < 3; ++k) {
+                m.sum_d[k] = float((half ? -0.04 : 0.1) * (1 + k));
+                m.var_d[k] = float(1 + 0.1 * double(i) + half);
+                m.cov_hd[k] = float(0.3 + 0.05 * double(i) + 0.2 * half);
+            }
+        }
+    const auto correction = [&](bool dependent) { return scene::pooledCorrection(grid, w, h, 1, 1, dependent, 16); };
+    const Vec3 independent = correction(false), dependent = correction(true);
+    EXPECT_GT(std::fabs(independent[0]), 0.0);
+    // Independent: change the centre pixel's co-moments, the correction stays.
+    std::vector<scene::PixelMoments> saved = grid;
+    for (int half = 0; half < 2; ++half) grid[4].half[half].cov_hd = {0.9f, 0.9f, 0.9f};
+    EXPECT_EQ(correction(false)[0], independent[0]);
+    EXPECT_NE(correction(true)[0], dependent[0]) << "dependent: the pixel's other half does count";
+    grid = saved;
+    // Dependent: with only the even halves' sums of d non-zero, the correction is -beta_even * sum / N
+    // and beta_even must not move when any even half's co-moments do.
+    for (scene::PixelMoments& m : grid) m.half[1].sum_d = {0, 0, 0};
+    const Vec3 even_only = correction(true);
+    for (scene::PixelMoments& m : grid) m.half[0].cov_hd = {0.05f, 0.05f, 0.05f};
+    for (scene::PixelMoments& m : grid) m.half[0].var_d = {7, 7, 7};
+    EXPECT_EQ(correction(true)[0], even_only[0]);
+    for (scene::PixelMoments& m : grid) m.half[1].cov_hd = {0.05f, 0.05f, 0.05f};
+    EXPECT_NE(correction(true)[0], even_only[0]) << "the odd halves do count";
 }
 }  // namespace
 }  // namespace ivm
@@ -332,6 +380,11 @@ TEST(SceneOutput, SameBytesForAnyThreadCountAndSeedMatters) {
     ASSERT_EQ(renderCli(g, c, {"--threads", "2", "--ao", "--seed", "7"}).exit_code, 0);
     EXPECT_EQ(slurp(a), slurp(b));
     EXPECT_NE(slurp(a), slurp(c));
+    // Dependent light samples (the area light's beta pooled over neighbours, cross-fitted) too.
+    const std::string d1 = (dir.path() / "d1.exr").string(), d2 = (dir.path() / "d2.exr").string();
+    ASSERT_EQ(renderCli(g, d1, {"--threads", "1", "--light-samples", "dependent"}).exit_code, 0);
+    ASSERT_EQ(renderCli(g, d2, {"--threads", "2", "--light-samples", "dependent"}).exit_code, 0);
+    EXPECT_EQ(slurp(d1), slurp(d2));
     // The EXR is readable and holds the picture.
     const std::string bytes = slurp(a);
     scene::FloatImage img;
