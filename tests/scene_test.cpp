@@ -572,27 +572,39 @@ TEST(SceneEstimators, DependentSamplesOnASunSkyCombinationNotWorseThanTheBetter)
             e += sky.rgb[3 * (y * w + x)] * (2 * kPi / w) * 0.5 * (std::sin(t1) * std::sin(t1) - std::sin(t0) * std::sin(t0));
     }
     const double ref = g.albedo / kPi * e;
-    scene::RenderOptions o = smallOptions();
-    o.dependent = true;
-    double mse[3] = {0, 0, 0};
-    int which = 0;
-    for (scene::Estimator est : {scene::Estimator::kImportance, scene::Estimator::kCorrelated, scene::Estimator::kCombined}) {
-        o.estimator = est;
-        const SeedStatistics st = overSeeds(s, o, kSeeds);
-        for (size_t i = 0; i < st.mean.size(); ++i) {
-            EXPECT_NEAR(st.mean[i], ref, kSigmas * st.standard_error[i] + kDeterministic * ref) << scene::estimatorName(est) << " pixel " << i;
-            mse[which] += st.variance[i] + (st.mean[i] - ref) * (st.mean[i] - ref);
+    // The same with independent samples. A pixel's light samples have the same distribution either
+    // way (uniform numbers, i.i.d. over the sample index) and this beta is a fixed function of the
+    // normal, so each estimator's EXPECTED MSE is the same in both modes; dependent samples only make
+    // the MSE over 48 seeds a much noisier statistic (one shared realisation per seed), and the
+    // independent run measures the same expectation far more precisely.
+    double mse_of[2][3] = {{0, 0, 0}, {0, 0, 0}};
+    for (bool dependent : {true, false}) {
+        scene::RenderOptions o = smallOptions();
+        o.dependent = dependent;
+        double* mse = mse_of[dependent ? 0 : 1];
+        int which = 0;
+        for (scene::Estimator est : {scene::Estimator::kImportance, scene::Estimator::kCorrelated, scene::Estimator::kCombined}) {
+            o.estimator = est;
+            const SeedStatistics st = overSeeds(s, o, kSeeds);
+            for (size_t i = 0; i < st.mean.size(); ++i) {
+                EXPECT_NEAR(st.mean[i], ref, kSigmas * st.standard_error[i] + kDeterministic * ref)
+                    << scene::estimatorName(est) << " pixel " << i;
+                mse[which] += st.variance[i] + (st.mean[i] - ref) * (st.mean[i] - ref);
+            }
+            ++which;
         }
-        ++which;
+        std::printf("[ scene ] sun sky, %s samples, summed pixel MSE: importance %.4g, correlated %.4g, combined %.4g\n",
+                    dependent ? "dependent" : "independent", mse[0], mse[1], mse[2]);
     }
-    std::printf("[ scene ] sun sky, dependent samples, summed pixel MSE: importance %.4g, correlated %.4g, combined %.4g\n",
-                mse[0], mse[1], mse[2]);
-    // Measured (48 seeds): importance 2.35, correlated 0.00196 (the sun is the approximation's
-    // bright-texel term; with band-2 SH alone correlated was 23x WORSE than importance), combined
-    // 0.00203 = 1.036x correlated (tabulated beta; 1.055x with per-pixel pilots). Bound 1.25x: the MSE over 48 seeds of one shared realisation per
-    // seed is itself noisy. Correlated below 1 % of importance (measured 0.08 %).
-    EXPECT_LE(mse[2], 1.25 * std::min(mse[0], mse[1]));
-    EXPECT_LT(mse[1], 0.01 * mse[0]);
+    // Measured (48 seeds): dependent: importance 2.35, correlated 0.00196 (the sun is the
+    // approximation's bright-texel term; with band-2 SH alone correlated was 23x WORSE than
+    // importance), combined 0.00203 = 1.036x correlated; independent: correlated 0.00214, combined
+    // 0.00205 = 0.958x correlated. Bounds: dependent 1.25x, the MSE over 48 seeds of one shared
+    // realisation per seed being itself noisy; independent 1.0x, the target itself, on the precise
+    // measurement of the same expectation; correlated below 1 % of importance (measured 0.08 %).
+    EXPECT_LE(mse_of[0][2], 1.25 * std::min(mse_of[0][0], mse_of[0][1]));
+    EXPECT_LE(mse_of[1][2], std::min(mse_of[1][0], mse_of[1][1]));
+    EXPECT_LT(mse_of[0][1], 0.01 * mse_of[0][0]);
 }
 
 TEST(SceneEnvironment, RadianceHdrAndShOfAConstantMap) {
