@@ -612,6 +612,72 @@ TEST(TracerPaths, TheRaySetUpIsTheSameOnEveryPath) {
     EXPECT_GT(refused, 20000u);
 }
 
+// The same for a cluster entry (traverse.h enterClusterRay: each path's K::enter, the float64 move
+// to the closest approach, and K::boxRay, the padded bottom-level node ray): t0, the cluster-frame
+// ray, the node ray and the t_local interval bit for bit, plain and watertight, for rays set up as
+// above (finite ones) entering clusters with origins near and far from the ray and random pads.
+TEST(TracerPaths, TheClusterEntryIsTheSameOnEveryPath) {
+    const auto probes = pathProbes();
+    std::mt19937_64 rng(12);
+    auto coordinate = [&](int lo, int hi) {
+        return std::ldexp(std::uniform_real_distribution<double>(-1, 1)(rng), lo + int(rng() % uint64_t(hi - lo)));
+    };
+    constexpr uint32_t kClusters = 64;
+    std::vector<double> origins(3 * kClusters), vertex_err(kClusters);
+    std::vector<float> pads(2 * kClusters);
+    size_t entered = 0;
+    for (int i = 0; i < 100000; ++i) {
+        if (i % 1000 == 0) {
+            for (double& o : origins) o = rng() % 8 ? coordinate(-20, 20) : 0.0;
+            for (uint32_t c = 0; c < kClusters; ++c) {
+                pads[2 * c] = static_cast<float>(std::ldexp(1.0 + double(rng() % 1000), -30));
+                pads[2 * c + 1] = static_cast<float>(std::ldexp(double(rng() % 1000), int(rng() % 40) - 20));
+                vertex_err[c] = std::ldexp(double(rng() % 1000 + 1), -40);
+            }
+        }
+        double translation[3] = {coordinate(-10, 10), coordinate(-10, 10), coordinate(-10, 10)};
+        TraceData d;
+        d.translation = translation;
+        d.top_pad[0] = 0x1p-20f;
+        d.top_pad[1] = 1.0f;
+        d.origins = origins.data();
+        d.pads = pads.data();
+        d.vertex_err = rng() % 2 ? vertex_err.data() : nullptr;
+        Ray ray;
+        for (int k = 0; k < 3; ++k) {
+            ray.origin[k] = coordinate(-20, 20);
+            ray.dir[k] = rng() % 8 ? coordinate(-30, 30) : rng() % 2 ? 0.0 : -0.0;
+        }
+        ray.tnear = rng() % 2 ? 0.0 : coordinate(-10, 10);
+        ray.tfar = INFINITY;
+        TraceRay r;
+        if (!probes[0].second.make_trace_ray(d, ray, &r)) continue;
+        const uint32_t cluster = static_cast<uint32_t>(rng() % kClusters);
+        const double tfar_w = rng() % 2 ? double(r.tfar) : coordinate(-10, 20);
+        ClusterRay ref;
+        probes[0].second.enter_cluster(d, r, cluster, tfar_w, &ref);
+        ++entered;
+        for (size_t p = 1; p < probes.size(); ++p) {
+            ClusterRay c;
+            probes[p].second.enter_cluster(d, r, cluster, tfar_w, &c);
+            const std::string where = std::string(probes[p].first) + ", ray " + std::to_string(i);
+            ASSERT_TRUE(sameBits(c.t0, ref.t0)) << where;
+            ASSERT_TRUE(sameBits(c.tnear_l, ref.tnear_l)) << where;
+            ASSERT_TRUE(sameBits(c.tfar_l, ref.tfar_l)) << where;
+            for (int k = 0; k < 3; ++k) {
+                ASSERT_TRUE(sameBits(c.lr.o[k], ref.lr.o[k])) << where << ", axis " << k;
+                ASSERT_TRUE(sameBits(c.lr.d[k], ref.lr.d[k])) << where << ", axis " << k;
+                ASSERT_TRUE(sameBits(c.br.on[k], ref.br.on[k])) << where << ", axis " << k;
+                ASSERT_TRUE(sameBits(c.br.of[k], ref.br.of[k])) << where << ", axis " << k;
+                ASSERT_TRUE(sameBits(c.br.inv[k], ref.br.inv[k])) << where << ", axis " << k;
+                ASSERT_EQ(c.br.near_off[k], ref.br.near_off[k]) << where;
+                ASSERT_EQ(c.br.far_off[k], ref.br.far_off[k]) << where;
+            }
+        }
+    }
+    EXPECT_GT(entered, 99000u);  // every ray here is finite with tnear < tfar = inf
+}
+
 // A ray that grazes a cube face (|d_z| = 0.007) next to the edge between two of its triangles: the
 // IVM9 record test finds t = 5.45697 where the exact plane is crossed at 5.45691, so its hit point
 // lies 4e-5 along y outside the exact box of the triangle it hits (slot 1628), and the neighbour

@@ -31,7 +31,7 @@ struct NodeRay {
 };
 
 struct LeafRay {
-    float o[3], d[3];  // cluster frame
+    float o[4], d[4];  // cluster frame ([3] padding)
 };
 
 // A world ray as the traversal needs it (built once per ray by the path's makeTraceRay, traverse.h).
@@ -41,6 +41,14 @@ struct TraceRay {
     double dd;         // d . d in float64, ((d0 d0 + d1 d1) + d2 d2): enterCluster's, per ray not per cluster
     float tnear, tfar;  // tnear rounded to nearest, tfar down (MeshFrameRay's)
     NodeRay top;  // mesh frame; on/of rounded so that rounding o_mesh to float32 culls nothing
+};
+
+// A ray entering one cluster (traverse.h enterClusterRay, once per cluster reference).
+struct ClusterRay {
+    double t0;              // where the ray was moved to (its closest approach): world t = t0 + t_local
+    LeafRay lr;             // the ray in the cluster's frame, as the record test takes it
+    NodeRay br;             // the bottom level's node ray: lr.o moved by the cluster's pad, rounded outward
+    float tnear_l, tfar_l;  // the ray interval in t_local, rounded outward
 };
 
 // How far the record test's hit point can lie outside the triangle's exact box, in a cluster's frame
@@ -185,6 +193,8 @@ struct PathProbe {
     bool (*make_trace_ray)(const TraceData&, const Ray&, TraceRay*);
     void (*round)(const double* x, size_t n, float* up, float* down);        // roundUp / roundDown
     void (*round_lanes)(const double* x, size_t n, float* up, float* down);  // the kernel's (SIMD: 4 lanes)
+    // The entry into `cluster` of a ray set up by make_trace_ray, with tfar_w the closest hit so far.
+    void (*enter_cluster)(const TraceData&, const TraceRay&, uint32_t cluster, double tfar_w, ClusterRay*);
 };
 PathProbe pathProbeScalar();
 PathProbe pathProbeAvx2();

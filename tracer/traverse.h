@@ -31,6 +31,42 @@ inline double directionDot(const float d[3]) {
     return (double(d[0]) * double(d[0]) + double(d[1]) * double(d[1])) + double(d[2]) * double(d[2]);
 }
 
+// Where a ray enters a cluster's frame (once per cluster reference): its closest approach to the
+// cluster origin. With rel = o_mesh - origin (float64) and d the float32 direction taken exactly,
+//     t0 = -(rel . d) / (d . d),   o_local = float32(rel + t0 d)   (float64 until the rounding),
+// and a hit at t_local in the cluster frame is at t = t0 + t_local (float64) on the world ray. Moving
+// the origin along the ray changes nothing exact, but the float32 rounding of o_local is then of a
+// point at most as far from the cluster origin as any other on the ray (the ray's distance to it),
+// not of a far origin: for a grazing ray that rounding, not the record, dominated the error
+// (docs/ACCURACY.md). Each sum is ((a0 + a1) + a2), no FMA; the GPU twin (trace_bvh.comp) does the
+// same operations. A zero direction keeps t0 = 0 (it hits nothing).
+struct ClusterEntry {
+    double t0;
+    LeafRay lr;
+};
+
+inline ClusterEntry enterCluster(const double o_mesh[3], const float d[3], double dd, const double origin[3]) {
+    ClusterEntry e;
+    double rel[3], rd = 0;  // dd = d . d, the same for every cluster (TraceRay::dd)
+    for (int k = 0; k < 3; ++k) {
+        rel[k] = o_mesh[k] - origin[k];
+        rd += rel[k] * double(d[k]);
+    }
+    e.t0 = dd > 0 ? -rd / dd : 0.0;
+    if (!std::isfinite(e.t0)) e.t0 = 0.0;  // overflow of rel . d at absurd coordinates: the unmoved origin
+    for (int k = 0; k < 3; ++k) {
+        e.lr.o[k] = static_cast<float>(rel[k] + e.t0 * double(d[k]));
+        e.lr.d[k] = d[k];
+    }
+    e.lr.o[3] = e.lr.d[3] = 0;
+    return e;
+}
+
+// The same for a ray whose d . d is not at hand.
+inline ClusterEntry enterCluster(const double o_mesh[3], const float d[3], const double origin[3]) {
+    return enterCluster(o_mesh, d, directionDot(d), origin);
+}
+
 // Inverse of a direction component for slab tests. A zero component would give 0 * inf = NaN at a
 // slab plane; a huge finite inverse instead gives the same in/out answer everywhere else.
 inline float safeInverse(float d) {
@@ -45,6 +81,32 @@ struct ScalarKernel {
         for (size_t i = 0; i < n; ++i) {
             up[i] = roundUp(x[i]);
             down[i] = roundDown(x[i]);
+        }
+    }
+
+    // The float64 move into a cluster's frame (enterCluster below, the definition).
+    static void enter(const TraceRay& R, const double* origin, double* t0, LeafRay* lr) {
+        const ClusterEntry e = enterCluster(R.o_mesh, R.d, R.dd, origin);
+        *t0 = e.t0;
+        *lr = e.lr;
+    }
+
+    // The bottom level's node ray: the boxes grown by the record test's error (trace_data.h,
+    // TraceData::pads), pad = scale (|lr.o|_1 + reach) + extra (watertight's growth, else 0: adding
+    // it changes no bit). Moving the origin of the near planes by +pad along d and that of the far
+    // planes by -pad is the same as moving every plane outward by pad. Rounded outward; the record
+    // test keeps the unmoved lr.o.
+    static void boxRay(const NodeRay& top, const LeafRay& lr, const float* cp, double extra, NodeRay* br) {
+        *br = top;
+        double o1 = 0;
+        for (int k = 0; k < 3; ++k) o1 += std::fabs(double(lr.o[k]));
+        double pad = double(cp[0]) * (o1 + double(cp[1]));
+        pad += extra;
+        for (int k = 0; k < 3; ++k) {
+            const float up = roundUp(double(lr.o[k]) + pad), down = roundDown(double(lr.o[k]) - pad);
+            const bool lo_near = top.inv[k] >= 0;  // near plane is lo: d >= 0 (makeTraceRay)
+            br->on[k] = lo_near ? up : down;
+            br->of[k] = lo_near ? down : up;
         }
     }
 
@@ -159,39 +221,27 @@ inline void pushHits(const ivm_bvh_node* n, uint32_t mask, const float* entry, S
     *sp = top;
 }
 
-// Where a ray enters a cluster's frame (once per cluster reference): its closest approach to the
-// cluster origin. With rel = o_mesh - origin (float64) and d the float32 direction taken exactly,
-//     t0 = -(rel . d) / (d . d),   o_local = float32(rel + t0 d)   (float64 until the rounding),
-// and a hit at t_local in the cluster frame is at t = t0 + t_local (float64) on the world ray. Moving
-// the origin along the ray changes nothing exact, but the float32 rounding of o_local is then of a
-// point at most as far from the cluster origin as any other on the ray (the ray's distance to it),
-// not of a far origin: for a grazing ray that rounding, not the record, dominated the error
-// (docs/ACCURACY.md). Each sum is ((a0 + a1) + a2), no FMA; the GPU twin (trace_bvh.comp) does the
-// same operations. A zero direction keeps t0 = 0 (it hits nothing).
-struct ClusterEntry {
-    double t0;
-    LeafRay lr;
-};
-
-inline ClusterEntry enterCluster(const double o_mesh[3], const float d[3], double dd, const double origin[3]) {
-    ClusterEntry e;
-    double rel[3], rd = 0;  // dd = d . d, the same for every cluster (TraceRay::dd)
-    for (int k = 0; k < 3; ++k) {
-        rel[k] = o_mesh[k] - origin[k];
-        rd += rel[k] * double(d[k]);
+// A cluster reference's entry (once per cluster reference): into the cluster's frame (K::enter, the
+// closest approach), the interval in t_local, the bottom level's node ray (K::boxRay) and, watertight,
+// the error terms of the move (wr).
+template <class K>
+inline void enterClusterRay(const TraceData& D, const TraceRay& R, uint32_t cluster, double tfar_w, ClusterRay* c,
+                            WatertightRay* wr) {
+    const double* origin = D.origins + 3ull * cluster;
+    K::enter(R, origin, &c->t0, &c->lr);
+    // The ray interval in the cluster's parameter t_local = t - t0, rounded outward: the box and
+    // record tests filter with these, and a record's hit is then checked exactly in float64.
+    c->tnear_l = roundDown(double(R.tnear) - c->t0);
+    c->tfar_l = roundUp(tfar_w - c->t0);
+    double extra = 0;
+    if (D.vertex_err) {
+        // Watertight: the exact ray (o_world + t d) meets the exact triangle within o_err + vertex_err
+        // of where the rounded ray meets the stored one; the boxes are of the stored corners.
+        *wr = watertightClusterRay(R.o_mesh, R.d, origin, c->t0, c->lr.o, D.vertex_err[cluster]);
+        const double oe = std::fmax(std::fmax(wr->o_err[0], wr->o_err[1]), wr->o_err[2]);
+        extra = 2 * (oe + wr->vertex_err);
     }
-    e.t0 = dd > 0 ? -rd / dd : 0.0;
-    if (!std::isfinite(e.t0)) e.t0 = 0.0;  // overflow of rel . d at absurd coordinates: the unmoved origin
-    for (int k = 0; k < 3; ++k) {
-        e.lr.o[k] = static_cast<float>(rel[k] + e.t0 * double(d[k]));
-        e.lr.d[k] = d[k];
-    }
-    return e;
-}
-
-// The same for a ray whose d . d is not at hand.
-inline ClusterEntry enterCluster(const double o_mesh[3], const float d[3], const double origin[3]) {
-    return enterCluster(o_mesh, d, directionDot(d), origin);
+    K::boxRay(R.top, c->lr, D.pads + 2ull * cluster, extra, &c->br);
 }
 
 template <class K, bool kAnyHit>
@@ -229,34 +279,14 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
         }
         // A cluster reference: into the cluster's frame once (enterCluster), then its bottom tree.
         const uint32_t cluster = top.meta & IVM_BVH_META_INDEX_MASK;
-        const ClusterEntry ce = enterCluster(R.o_mesh, R.d, R.dd, D.origins + 3ull * cluster);
-        const LeafRay& lr = ce.lr;
-        // The ray interval in the cluster's parameter t_local = t - t0, rounded outward: the box and
-        // record tests filter with these, and a record's hit is then checked exactly in float64.
-        const float tnear_l = roundDown(double(R.tnear) - ce.t0);
-        float tfar_l = roundUp(tfar_w - ce.t0);
-        NodeRay br = R.top;
-        double o1 = 0;
-        for (int k = 0; k < 3; ++k) o1 += std::fabs(double(lr.o[k]));
-        // The boxes grown by the record test's error (trace_data.h, TraceData::pads): moving the origin of
-        // the near planes by +pad along d and that of the far planes by -pad is the same as moving
-        // every plane outward by pad. Rounded outward; the record test keeps the unmoved lr.o.
-        const float* cp = D.pads + 2ull * cluster;
-        double pad = double(cp[0]) * (o1 + double(cp[1]));
+        ClusterRay c;
         WatertightRay wr{};
-        if (D.vertex_err) {
-            // Watertight: the exact ray (o_world + t d) meets the exact triangle within o_err + vertex_err
-            // of where the rounded ray meets the stored one; the boxes are of the stored corners.
-            wr = watertightClusterRay(R.o_mesh, R.d, D.origins + 3ull * cluster, ce.t0, lr.o, D.vertex_err[cluster]);
-            const double oe = std::fmax(std::fmax(wr.o_err[0], wr.o_err[1]), wr.o_err[2]);
-            pad += 2 * (oe + wr.vertex_err);
-        }
-        for (int k = 0; k < 3; ++k) {
-            const float up = roundUp(double(lr.o[k]) + pad), down = roundDown(double(lr.o[k]) - pad);
-            const bool lo_near = R.top.near_off[k] < 24u;  // near plane is lo: d >= 0
-            br.on[k] = lo_near ? up : down;
-            br.of[k] = lo_near ? down : up;
-        }
+        enterClusterRay<K>(D, R, cluster, tfar_w, &c, &wr);
+        const LeafRay& lr = c.lr;
+        const NodeRay& br = c.br;
+        const double t0 = c.t0;
+        const float tnear_l = c.tnear_l;
+        float tfar_l = c.tfar_l;
         if (counters) ++counters->cluster_visits;
         const int base = sp;
         StackItem b = {top.child, IVM_BVH_META_INNER, tnear_l};
@@ -304,7 +334,7 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
             while (mask) {
                 const int i = __builtin_ctz(mask);
                 mask &= mask - 1;
-                const double tw = ce.t0 + double(t[i]);
+                const double tw = t0 + double(t[i]);
                 if (tw > double(R.tnear) && tw < best_t) {
                     best_t = tw;
                     best = i;
@@ -315,7 +345,7 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
             found = true;
             tfar_w = best_t;
             tfar = roundUp(tfar_w);
-            tfar_l = roundUp(tfar_w - ce.t0);
+            tfar_l = roundUp(tfar_w - t0);
             hit->t = best_t;
             hit->u = u[best];
             hit->v = v[best];
@@ -347,6 +377,10 @@ PathProbe pathProbe() {
         }
     };
     p.round_lanes = K::roundLanes;
+    p.enter_cluster = [](const TraceData& D, const TraceRay& R, uint32_t cluster, double tfar_w, ClusterRay* c) {
+        WatertightRay wr;
+        enterClusterRay<K>(D, R, cluster, tfar_w, c, &wr);
+    };
     return p;
 }
 

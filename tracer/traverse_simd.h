@@ -89,6 +89,43 @@ struct SimdKernel {
         }
     }
 
+    // ScalarKernel::enter's operations (enterCluster), the axes in the lanes of one register (lane 3:
+    // 0). rd keeps the scalar loop's sum from 0 ((0 + p0) + p1) + p2 (0 + -0 is +0).
+    static void enter(const TraceRay& R, const double* origin, double* t0, LeafRay* lr) {
+        const __m256d rel = _mm256_sub_pd(_mm256_loadu_pd(R.o_mesh), _mm256_maskload_pd(origin, _mm256_setr_epi64x(-1, -1, -1, 0)));
+        const __m128 d = _mm_loadu_ps(R.d);
+        const __m256d d64 = _mm256_cvtps_pd(d);
+        const __m256d p = _mm256_mul_pd(rel, d64);
+        const __m128d p01 = _mm256_castpd256_pd128(p);
+        const double rd = ((0.0 + _mm_cvtsd_f64(p01)) + _mm_cvtsd_f64(_mm_unpackhi_pd(p01, p01))) +
+                          _mm_cvtsd_f64(_mm256_extractf128_pd(p, 1));
+        double t = R.dd > 0 ? -rd / R.dd : 0.0;
+        if (!std::isfinite(t)) t = 0.0;
+        *t0 = t;
+        _mm_storeu_ps(lr->o, _mm256_cvtpd_ps(_mm256_add_pd(rel, _mm256_mul_pd(_mm256_set1_pd(t), d64))));
+        _mm_storeu_ps(lr->d, d);
+    }
+
+    // ScalarKernel::boxRay's operations, the six roundings in two four-lane ones.
+    static void boxRay(const NodeRay& top, const LeafRay& lr, const float* cp, double extra, NodeRay* br) {
+        const __m256d o = _mm256_cvtps_pd(_mm_loadu_ps(lr.o));
+        const __m256d a = _mm256_and_pd(o, _mm256_castsi256_pd(_mm256_set1_epi64x(0x7FFFFFFFFFFFFFFF)));
+        const __m128d a01 = _mm256_castpd256_pd128(a);
+        const double o1 = (_mm_cvtsd_f64(a01) + _mm_cvtsd_f64(_mm_unpackhi_pd(a01, a01))) +
+                          _mm_cvtsd_f64(_mm256_extractf128_pd(a, 1));
+        double pad = double(cp[0]) * (o1 + double(cp[1]));
+        pad += extra;
+        const __m256d pv = _mm256_set1_pd(pad);
+        const __m128 up = roundUp4(_mm256_add_pd(o, pv)), down = roundDown4(_mm256_sub_pd(o, pv));
+        const __m128 inv = _mm_loadu_ps(top.inv);
+        const __m128 near_lo = _mm_cmpge_ps(inv, _mm_setzero_ps());
+        _mm_storeu_ps(br->on, _mm_blendv_ps(down, up, near_lo));
+        _mm_storeu_ps(br->of, _mm_blendv_ps(up, down, near_lo));
+        _mm_storeu_ps(br->inv, inv);
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(br->near_off), _mm_loadu_si128(reinterpret_cast<const __m128i*>(top.near_off)));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(br->far_off), _mm_loadu_si128(reinterpret_cast<const __m128i*>(top.far_off)));
+    }
+
     // ScalarKernel::makeTraceRay's operations, the three axes in the lanes of one register (lane 3
     // padding): the same bits (TracerPaths.TheRaySetUpIsTheSameOnEveryPath).
     static bool makeTraceRay(const TraceData& D, const Ray& ray, TraceRay* r) {
