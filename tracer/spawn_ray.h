@@ -105,14 +105,15 @@ inline bool spawnRay(const ivm_file& file, const Ray& incoming, const Hit& hit, 
     const bool ivm12 = file.record_floats == 12;
     const float* r = file.records + static_cast<uint64_t>(file.record_floats) * hit.triangle;
     const int stride = ivm12 ? 4 : 3;
-    // The tracer's own cluster entry (traverse.h), so the point is the one the tracer computed.
-    double o_mesh[3];
-    float d[3];
-    for (int k = 0; k < 3; ++k) {
-        o_mesh[k] = incoming.origin[k] - T[k];
-        d[k] = static_cast<float>(incoming.dir[k]);
-    }
-    const ClusterEntry ce = enterCluster(o_mesh, d, C);
+    // The tracer's own mesh-frame ray (toMeshFrame) and cluster entry (traverse.h), so the point is
+    // the one the tracer computed. toMeshFrame, not an inline copy of its loop: inlined here, GCC 12.2
+    // -O3 dropped the float32 rounding of d (d = float(dir) then double(d) in enterCluster came out as
+    // dir itself), which moved the point by |d| * 1e-8 for the test's long rays (SpawnRay.
+    // SpawnedRaysNeverHitTheTriangleTheyLeft, after an unrelated change to traverse.h's inlining).
+    MeshFrameRay mr;
+    if (!toMeshFrame(incoming, T, &mr)) return false;
+    const float* d = mr.dir;
+    const ClusterEntry ce = enterCluster(mr.origin, d, C);
     const float* o = ce.lr.o;
     const IvmEvaluation e = evaluateIvm(r, ivm12, o, d);
     if (e.qd == 0.0f || !std::isfinite(e.t)) return false;
