@@ -409,8 +409,16 @@ double chooseOrigin(ClusterTriangles* t, size_t gb, size_t ge, double* origin) {
         }
         if (!improved) step *= 0.5;
     }
-    // Re-scored on all triangles, unless the search never moved: `origin` itself scores `best`.
-    if (o[0] != origin[0] || o[1] != origin[1] || o[2] != origin[2]) consider(o);
+    // Re-scored on all triangles, unless the search never moved: `origin` itself scores `best`. When
+    // the active set is all of them, local_best already is that score, bit for bit (same formula).
+    if (o[0] != origin[0] || o[1] != origin[1] || o[2] != origin[2]) {
+        if (count > kActiveTriangles) {
+            consider(o);
+        } else if (local_best < best) {
+            best = local_best;
+            std::copy(o, o + 3, origin);
+        }
+    }
     return best;
 }
 
