@@ -248,7 +248,16 @@ void gatherRange(const SourceMesh& mesh, const PreparedMesh& out, uint32_t begin
                  std::vector<TriangleGeometry>* geo, std::vector<uint32_t>* file_index = nullptr) {
     geo->clear();
     if (file_index) file_index->clear();
+    // The corners are scattered over the source arrays (clusters follow space, vertices the file):
+    // ask for the ones a few triangles ahead (past `end` too: the next cluster is the next range).
+    constexpr uint32_t kAhead = 6;
+    const size_t triangles = out.source_triangles.size();
     for (uint32_t i = begin; i < end; ++i) {
+        if (i + kAhead < triangles) {
+            const uint32_t* w = &mesh.indices[3ull * out.source_triangles[i + kAhead]];
+            for (int k = 0; k < 3; ++k)
+                if (w[k] < mesh.vertexCount()) __builtin_prefetch(&mesh.positions[3ull * w[k]]);
+        }
         if (out.triangle_flags[i] & IVM_TRI_DEGENERATE) continue;
         const uint32_t* v = &mesh.indices[3ull * out.source_triangles[i]];
         TriangleGeometry g;
