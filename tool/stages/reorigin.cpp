@@ -182,9 +182,8 @@ inline __attribute__((always_inline)) Lanes kappaLanes(const CornerLanes& lanes,
 }
 
 // The exact worst kappa over triangles geo[0 .. count) for each of 8 origins (lanes = origins): the
-// pattern search's moves of one round are scored together, which keeps the vector units busy where one
-// move over a few triangles was a chain of dependent operations. 8 lanes are one AVX-512 register
-// (and 32 of them hold the whole formula without spilling); the other clones split them.
+// candidates' lower bounds, all scored together on one block of triangles. 8 lanes are one AVX-512
+// register (and 32 of them hold the whole formula without spilling); the other clones split them.
 __attribute__((target_clones("avx512f", "avx2", "default"))) void worstKappaPerOrigin(const TriangleGeometry* geo,
                                                                                        size_t count,
                                                                                        const double (&origins)[3][8],
@@ -199,6 +198,44 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) void worstKappaPerO
         worst = maxLanes(worst, kappaOfColumns<Lanes8, LaneBits8>(v));
     }
     std::memcpy(out, &worst, sizeof worst);
+}
+
+// The pattern search over at most 8 triangles (the active set), one triangle per lane: corner k,
+// axis j of lane l at corners[3k + j][l]; lanes past the set repeat its first triangle, which changes
+// no maximum. Moves (axis a, sign) are tried in order from the current point, each taken when its
+// worst kappa beats the best so far; a round without a taken move halves the step. Returns the best
+// worst kappa and leaves its point in `o`. One call does the whole search, so the moves stay in
+// registers and a move that loses (most do) costs one vector evaluation.
+__attribute__((target_clones("avx512f", "avx2", "default"))) double refineOrigin(const double (&corners)[9][8],
+                                                                                 double step, double* o) {
+    Lanes8 p[9];
+    for (int i = 0; i < 9; ++i) std::memcpy(&p[i], corners[i], sizeof p[i]);
+    const auto worstAt = [&](const double* m) {
+        Lanes8 v[3][3];
+        for (int k = 0; k < 3; ++k)
+            for (int j = 0; j < 3; ++j) v[k][j] = p[3 * k + j] - m[j];
+        const Lanes8 kap = kappaOfColumns<Lanes8, LaneBits8>(v);
+        double worst = kap[0];
+        for (int l = 1; l < 8; ++l) worst = std::max(worst, kap[l]);
+        return worst;
+    };
+    double local_best = worstAt(o);
+    for (int iteration = 0; iteration < kRefineSteps; ++iteration) {
+        bool improved = false;
+        for (int a = 0; a < 3; ++a)
+            for (int sgn = -1; sgn <= 1; sgn += 2) {
+                double m[3] = {o[0], o[1], o[2]};
+                m[a] += sgn * step;
+                const double k = worstAt(m);
+                if (k < local_best) {
+                    local_best = k;
+                    std::copy(m, m + 3, o);
+                    improved = true;
+                }
+            }
+        if (!improved) step *= 0.5;
+    }
+    return local_best;
 }
 
 inline __attribute__((always_inline)) double maxOfLanes(Lanes v) {
@@ -292,7 +329,6 @@ struct ClusterTriangles {
     std::vector<TriangleGeometry> geo;   // in file order
     std::vector<uint32_t> file_index;    // file triangle index of geo[i]
     CornerLanes lanes;                   // geo's corners, four triangles at a time
-    std::vector<TriangleGeometry> active_geo;
     std::vector<double> kappas;          // scratch for allKappas
     std::vector<std::pair<double, size_t>> order;  // scratch for picking the worst
 };
@@ -370,10 +406,11 @@ double chooseOrigin(ClusterTriangles* t, size_t gb, size_t ge, double* origin) {
         consider(o);
     }
     // Pattern search over the worst few triangles (they decide the maximum), then a full re-check.
-    std::vector<TriangleGeometry>& active = t->active_geo;
-    active.clear();
+    static_assert(kActiveTriangles == 8, "the active set is one 8-lane vector in refineOrigin");
+    size_t active[kActiveTriangles];
+    const size_t active_count = std::min(count, kActiveTriangles);
     if (count <= kActiveTriangles) {
-        active.assign(first, first + count);
+        for (size_t i = 0; i < count; ++i) active[i] = i;
     } else {
         t->kappas.resize((count + 3) / 4 * 4);
         allKappas(lanes, gb, ge, origin, t->kappas.data());
@@ -382,42 +419,16 @@ double chooseOrigin(ClusterTriangles* t, size_t gb, size_t ge, double* origin) {
         order.resize(count);
         for (size_t i = 0; i < count; ++i) order[i] = {-t->kappas[i], i};
         std::nth_element(order.begin(), order.begin() + (kActiveTriangles - 1), order.end());
-        for (size_t i = 0; i < kActiveTriangles; ++i) active.push_back(first[order[i].second]);
+        for (size_t i = 0; i < kActiveTriangles; ++i) active[i] = order[i].second;
     }
-    // The pattern search, move by move: a move (axis a, sign) from the current point is taken when
-    // it beats the best so far, and the later moves of the round start from the point it reached.
-    // All six moves of a round are scored at once from the current point; after a taken move the
-    // rest are scored again from the new point. The same moves are compared as one at a time: the
-    // worst kappa over the active set is exact either way.
+    double corners[9][8];
+    for (size_t l = 0; l < 8; ++l) {
+        const TriangleGeometry& g = first[active[l < active_count ? l : 0]];
+        for (int k = 0; k < 3; ++k)
+            for (int j = 0; j < 3; ++j) corners[3 * k + j][l] = g.p[k][j];
+    }
     double o[3] = {origin[0], origin[1], origin[2]};
-    double local_best;
-    {
-        double same[3][8], k[8];
-        for (int j = 0; j < 3; ++j) std::fill(same[j], same[j] + 8, o[j]);
-        worstKappaPerOrigin(active.data(), active.size(), same, k);
-        local_best = k[0];
-    }
-    double step = 0.25 * r;
-    for (int iteration = 0; iteration < kRefineSteps; ++iteration) {
-        bool improved = false;
-        for (int next = 0; next < 6;) {
-            double m[3][8];
-            for (int move = 0; move < 8; ++move)
-                for (int j = 0; j < 3; ++j) m[j][move] = o[j];
-            for (int move = 0; move < 6; ++move) m[move / 2][move] += (move % 2 ? 1 : -1) * step;
-            double k[8];
-            worstKappaPerOrigin(active.data(), active.size(), m, k);
-            int taken = -1;
-            for (int move = next; move < 6 && taken < 0; ++move)
-                if (k[move] < local_best) taken = move;
-            if (taken < 0) break;
-            local_best = k[taken];
-            for (int j = 0; j < 3; ++j) o[j] = m[j][taken];
-            improved = true;
-            next = taken + 1;
-        }
-        if (!improved) step *= 0.5;
-    }
+    const double local_best = refineOrigin(corners, 0.25 * r, o);
     // Re-scored on all triangles, unless the search never moved: `origin` itself scores `best`. When
     // the active set is all of them, local_best already is that score, bit for bit (same formula).
     if (o[0] != origin[0] || o[1] != origin[1] || o[2] != origin[2]) {
