@@ -27,6 +27,12 @@ target_compile_definitions(bench_convert PRIVATE
   IVM_BENCH_DEFAULT_MESH="${PROJECT_SOURCE_DIR}/../shared/meshes/scan/dragon_vrip.ply")
 # -Wno-maybe-uninitialized: OpenMesh 9's Property.hh trips GCC 12's false positive when inlined here.
 target_compile_options(bench_convert PRIVATE -Wall -Wextra -Wno-maybe-uninitialized)
+# Per-stage CPU seconds on one thread, for before/after comparisons under load (docs/BENCHMARKS.md).
+add_executable(bench_convert_stages bench_convert_stages.cpp)
+target_link_libraries(bench_convert_stages PRIVATE ivm_core TBB::tbb)
+target_compile_definitions(bench_convert_stages PRIVATE
+  IVM_BENCH_DEFAULT_MESH="${PROJECT_SOURCE_DIR}/../shared/meshes/scan/dragon_vrip.ply")
+target_compile_options(bench_convert_stages PRIVATE -Wall -Wextra)
 
 # The reference tracer against Embree 3 in the same process (docs/BENCHMARKS.md, "Tracer vs Embree").
 # Built only where Embree 3 is installed (libembree-dev). A smoke run on a tiny generated terrain is a
