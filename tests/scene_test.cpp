@@ -909,6 +909,35 @@ TEST(SceneGlossy, RoughMetalPixelsUnbiasedAgainstTheQuadrature) {
     EXPECT_GT(variance, 0.0) << "light-sampled, so noisy: the test sees the estimator, not a closed form";
 }
 
+// The segment after a glossy bounce skips the emitters it meets, counting on every emissive
+// triangle being an area light that the glossy point light-sampled. That holds for a glTF file
+// (RoughMetalPixelsUnbiasedAgainstTheQuadrature) and for an emissive referenced .ivm
+// (SceneGltf.EmissiveReferencedIvmIsAnAreaLight); here for the same glTF inside a JSON scene file:
+// the same area lights, and the same image to the bit.
+TEST(SceneGlossy, JsonSceneEmittersAreAreaLightsToo) {
+    TempDir dir("scene_glossy_json");
+    const std::string gltf = glossyGround(dir, "glossy", false);
+    const std::string json =
+        test::writeSceneFile(dir.path().string(), "wrapped", std::filesystem::path(gltf).filename().string(), "", 1.0, "", 0);
+    scene::Scene plain, wrapped;
+    ASSERT_TRUE(load(gltf, &plain));
+    ASSERT_TRUE(load(json, &wrapped));
+    ASSERT_EQ(plain.area_lights.size(), 2u);
+    ASSERT_EQ(wrapped.area_lights.size(), plain.area_lights.size());
+    for (size_t i = 0; i < plain.area_lights.size(); ++i)
+        for (int c = 0; c < 3; ++c) {
+            EXPECT_EQ(wrapped.area_lights[i].v[c].x, plain.area_lights[i].v[c].x);
+            EXPECT_EQ(wrapped.area_lights[i].v[c].y, plain.area_lights[i].v[c].y);
+            EXPECT_EQ(wrapped.area_lights[i].v[c].z, plain.area_lights[i].v[c].z);
+        }
+    scene::RenderOptions o = smallOptions();
+    scene::RenderStats st;
+    const scene::FloatImage a = scene::renderScene(plain, o), b = scene::renderScene(wrapped, o, &st);
+    EXPECT_TRUE(st.effects.at("glossy").ran);
+    EXPECT_GT(st.effects.at("glossy").rays, 0u);
+    EXPECT_TRUE(a.rgb == b.rgb) << "the JSON scene renders the glTF scene's image";
+}
+
 TEST(SceneGlossy, PointLightThroughTheLobeIsExact) {
     // The point light's part is the difference of two renders with the same seed, with and without it.
     TempDir dir("scene_glossy_point");
