@@ -11,7 +11,8 @@
 // sample set), with its standard error over seeds; "MSE / combined MSE" compares each estimator with
 // the combination seed by seed (the same seed draws the same light samples for all three), which is
 // far steadier than comparing two RMSEs. Times: --runs rounds of the first seed's render, the three
-// estimators taking turns; the time ratio is the median of the per-round ratios. Equal time is given
+// estimators taking turns; the time column is the median wall time, the time ratio the median (and
+// quartiles) of the per-round ratios of CPU seconds. Equal time is given
 // two ways: RMSE x sqrt(time / combined time) (MSE x time, the usual efficiency measure: continuous,
 // so timing noise moves it a little instead of by whole samples) and the integer sample count each
 // estimator affords in the combined estimator's time, rendered.
@@ -28,6 +29,7 @@
 #include <string>
 #include <vector>
 
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <nlohmann/json.hpp>
@@ -144,9 +146,21 @@ void pairedRatio(const std::vector<double>& a, const std::vector<double>& b, dou
     *error = mb > 0 ? standardError(r) / mb : 0;
 }
 
-double median(std::vector<double> v) {
+// The q-quantile of v (linear between order statistics); 0.5 is the median.
+double quantile(std::vector<double> v, double q) {
     std::sort(v.begin(), v.end());
-    return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+    const double at = q * double(v.size() - 1);
+    const size_t i = size_t(at);
+    return i + 1 < v.size() ? v[i] + (at - double(i)) * (v[i + 1] - v[i]) : v.back();
+}
+double median(const std::vector<double>& v) { return quantile(v, 0.5); }
+
+// CPU seconds of this process (user + system, all threads): on a machine shared with other jobs it
+// counts the work of a render rather than the time others took the cores away.
+double cpuSeconds() {
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    return double(u.ru_utime.tv_sec + u.ru_stime.tv_sec) + 1e-6 * double(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
 }
 
 void writePng(const scene::FloatImage& img, const std::string& path) {
@@ -214,7 +228,7 @@ int main(int argc, char** argv) {
     out["seeds"] = seeds;
     out["threads"] = "all cores";
     std::string table = "| scene | light samples | estimator | RMSE, " + std::to_string(samples) +
-                        " samples (± s.e.) | MSE / combined MSE (paired ± s.e.) | time (s) | time / combined time | "
+                        " samples (± s.e.) | MSE / combined MSE (paired ± s.e.) | time (s) | CPU time / combined (quartiles) | "
                         "RMSE at the combined time (RMSE x sqrt(time ratio)) | samples at equal time | RMSE at equal time "
                         "(measured) | importance RMSE / this RMSE |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
     for (const Case& c : cases) {
@@ -250,8 +264,8 @@ int main(int argc, char** argv) {
             struct Row {
                 Estimator e;
                 std::vector<double> mse;     // per seed, equal samples
-                std::vector<double> seconds;  // per timing round
-                std::vector<double> ratio;    // per timing round: seconds / the combined estimator's
+                std::vector<double> seconds;  // per timing round, wall
+                std::vector<double> ratio;    // per timing round: CPU seconds / the combined estimator's
             };
             std::vector<Row> rows;
             for (Estimator e : {Estimator::kImportance, Estimator::kCorrelated, Estimator::kCombined}) {
@@ -264,17 +278,18 @@ int main(int argc, char** argv) {
             const Row& combined = rows.back();
             // Times: the three estimators take turns, `runs` rounds, so that a burst of load on the
             // shared machine hits all three alike; the time ratio is the median of the per-round
-            // ratios (each from renders seconds apart), steadier than a ratio of medians.
+            // ratios of CPU seconds (renders seconds apart), steadier than a ratio of wall medians.
             for (int k = 0; k < runs; ++k) {
-                double round[3];
+                double cpu[3];
                 for (size_t r = 0; r < rows.size(); ++r) {
                     o.estimator = rows[r].e;
+                    const double cpu0 = cpuSeconds();
                     const auto start = std::chrono::steady_clock::now();
                     (void)scene::renderScene(s, o);
-                    round[r] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-                    rows[r].seconds.push_back(round[r]);
+                    rows[r].seconds.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+                    cpu[r] = cpuSeconds() - cpu0;
                 }
-                for (size_t r = 0; r < rows.size(); ++r) rows[r].ratio.push_back(round[r] / round[rows.size() - 1]);
+                for (size_t r = 0; r < rows.size(); ++r) rows[r].ratio.push_back(cpu[r] / cpu[rows.size() - 1]);
             }
             const double rmse_importance = rmseOf(rows[0].mse);
             for (const Row& r : rows) {
@@ -299,6 +314,7 @@ int main(int argc, char** argv) {
                                              {"mse_over_combined_error", mse_ratio_error},
                                              {"seconds", median(r.seconds)},
                                              {"time_over_combined", time_ratio},
+                                             {"time_over_combined_quartiles", {quantile(r.ratio, 0.25), quantile(r.ratio, 0.75)}},
                                              {"rmse_at_combined_time", rmse_at_combined_time},
                                              {"equal_time_samples", eq_samples},
                                              {"rmse_equal_time", eq}};
@@ -314,9 +330,10 @@ int main(int argc, char** argv) {
                     std::snprintf(versus, sizeof versus, "%.4f ± %.4f", mse_ratio, mse_ratio_error);
                 else
                     std::snprintf(versus, sizeof versus, "%s", mean(r.mse) > 0 ? "inf (combined exact)" : "1 (both exact)");
-                std::snprintf(line, sizeof line, "| %s | %s | %s | %.4g ± %.2g | %s | %.3f | %.3f | %.4g | %u | %.4g | %s |\n", c.name,
-                              dependent ? "dependent" : "independent", scene::estimatorName(r.e), rmse16, rmseError(r.mse), versus,
-                              median(r.seconds), time_ratio, rmse_at_combined_time, eq_samples, eq, ratio);
+                std::snprintf(line, sizeof line, "| %s | %s | %s | %.4g ± %.2g | %s | %.3f | %.3f (%.3f-%.3f) | %.4g | %u | %.4g | %s |\n",
+                              c.name, dependent ? "dependent" : "independent", scene::estimatorName(r.e), rmse16, rmseError(r.mse),
+                              versus, median(r.seconds), time_ratio, quantile(r.ratio, 0.25), quantile(r.ratio, 0.75),
+                              rmse_at_combined_time, eq_samples, eq, ratio);
                 table += line;
             }
         }

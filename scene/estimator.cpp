@@ -37,19 +37,20 @@ PixelMoments momentsOf(const LightSamples& s) {
         const Vec3 sum_d = md;
         mh = mh * (1.0 / n);
         md = md * (1.0 / n);
+        const Vec3 mm = md - mh;
         Vec3 var, cov;
         for (size_t i = 0; i < s.h.size(); ++i)
             if (s.odd[i] == half) {
                 const Vec3 dd = s.d[i] - md;
                 var += dd * dd;
-                cov += (s.h[i] - mh) * dd;
+                cov += ((s.d[i] - s.h[i]) - mm) * dd;
             }
         HalfMoments& out = m.half[half];
         out.count = float(n);
         for (int k = 0; k < 3; ++k) {
             out.sum_d[k] = float(sum_d[k]);
             out.var_d[k] = float(var[k]);
-            out.cov_hd[k] = float(cov[k]);
+            out.cov_dm[k] = float(cov[k]);
         }
     }
     return m;
@@ -57,11 +58,12 @@ PixelMoments momentsOf(const LightSamples& s) {
 
 namespace {
 
-// The pooled within-half regression slope sum Cov / sum Var over the halves `use(dx, dy, half)`
-// accepts of the pixels (x + dx, y + dy) within kPoolRadius, per channel, and the degrees of
-// freedom behind it (sum of count - 1); slope 1 where a channel has no variance.
+// The pooled within-half regression slope of h on d, 1 - sum cov_dm / sum var_d, over the halves
+// `use(dx, dy, half)` accepts of the pixels (x + dx, y + dy) within kPoolRadius, per channel, as
+// its distance from 1 (`miss`, clamped to [0, 1]), and the degrees of freedom behind it (sum of
+// count - 1); miss 0 where a channel has no variance.
 struct Pooled {
-    Vec3 slope{1, 1, 1};
+    Vec3 miss;
     double dof = 0;
 };
 template <typename Use>
@@ -79,12 +81,12 @@ Pooled pool(const std::vector<PixelMoments>& grid, uint32_t width, uint32_t heig
                 p.dof += hm.count - 1;
                 for (int k = 0; k < 3; ++k) {
                     var[k] += hm.var_d[k];
-                    cov[k] += hm.cov_hd[k];
+                    cov[k] += hm.cov_dm[k];
                 }
             }
         }
     for (int k = 0; k < 3; ++k)
-        if (var[k] > 0) p.slope[k] = std::clamp(cov[k] / var[k], 0.0, 1.0);
+        if (var[k] > 0) p.miss[k] = std::clamp(cov[k] / var[k], 0.0, 1.0);
     return p;
 }
 
@@ -94,7 +96,7 @@ Vec3 shrunk(const Pooled& p, double independent_samples) {
     if (p.dof < 3) return {1, 1, 1};
     const double n = std::max(0.0, independent_samples), weight = n / (n + kShrinkSamples);
     Vec3 beta;
-    for (int k = 0; k < 3; ++k) beta[k] = 1 - weight * (1 - p.slope[k]);
+    for (int k = 0; k < 3; ++k) beta[k] = 1 - weight * p.miss[k];
     return beta;
 }
 
@@ -118,10 +120,12 @@ Vec3 pooledCorrection(const std::vector<PixelMoments>& grid, uint32_t width, uin
         const Pooled p = pool(grid, width, height, x, y, [](int dx, int dy, int) { return dx || dy; });
         beta[0] = beta[1] = shrunk(p, p.dof);
     }
+    // mean(h) - sum_j beta_j sum_j d / N = mean(h - d) + sum_j (1 - beta_j) sum_j d / N: the second
+    // form, so that float storage of sum_d rounds only the (small) step away from correlated sampling.
     Vec3 sum;
     for (int half = 0; half < 2; ++half)
-        for (int k = 0; k < 3; ++k) sum[k] += beta[half][k] * own.half[half].sum_d[k];
-    return sum * (-1.0 / pixel_samples);
+        for (int k = 0; k < 3; ++k) sum[k] += (1 - beta[half][k]) * own.half[half].sum_d[k];
+    return sum * (1.0 / pixel_samples);
 }
 
 }  // namespace ivm::scene

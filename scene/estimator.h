@@ -76,15 +76,19 @@ struct LightSamples {
 // The estimate of the pixel's direct illumination from its samples divided by `pixel_samples` (the
 // number of pixel samples, of which some may have drawn no light sample: they count as zero), for
 // importance and correlated sampling, and for the combination when s.beta_applied. (An area light's
-// combination needs the neighbours: importance estimate plus pooledCorrection.)
+// combination needs the neighbours: correlated estimate plus pooledCorrection.)
 Vec3 estimate(const LightSamples& s, Estimator e, size_t pixel_samples);
 
 // What the pooled beta needs of one half of a pixel's samples, per channel: its size, the sum of d,
-// and the centred co-moments sum (d - mean d)^2 and sum (h - mean h)(d - mean d). Float: an image's
-// worth is 80 bytes a pixel.
+// and the centred co-moments sum (d - mean d)^2 and sum (d - mean d)(m - mean m) of d with
+// m = d - h, the part of the approximation the sample did not see (zero mean where nothing is
+// occluded: for an area light, h - d is then constant per shading point). The slope is
+// 1 - sum cov_dm / sum var_d, kept in this form so that float storage rounds the (small) distance
+// from 1, not cov(h, d) itself: an unoccluded pixel stays Lambert's formula to double precision.
+// Float: an image's worth is 80 bytes a pixel.
 struct HalfMoments {
     float count = 0;
-    std::array<float, 3> sum_d{}, var_d{}, cov_hd{};
+    std::array<float, 3> sum_d{}, var_d{}, cov_dm{};
 };
 struct PixelMoments {
     HalfMoments half[2];  // even, odd pixel-sample index
@@ -100,8 +104,9 @@ constexpr int kPoolRadius = 1;
 // without shrinkage, 1.099 / 0.989 (dependent worse than correlated sampling).
 constexpr double kShrinkSamples = 16;
 
-// -(beta_even sum_even d + beta_odd sum_odd d) / pixel_samples for pixel (x, y) of a row-major grid
-// of moments: added to the importance estimate mean(h) it gives the area light's combined estimate.
+// ((1 - beta_even) sum_even d + (1 - beta_odd) sum_odd d) / pixel_samples for pixel (x, y) of a
+// row-major grid of moments: added to the correlated estimate mean(h - d) it gives the area light's
+// combined estimate mean(h) - (beta_even sum_even d + beta_odd sum_odd d) / pixel_samples.
 Vec3 pooledCorrection(const std::vector<PixelMoments>& grid, uint32_t width, uint32_t height, uint32_t x, uint32_t y,
                       bool dependent, size_t pixel_samples);
 

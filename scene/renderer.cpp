@@ -126,7 +126,7 @@ public:
     }
 
     // The pixel's value; with `moments` (the combined estimator with an area light) the area light's
-    // part is only its importance estimate mean(h), and *moments gets what pooledCorrection needs to
+    // part is its correlated estimate mean(h - d), and *moments gets what pooledCorrection needs to
     // turn it into the combination once the neighbours are rendered too.
     Vec3 pixel(uint32_t x, uint32_t y, Counters* c, PixelMoments* moments) const {
         const uint64_t pixel_id = uint64_t(y) * o_.width + x;
@@ -147,7 +147,7 @@ public:
         Vec3 area;
         if (moments) {
             *moments = momentsOf(area_samples_);
-            area = estimate(area_samples_, Estimator::kImportance, o_.samples);
+            area = estimate(area_samples_, Estimator::kCorrelated, o_.samples);
         } else {
             area = estimate(area_samples_, o_.estimator, o_.samples);
         }
@@ -461,6 +461,9 @@ FloatImage renderScene(const Scene& scene, const RenderOptions& o, RenderStats* 
     // (estimator.h): a second pass, after every pixel's moments exist.
     const bool pooled = o.estimator == Estimator::kCombined && effects.at("area_light").ran;
     std::vector<PixelMoments> moments(pooled ? size_t(o.width) * o.height : 0);
+    // The first pass's values in double until the correction is added (one rounding to float, as
+    // without pooling: an unoccluded area light stays exactly Lambert's formula).
+    std::vector<Vec3> first_pass(pooled ? size_t(o.width) * o.height : 0);
     std::atomic<uint32_t> done{0};
     std::mutex progress_lock;
     const auto start = std::chrono::steady_clock::now();
@@ -472,7 +475,12 @@ FloatImage renderScene(const Scene& scene, const RenderOptions& o, RenderStats* 
                 const uint32_t x0 = (tile % tiles_x) * kTile, y0 = (tile / tiles_x) * kTile;
                 for (uint32_t y = y0; y < std::min(o.height, y0 + kTile); ++y)
                     for (uint32_t x = x0; x < std::min(o.width, x0 + kTile); ++x) {
-                        const Vec3 v = renderer.pixel(x, y, &tile_counters[tile], pooled ? &moments[size_t(y) * o.width + x] : nullptr);
+                        const size_t i = size_t(y) * o.width + x;
+                        const Vec3 v = renderer.pixel(x, y, &tile_counters[tile], pooled ? &moments[i] : nullptr);
+                        if (pooled) {
+                            first_pass[i] = v;
+                            continue;
+                        }
                         float* px = &img.rgb[3 * (size_t(y) * o.width + x)];
                         for (int k = 0; k < 3; ++k) px[k] = float(v[k]);
                     }
@@ -487,9 +495,9 @@ FloatImage renderScene(const Scene& scene, const RenderOptions& o, RenderStats* 
             tbb::parallel_for(tbb::blocked_range<uint32_t>(0, o.height), [&](const tbb::blocked_range<uint32_t>& r) {
                 for (uint32_t y = r.begin(); y != r.end(); ++y)
                     for (uint32_t x = 0; x < o.width; ++x) {
-                        const Vec3 v = pooledCorrection(moments, o.width, o.height, x, y, o.dependent, o.samples);
-                        float* px = &img.rgb[3 * (size_t(y) * o.width + x)];
-                        for (int k = 0; k < 3; ++k) px[k] = float(double(px[k]) + v[k]);
+                        const size_t i = size_t(y) * o.width + x;
+                        const Vec3 v = first_pass[i] + pooledCorrection(moments, o.width, o.height, x, y, o.dependent, o.samples);
+                        for (int k = 0; k < 3; ++k) img.rgb[3 * i + k] = float(v[k]);
                     }
             });
     });

@@ -257,7 +257,7 @@ TEST(SceneEstimators, PooledBetaNeverSeesTheSamplesItMultiplies) {
             for (int k = 0; k < 3; ++k) {
                 m.sum_d[k] = float((half ? -0.04 : 0.1) * (1 + k));
                 m.var_d[k] = float(1 + 0.1 * double(i) + half);
-                m.cov_hd[k] = float(0.3 + 0.05 * double(i) + 0.2 * half);
+                m.cov_dm[k] = float(0.3 + 0.05 * double(i) + 0.2 * half);
             }
         }
     const auto correction = [&](bool dependent) { return scene::pooledCorrection(grid, w, h, 1, 1, dependent, 16); };
@@ -265,18 +265,18 @@ TEST(SceneEstimators, PooledBetaNeverSeesTheSamplesItMultiplies) {
     EXPECT_GT(std::fabs(independent[0]), 0.0);
     // Independent: change the centre pixel's co-moments, the correction stays.
     std::vector<scene::PixelMoments> saved = grid;
-    for (int half = 0; half < 2; ++half) grid[4].half[half].cov_hd = {0.9f, 0.9f, 0.9f};
+    for (int half = 0; half < 2; ++half) grid[4].half[half].cov_dm = {0.9f, 0.9f, 0.9f};
     EXPECT_EQ(correction(false)[0], independent[0]);
     EXPECT_NE(correction(true)[0], dependent[0]) << "dependent: the pixel's other half does count";
     grid = saved;
-    // Dependent: with only the even halves' sums of d non-zero, the correction is -beta_even * sum / N
+    // Dependent: with only the even halves' sums of d non-zero, the correction is (1 - beta_even) sum / N
     // and beta_even must not move when any even half's co-moments do.
     for (scene::PixelMoments& m : grid) m.half[1].sum_d = {0, 0, 0};
     const Vec3 even_only = correction(true);
-    for (scene::PixelMoments& m : grid) m.half[0].cov_hd = {0.05f, 0.05f, 0.05f};
+    for (scene::PixelMoments& m : grid) m.half[0].cov_dm = {0.05f, 0.05f, 0.05f};
     for (scene::PixelMoments& m : grid) m.half[0].var_d = {7, 7, 7};
     EXPECT_EQ(correction(true)[0], even_only[0]);
-    for (scene::PixelMoments& m : grid) m.half[1].cov_hd = {0.05f, 0.05f, 0.05f};
+    for (scene::PixelMoments& m : grid) m.half[1].cov_dm = {0.05f, 0.05f, 0.05f};
     EXPECT_NE(correction(true)[0], even_only[0]) << "the odd halves do count";
 }
 }  // namespace
