@@ -11,7 +11,7 @@
 // sample set), with its standard error over seeds; "MSE / combined MSE" compares each estimator with
 // the combination seed by seed (the same seed draws the same light samples for all three), which is
 // far steadier than comparing two RMSEs. Times: --runs rounds of the first seed's render, the three
-// estimators taking turns; the time column is the median wall time, the time ratio the median (and
+// estimators taking turns (in rotated order); the time column is the median wall time, the time ratio the median (and
 // quartiles) of the per-round ratios of CPU seconds. Equal time is given
 // two ways: RMSE x sqrt(time / combined time) (MSE x time, the usual efficiency measure: continuous,
 // so timing noise moves it a little instead of by whole samples) and the integer sample count each
@@ -281,7 +281,9 @@ int main(int argc, char** argv) {
             // ratios of CPU seconds (renders seconds apart), steadier than a ratio of wall medians.
             for (int k = 0; k < runs; ++k) {
                 double cpu[3];
-                for (size_t r = 0; r < rows.size(); ++r) {
+                for (size_t turn = 0; turn < rows.size(); ++turn) {
+                    // Each round starts with the next estimator, so that none always runs first or last.
+                    const size_t r = (turn + size_t(k)) % rows.size();
                     o.estimator = rows[r].e;
                     const double cpu0 = cpuSeconds();
                     const auto start = std::chrono::steady_clock::now();

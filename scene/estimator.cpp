@@ -23,34 +23,33 @@ Vec3 estimate(const LightSamples& s, Estimator e, size_t pixel_samples) {
 }
 
 PixelMoments momentsOf(const LightSamples& s) {
+    Vec3 sum_h[2], sum_d[2];
+    size_t n[2] = {0, 0};
+    for (size_t i = 0; i < s.h.size(); ++i) {
+        sum_h[s.odd[i]] += s.h[i];
+        sum_d[s.odd[i]] += s.d[i];
+        ++n[s.odd[i]];
+    }
+    Vec3 md[2], mm[2], var[2], cov[2];
+    for (int half = 0; half < 2; ++half)
+        if (n[half]) {
+            md[half] = sum_d[half] * (1.0 / n[half]);
+            mm[half] = md[half] - sum_h[half] * (1.0 / n[half]);
+        }
+    for (size_t i = 0; i < s.h.size(); ++i) {
+        const int half = s.odd[i];
+        const Vec3 dd = s.d[i] - md[half];
+        var[half] += dd * dd;
+        cov[half] += ((s.d[i] - s.h[i]) - mm[half]) * dd;
+    }
     PixelMoments m;
-    for (uint8_t half = 0; half < 2; ++half) {
-        size_t n = 0;
-        Vec3 mh, md;
-        for (size_t i = 0; i < s.h.size(); ++i)
-            if (s.odd[i] == half) {
-                mh += s.h[i];
-                md += s.d[i];
-                ++n;
-            }
-        if (!n) continue;
-        const Vec3 sum_d = md;
-        mh = mh * (1.0 / n);
-        md = md * (1.0 / n);
-        const Vec3 mm = md - mh;
-        Vec3 var, cov;
-        for (size_t i = 0; i < s.h.size(); ++i)
-            if (s.odd[i] == half) {
-                const Vec3 dd = s.d[i] - md;
-                var += dd * dd;
-                cov += ((s.d[i] - s.h[i]) - mm) * dd;
-            }
+    for (int half = 0; half < 2; ++half) {
         HalfMoments& out = m.half[half];
-        out.count = float(n);
+        out.count = float(n[half]);
         for (int k = 0; k < 3; ++k) {
-            out.sum_d[k] = float(sum_d[k]);
-            out.var_d[k] = float(var[k]);
-            out.cov_dm[k] = float(cov[k]);
+            out.sum_d[k] = float(sum_d[half][k]);
+            out.var_d[k] = float(var[half][k]);
+            out.cov_dm[k] = float(cov[half][k]);
         }
     }
     return m;

@@ -330,7 +330,12 @@ private:
             if (maxComponent(f) > 0 && visible(x, dir, kInf, kEnvironment, rng, c)) h = f;
             // The combined estimator's beta for this normal, tabulated with the map (environment.h):
             // applied here, per sample, since it depends on the shading point only.
-            const Vec3 beta = o_.estimator == Estimator::kCombined ? env.combinedBeta(n) : Vec3{1, 1, 1};
+            // The last normal's beta is kept: consecutive samples mostly share it (a flat surface).
+            if (o_.estimator == Estimator::kCombined && !(n.x == beta_normal_.x && n.y == beta_normal_.y && n.z == beta_normal_.z)) {
+                beta_normal_ = n;
+                beta_of_normal_ = env.combinedBeta(n);
+            }
+            const Vec3 beta = o_.estimator == Estimator::kCombined ? beta_of_normal_ : Vec3{1, 1, 1};
             env_samples_.add(w * h, beta * w * (g - env.approxIrradiance(n)), s);
         }
         if (use_ao_) {
@@ -400,6 +405,8 @@ private:
     bool use_glossy_bounce_ = false;
     // Per pixel scratch; one PixelRenderer per tile, so never shared between threads.
     mutable LightSamples area_samples_, env_samples_;
+    // Environment::combinedBeta of the last shading normal (a zero vector is never a normal).
+    mutable Vec3 beta_normal_, beta_of_normal_;
 };
 
 }  // namespace
