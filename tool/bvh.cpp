@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include <tbb/parallel_invoke.h>
@@ -18,16 +19,36 @@ constexpr uint32_t kSahDepthLimit = 30;
 // thousands of clusters); below it a task would cost more than it saves.
 constexpr uint32_t kParallelPrimitives = 4096;
 
+// A primitive as the build moves it: its box and its index in the input. The build partitions these
+// records themselves, not indices into the boxes, so every pass over a set reads memory in order
+// (with an index array, the passes below the first few levels were a cache miss per primitive).
+// 32 bytes: hi and index read as one four-lane load.
+struct Prim {
+    Box box;
+    uint32_t index;
+    uint32_t unused;
+};
+static_assert(sizeof(Prim) == 32, "Prim layout");
+
+// One bin of one axis: the union of its primitives' boxes and of their centroids, as four-lane
+// vectors (lane 3 unused), and their count.
+typedef float Lanes4 __attribute__((vector_size(16)));
+struct Bin {
+    Lanes4 lo, hi;    // box
+    Lanes4 clo, chi;  // centroids
+    uint32_t count;
+};
+
 // Scratch of one split decision: bins and the partition's right side. One per thread, kept over
 // every build that thread runs (a converter builds one tree per cluster, tens of thousands), so the
 // bins are allocated once, not per tree. Safe to share between the builds a thread interleaves
 // (TBB runs other tasks while parallel_invoke waits): a node uses it only between its first loop
 // and its recursion, never after, and no task switch happens in between.
 struct SplitScratch {
-    std::vector<Box> bin_box;
-    std::vector<uint32_t> bin_count, right_count;
+    std::vector<Bin> bins;
+    std::vector<uint32_t> right_count;
     std::vector<double> right_area;
-    std::vector<uint32_t> partition;
+    std::vector<Prim> partition;
 };
 
 SplitScratch& threadScratch() {
@@ -35,15 +56,25 @@ SplitScratch& threadScratch() {
     return scratch;
 }
 
+// Lane-wise std::min / std::max ((b < a) ? b : a and (a < b) ? b : a): the same choice as the
+// scalar grow() below for every input.
+inline Lanes4 minLanes(Lanes4 a, Lanes4 b) { return b < a ? b : a; }
+inline Lanes4 maxLanes(Lanes4 a, Lanes4 b) { return a < b ? b : a; }
+inline Lanes4 load4(const float* p) {
+    Lanes4 v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
+}
+
+// The centroid as the build defines it (lane-wise for lanes 0 to 2: the same IEEE operations).
+inline float centroid(const Prim& p, int axis) { return 0.5f * p.box.lo[axis] + 0.5f * p.box.hi[axis]; }
+
 struct Builder {
-    const std::vector<Box>& boxes;
     const BvhSettings& settings;
-    const float* centroids;  // 3 per primitive
-    uint32_t* order;         // the build's primitive order, shared: a builder owns [begin, end) of it
+    Prim* prims;  // the build's primitive order, shared: a builder owns [begin, end) of it
     std::vector<BvhNode> nodes;  // depth-first; inner links index this vector
 
-    Builder(const std::vector<Box>& b, const BvhSettings& s, const float* c, uint32_t* o)
-        : boxes(b), settings(s), centroids(c), order(o) {}
+    Builder(const BvhSettings& s, Prim* p) : settings(s), prims(p) {}
 
     static void grow(Box& box, const Box& other) {
         for (int k = 0; k < 3; ++k) {
@@ -84,22 +115,45 @@ struct Builder {
 
     // Splits [begin, end) of order in two halves by count along `axis`, ties broken by index.
     uint32_t medianSplit(uint32_t begin, uint32_t end, int axis) {
-        auto first = order + begin, last = order + end;
-        std::sort(first, last, [&](uint32_t a, uint32_t b) {
-            const float ca = centroids[3 * a + axis], cb = centroids[3 * b + axis];
-            return ca < cb || (ca == cb && a < b);
+        std::sort(prims + begin, prims + end, [axis](const Prim& a, const Prim& b) {
+            const float ca = centroid(a, axis), cb = centroid(b, axis);
+            return ca < cb || (ca == cb && a.index < b.index);
         });
         return begin + (end - begin) / 2;
     }
 
-    void build(uint32_t begin, uint32_t end, uint32_t depth) {
-        Box box = empty(), cbox = empty();
+    // The box and centroid box of [begin, end) of prims.
+    void bounds(uint32_t begin, uint32_t end, Box* box, Box* cbox) const {
+        *box = empty();
+        *cbox = empty();
         for (uint32_t i = begin; i < end; ++i) {
-            const uint32_t p = order[i];
-            grow(box, boxes[p]);
+            const Prim& p = prims[i];
+            grow(*box, p.box);
             Box c;
-            for (int k = 0; k < 3; ++k) c.lo[k] = c.hi[k] = centroids[3 * p + k];
-            grow(cbox, c);
+            for (int k = 0; k < 3; ++k) c.lo[k] = c.hi[k] = centroid(p, k);
+            grow(*cbox, c);
+        }
+    }
+
+    static Box boxOf(Lanes4 lo, Lanes4 hi) {
+        Box b;
+        for (int k = 0; k < 3; ++k) {
+            b.lo[k] = lo[k];
+            b.hi[k] = hi[k];
+        }
+        return b;
+    }
+
+    // Builds the subtree over [begin, end) of prims. `known` (optional) holds the set's box and
+    // centroid box, as the parent's bins had them: exact minima and maxima over the same primitives,
+    // so the same values a pass over them would give, without the pass.
+    void build(uint32_t begin, uint32_t end, uint32_t depth, const Box* known = nullptr) {
+        Box box, cbox;
+        if (known) {
+            box = known[0];
+            cbox = known[1];
+        } else {
+            bounds(begin, end, &box, &cbox);
         }
         const uint32_t n = end - begin;
         if (isLeafSet(n, settings)) {
@@ -112,22 +166,22 @@ struct Builder {
             if (cbox.hi[k] - cbox.lo[k] > cbox.hi[widest] - cbox.lo[widest]) widest = k;
 
         // Binned SAH over every axis with some centroid extent, the three axes binned in one pass
-        // over the primitives (bins of axis a at a * nb).
+        // over the primitives (bins of axis a at a * nb), four lanes at a time.
         const uint32_t nb = std::max<uint32_t>(2, settings.bins);
         double best_cost = std::numeric_limits<double>::infinity();
         int best_axis = -1;
         uint32_t best_bin = 0;  // the split is between bins best_bin-1 and best_bin
         const double parent_area = halfArea(box);
         SplitScratch& sc = threadScratch();
-        std::vector<Box>& bin_box = sc.bin_box;
-        std::vector<uint32_t>& bin_count = sc.bin_count;
+        std::vector<Bin>& bins = sc.bins;
         std::vector<uint32_t>& right_count = sc.right_count;
         std::vector<double>& right_area = sc.right_area;
-        std::vector<uint32_t>& partition_scratch = sc.partition;
-        bin_box.resize(3 * nb);
-        bin_count.resize(3 * nb);
+        std::vector<Prim>& partition_scratch = sc.partition;
+        bins.resize(3 * nb);
         right_area.resize(nb);
         right_count.resize(nb);
+        const float inf = std::numeric_limits<float>::infinity();
+        const Lanes4 plus_inf = {inf, inf, inf, inf}, minus_inf = -plus_inf;
         bool binned[3] = {false, false, false};
         double scale[3] = {0, 0, 0};
         for (int axis = 0; axis < 3 && depth < kSahDepthLimit; ++axis) {
@@ -135,40 +189,51 @@ struct Builder {
             if (!(extent > 0)) continue;
             binned[axis] = true;
             scale[axis] = double(nb) / extent;
-            std::fill(bin_box.begin() + axis * nb, bin_box.begin() + (axis + 1) * nb, empty());
-            std::fill(bin_count.begin() + axis * nb, bin_count.begin() + (axis + 1) * nb, 0u);
+            for (uint32_t b = 0; b < nb; ++b) bins[axis * nb + b] = Bin{plus_inf, minus_inf, plus_inf, minus_inf, 0};
         }
         if (binned[0] || binned[1] || binned[2]) {
+            const Lanes4 half = {0.5f, 0.5f, 0.5f, 0.5f};
             for (uint32_t i = begin; i < end; ++i) {
-                const uint32_t p = order[i];
+                const Prim& p = prims[i];
+                // Lane 3 is never read: hi[0] in lo, 0 in hi (there the index's bits would be a
+                // denormal float, and arithmetic on denormals is slow).
+                const Lanes4 lo = load4(p.box.lo);
+                const Lanes4 hi_index = load4(p.box.hi);
+                const Lanes4 hi = {hi_index[0], hi_index[1], hi_index[2], 0.0f};
+                const Lanes4 c = half * lo + half * hi;  // lanes 0..2: centroid(p, k)
                 for (int axis = 0; axis < 3; ++axis) {
                     if (!binned[axis]) continue;
-                    const uint32_t b = axis * nb + binOf(centroids[3 * p + axis], cbox.lo[axis], scale[axis], nb);
-                    grow(bin_box[b], boxes[p]);
-                    ++bin_count[b];
+                    Bin& bin = bins[axis * nb + binOf(c[axis], cbox.lo[axis], scale[axis], nb)];
+                    bin.lo = minLanes(bin.lo, lo);
+                    bin.hi = maxLanes(bin.hi, hi);
+                    bin.clo = minLanes(bin.clo, c);
+                    bin.chi = maxLanes(bin.chi, c);
+                    ++bin.count;
                 }
             }
         }
         for (int axis = 0; axis < 3; ++axis) {
             if (!binned[axis]) continue;
-            const Box* bins = bin_box.data() + axis * nb;
-            const uint32_t* counts = bin_count.data() + axis * nb;
-            Box acc = empty();
+            const Bin* ab = bins.data() + axis * nb;
+            Lanes4 lo = plus_inf, hi = minus_inf;
             uint32_t cnt = 0;
             for (uint32_t b = nb - 1; b >= 1; --b) {
-                grow(acc, bins[b]);
-                cnt += counts[b];
-                right_area[b] = halfArea(acc);
+                lo = minLanes(lo, ab[b].lo);
+                hi = maxLanes(hi, ab[b].hi);
+                cnt += ab[b].count;
+                right_area[b] = halfArea(boxOf(lo, hi));
                 right_count[b] = cnt;
             }
-            acc = empty();
+            lo = plus_inf;
+            hi = minus_inf;
             cnt = 0;
             for (uint32_t b = 1; b < nb; ++b) {
-                grow(acc, bins[b - 1]);
-                cnt += counts[b - 1];
+                lo = minLanes(lo, ab[b - 1].lo);
+                hi = maxLanes(hi, ab[b - 1].hi);
+                cnt += ab[b - 1].count;
                 if (cnt == 0 || right_count[b] == 0) continue;
                 const double cost = settings.traversal_cost +
-                                    (parent_area > 0 ? (halfArea(acc) * cnt + right_area[b] * right_count[b]) / parent_area
+                                    (parent_area > 0 ? (halfArea(boxOf(lo, hi)) * cnt + right_area[b] * right_count[b]) / parent_area
                                                      : double(n));
                 if (cost < best_cost) {
                     best_cost = cost;
@@ -184,6 +249,9 @@ struct Builder {
         }
 
         uint32_t mid;
+        Box child_bounds[2][2];  // [left, right][box, centroid box], from the bins of the split
+        const Box* left_known = nullptr;
+        const Box* right_known = nullptr;
         if (best_axis >= 0) {
             // A stable partition (left side first, each side in its old order) through the kept
             // scratch array, where std::stable_partition allocates on every call.
@@ -192,14 +260,28 @@ struct Builder {
             partition_scratch.resize(n);
             uint32_t left = begin, right = 0;
             for (uint32_t i = begin; i < end; ++i) {
-                const uint32_t p = order[i];
-                if (binOf(centroids[3 * p + best_axis], lo, sc, nb) < best_bin)
-                    order[left++] = p;
+                const Prim p = prims[i];
+                if (binOf(centroid(p, best_axis), lo, sc, nb) < best_bin)
+                    prims[left++] = p;
                 else
                     partition_scratch[right++] = p;
             }
-            std::copy(partition_scratch.begin(), partition_scratch.begin() + right, order + left);
+            std::copy(partition_scratch.begin(), partition_scratch.begin() + right, prims + left);
             mid = left;
+            const Bin* ab = bins.data() + best_axis * nb;
+            for (int side = 0; side < 2; ++side) {
+                Lanes4 blo = plus_inf, bhi = minus_inf, clo = plus_inf, chi = minus_inf;
+                for (uint32_t b = side ? best_bin : 0; b < (side ? nb : best_bin); ++b) {
+                    blo = minLanes(blo, ab[b].lo);
+                    bhi = maxLanes(bhi, ab[b].hi);
+                    clo = minLanes(clo, ab[b].clo);
+                    chi = maxLanes(chi, ab[b].chi);
+                }
+                child_bounds[side][0] = boxOf(blo, bhi);
+                child_bounds[side][1] = boxOf(clo, chi);
+            }
+            left_known = child_bounds[0];
+            right_known = child_bounds[1];
         } else {
             mid = medianSplit(begin, end, widest);
         }
@@ -209,18 +291,19 @@ struct Builder {
         const size_t self = nodes.size();
         nodes.push_back(node);
         if (n < kParallelPrimitives) {
-            build(begin, mid, depth + 1);
+            build(begin, mid, depth + 1, left_known);
             nodes[self].first_or_second = static_cast<uint32_t>(nodes.size());
-            build(mid, end, depth + 1);
+            build(mid, end, depth + 1, right_known);
             return;
         }
         // A large set: the two halves are built at once, each by its own builder over its own part
-        // of `order`, and their nodes appended in the sequential order (left subtree, then right),
+        // of `prims`, and their nodes appended in the sequential order (left subtree, then right),
         // links shifted by where they land: the same nodes as the sequential build, node for node.
-        Builder left(boxes, settings, centroids, order), right(boxes, settings, centroids, order);
+        Builder left(settings, prims), right(settings, prims);
         left.nodes.reserve(2 * size_t{mid - begin});
         right.nodes.reserve(2 * size_t{end - mid});
-        tbb::parallel_invoke([&] { left.build(begin, mid, depth + 1); }, [&] { right.build(mid, end, depth + 1); });
+        tbb::parallel_invoke([&] { left.build(begin, mid, depth + 1, left_known); },
+                             [&] { right.build(mid, end, depth + 1, right_known); });
         append(left.nodes);
         nodes[self].first_or_second = static_cast<uint32_t>(nodes.size());
         append(right.nodes);
@@ -243,7 +326,7 @@ struct Builder {
 
 }  // namespace
 
-BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings) {
+BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings, std::vector<Box>* boxes_in_order) {
     if (boxes.empty()) return {};
     BvhBuild out;
     if (Builder::isLeafSet(static_cast<uint32_t>(boxes.size()), settings)) {
@@ -257,16 +340,20 @@ BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings) {
         out.nodes.push_back(leaf);
         out.order.resize(boxes.size());
         for (size_t i = 0; i < boxes.size(); ++i) out.order[i] = static_cast<uint32_t>(i);
+        if (boxes_in_order) *boxes_in_order = boxes;
         return out;
     }
-    std::vector<float> centroids(boxes.size() * 3);
-    for (size_t i = 0; i < boxes.size(); ++i)
-        for (int k = 0; k < 3; ++k) centroids[3 * i + k] = 0.5f * boxes[i].lo[k] + 0.5f * boxes[i].hi[k];
-    out.order.resize(boxes.size());
-    for (size_t i = 0; i < boxes.size(); ++i) out.order[i] = static_cast<uint32_t>(i);
-    Builder b(boxes, settings, centroids.data(), out.order.data());
+    std::vector<Prim> prims(boxes.size());
+    for (size_t i = 0; i < boxes.size(); ++i) prims[i] = Prim{boxes[i], static_cast<uint32_t>(i), 0};
+    Builder b(settings, prims.data());
     b.nodes.reserve(2 * boxes.size());
     b.build(0, static_cast<uint32_t>(boxes.size()), 0);
+    out.order.resize(boxes.size());
+    for (size_t i = 0; i < boxes.size(); ++i) out.order[i] = prims[i].index;
+    if (boxes_in_order) {
+        boxes_in_order->resize(boxes.size());
+        for (size_t i = 0; i < boxes.size(); ++i) (*boxes_in_order)[i] = prims[i].box;
+    }
     out.nodes = std::move(b.nodes);
     return out;
 }

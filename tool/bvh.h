@@ -1,6 +1,6 @@
 // Binned-SAH binary bounding volume hierarchy over axis-aligned boxes: the one builder behind both
 // levels of the 8-wide BVH (wide_bvh.h collapses its trees), clusters in the mesh frame and triangles
-// in a cluster's local frame.
+// in a cluster's local frame, and the converter's clusters themselves (stages/cluster.cpp).
 //
 // The build uses no randomness or addresses, so the same boxes always give the same tree, on any
 // machine and with any number of threads: large sets have their two halves built in parallel (TBB),
@@ -42,6 +42,8 @@ struct BvhBuild {
 };
 
 // Builds over `boxes`; primitive i is boxes[i]. Boxes must be finite with lo <= hi.
-BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings = {});
+// `boxes_in_order` (optional) receives the boxes in leaf order: boxes[order[i]] at i.
+BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings = {},
+                  std::vector<Box>* boxes_in_order = nullptr);
 
 }  // namespace ivm
