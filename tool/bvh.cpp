@@ -26,7 +26,7 @@ constexpr uint32_t kParallelPrimitives = 4096;
 struct Prim {
     Box box;
     uint32_t index;
-    uint32_t unused;
+    uint32_t weight;  // what it counts for in the SAH and the leaf size (1, or buildBvh's weights)
 };
 static_assert(sizeof(Prim) == 32, "Prim layout");
 
@@ -36,7 +36,7 @@ typedef float Lanes4 __attribute__((vector_size(16)));
 struct Bin {
     Lanes4 lo, hi;    // box
     Lanes4 clo, chi;  // centroids
-    uint32_t count;
+    uint64_t count;  // the sum of their weights
 };
 
 // Scratch of one split decision: bins and the partition's right side. One per thread, kept over
@@ -46,7 +46,7 @@ struct Bin {
 // and its recursion, never after, and no task switch happens in between.
 struct SplitScratch {
     std::vector<Bin> bins;
-    std::vector<uint32_t> right_count;
+    std::vector<uint64_t> right_count;
     std::vector<double> right_area;
     std::vector<Prim> partition;
 };
@@ -56,10 +56,20 @@ SplitScratch& threadScratch() {
     return scratch;
 }
 
+typedef int Ints4 __attribute__((vector_size(16)));
+
 // Lane-wise std::min / std::max ((b < a) ? b : a and (a < b) ? b : a): the same choice as the
 // scalar grow() below for every input.
 inline Lanes4 minLanes(Lanes4 a, Lanes4 b) { return b < a ? b : a; }
 inline Lanes4 maxLanes(Lanes4 a, Lanes4 b) { return a < b ? b : a; }
+// Builder::binOf lane by lane.
+inline Ints4 binsOf(Lanes4 c, Lanes4 lo, Lanes4 scale, Lanes4 last) {
+    const Lanes4 f = (c - lo) * scale;
+    const Lanes4 zero = {0.0f, 0.0f, 0.0f, 0.0f};
+    const Lanes4 low = zero < f ? f : zero;
+    return __builtin_convertvector(low < last ? low : last, Ints4);
+}
+
 inline Lanes4 load4(const float* p) {
     Lanes4 v;
     std::memcpy(&v, p, sizeof v);
@@ -100,8 +110,8 @@ struct Builder {
     // may be a leaf and costs no more as one is a leaf whatever the bins would say: skipping them
     // gives the same tree. With the bottom level's traversal_cost = max_leaf_size that is every set
     // that fits a leaf, most of a small cluster's nodes.
-    static bool isLeafSet(uint32_t n, const BvhSettings& settings) {
-        return n == 1 || (n <= settings.max_leaf_size && double(settings.traversal_cost) >= double(n));
+    static bool isLeafSet(uint32_t n, uint64_t weight, const BvhSettings& settings) {
+        return n == 1 || (weight <= settings.max_leaf_size && double(settings.traversal_cost) >= double(weight));
     }
 
     uint32_t emitLeaf(const Box& box, uint32_t begin, uint32_t end) {
@@ -122,12 +132,14 @@ struct Builder {
         return begin + (end - begin) / 2;
     }
 
-    // The box and centroid box of [begin, end) of prims.
-    void bounds(uint32_t begin, uint32_t end, Box* box, Box* cbox) const {
+    // The box, centroid box and weight of [begin, end) of prims.
+    void bounds(uint32_t begin, uint32_t end, Box* box, Box* cbox, uint64_t* weight) const {
         *box = empty();
         *cbox = empty();
+        *weight = 0;
         for (uint32_t i = begin; i < end; ++i) {
             const Prim& p = prims[i];
+            *weight += p.weight;
             grow(*box, p.box);
             Box c;
             for (int k = 0; k < 3; ++k) c.lo[k] = c.hi[k] = centroid(p, k);
@@ -146,17 +158,19 @@ struct Builder {
 
     // Builds the subtree over [begin, end) of prims. `known` (optional) holds the set's box and
     // centroid box, as the parent's bins had them: exact minima and maxima over the same primitives,
-    // so the same values a pass over them would give, without the pass.
-    void build(uint32_t begin, uint32_t end, uint32_t depth, const Box* known = nullptr) {
+    // so the same values a pass over them would give, without the pass (and `known_weight` the sum
+    // of their weights).
+    void build(uint32_t begin, uint32_t end, uint32_t depth, const Box* known = nullptr, uint64_t known_weight = 0) {
         Box box, cbox;
+        uint64_t weight = known_weight;
         if (known) {
             box = known[0];
             cbox = known[1];
         } else {
-            bounds(begin, end, &box, &cbox);
+            bounds(begin, end, &box, &cbox, &weight);
         }
         const uint32_t n = end - begin;
-        if (isLeafSet(n, settings)) {
+        if (isLeafSet(n, weight, settings)) {
             emitLeaf(box, begin, end);
             return;
         }
@@ -174,7 +188,7 @@ struct Builder {
         const double parent_area = halfArea(box);
         SplitScratch& sc = threadScratch();
         std::vector<Bin>& bins = sc.bins;
-        std::vector<uint32_t>& right_count = sc.right_count;
+        std::vector<uint64_t>& right_count = sc.right_count;
         std::vector<double>& right_area = sc.right_area;
         std::vector<Prim>& partition_scratch = sc.partition;
         bins.resize(3 * nb);
@@ -183,16 +197,19 @@ struct Builder {
         const float inf = std::numeric_limits<float>::infinity();
         const Lanes4 plus_inf = {inf, inf, inf, inf}, minus_inf = -plus_inf;
         bool binned[3] = {false, false, false};
-        double scale[3] = {0, 0, 0};
+        float scale[3] = {0, 0, 0};
         for (int axis = 0; axis < 3 && depth < kSahDepthLimit; ++axis) {
             const float extent = cbox.hi[axis] - cbox.lo[axis];
             if (!(extent > 0)) continue;
             binned[axis] = true;
-            scale[axis] = double(nb) / extent;
+            scale[axis] = float(nb) / extent;
             for (uint32_t b = 0; b < nb; ++b) bins[axis * nb + b] = Bin{plus_inf, minus_inf, plus_inf, minus_inf, 0};
         }
         if (binned[0] || binned[1] || binned[2]) {
             const Lanes4 half = {0.5f, 0.5f, 0.5f, 0.5f};
+            const Lanes4 origin4 = {cbox.lo[0], cbox.lo[1], cbox.lo[2], 0.0f};
+            const Lanes4 scale4 = {scale[0], scale[1], scale[2], 0.0f};
+            const Lanes4 last4 = {float(nb - 1), float(nb - 1), float(nb - 1), float(nb - 1)};
             for (uint32_t i = begin; i < end; ++i) {
                 const Prim& p = prims[i];
                 // Lane 3 is never read: hi[0] in lo, 0 in hi (there the index's bits would be a
@@ -201,14 +218,15 @@ struct Builder {
                 const Lanes4 hi_index = load4(p.box.hi);
                 const Lanes4 hi = {hi_index[0], hi_index[1], hi_index[2], 0.0f};
                 const Lanes4 c = half * lo + half * hi;  // lanes 0..2: centroid(p, k)
+                const Ints4 slot = binsOf(c, origin4, scale4, last4);  // lane k: binOf(axis k)
                 for (int axis = 0; axis < 3; ++axis) {
                     if (!binned[axis]) continue;
-                    Bin& bin = bins[axis * nb + binOf(c[axis], cbox.lo[axis], scale[axis], nb)];
+                    Bin& bin = bins[axis * nb + static_cast<uint32_t>(slot[axis])];
                     bin.lo = minLanes(bin.lo, lo);
                     bin.hi = maxLanes(bin.hi, hi);
                     bin.clo = minLanes(bin.clo, c);
                     bin.chi = maxLanes(bin.chi, c);
-                    ++bin.count;
+                    bin.count += p.weight;
                 }
             }
         }
@@ -216,7 +234,7 @@ struct Builder {
             if (!binned[axis]) continue;
             const Bin* ab = bins.data() + axis * nb;
             Lanes4 lo = plus_inf, hi = minus_inf;
-            uint32_t cnt = 0;
+            uint64_t cnt = 0;
             for (uint32_t b = nb - 1; b >= 1; --b) {
                 lo = minLanes(lo, ab[b].lo);
                 hi = maxLanes(hi, ab[b].hi);
@@ -233,8 +251,8 @@ struct Builder {
                 cnt += ab[b - 1].count;
                 if (cnt == 0 || right_count[b] == 0) continue;
                 const double cost = settings.traversal_cost +
-                                    (parent_area > 0 ? (halfArea(boxOf(lo, hi)) * cnt + right_area[b] * right_count[b]) / parent_area
-                                                     : double(n));
+                                    (parent_area > 0 ? (halfArea(boxOf(lo, hi)) * double(cnt) + right_area[b] * double(right_count[b])) / parent_area
+                                                     : double(weight));
                 if (cost < best_cost) {
                     best_cost = cost;
                     best_axis = axis;
@@ -243,7 +261,7 @@ struct Builder {
             }
         }
 
-        if (n <= settings.max_leaf_size && !(best_cost < double(n))) {
+        if (weight <= settings.max_leaf_size && !(best_cost < double(weight))) {
             emitLeaf(box, begin, end);
             return;
         }
@@ -252,11 +270,12 @@ struct Builder {
         Box child_bounds[2][2];  // [left, right][box, centroid box], from the bins of the split
         const Box* left_known = nullptr;
         const Box* right_known = nullptr;
+        uint64_t child_weight[2] = {0, 0};
         if (best_axis >= 0) {
             // A stable partition (left side first, each side in its old order) through the kept
             // scratch array, where std::stable_partition allocates on every call.
             const float lo = cbox.lo[best_axis];
-            const double sc = scale[best_axis];
+            const float sc = scale[best_axis];
             partition_scratch.resize(n);
             uint32_t left = begin, right = 0;
             for (uint32_t i = begin; i < end; ++i) {
@@ -277,6 +296,7 @@ struct Builder {
                     clo = minLanes(clo, ab[b].clo);
                     chi = maxLanes(chi, ab[b].chi);
                 }
+                for (uint32_t b = side ? best_bin : 0; b < (side ? nb : best_bin); ++b) child_weight[side] += ab[b].count;
                 child_bounds[side][0] = boxOf(blo, bhi);
                 child_bounds[side][1] = boxOf(clo, chi);
             }
@@ -291,9 +311,9 @@ struct Builder {
         const size_t self = nodes.size();
         nodes.push_back(node);
         if (n < kParallelPrimitives) {
-            build(begin, mid, depth + 1, left_known);
+            build(begin, mid, depth + 1, left_known, child_weight[0]);
             nodes[self].first_or_second = static_cast<uint32_t>(nodes.size());
-            build(mid, end, depth + 1, right_known);
+            build(mid, end, depth + 1, right_known, child_weight[1]);
             return;
         }
         // A large set: the two halves are built at once, each by its own builder over its own part
@@ -302,8 +322,8 @@ struct Builder {
         Builder left(settings, prims), right(settings, prims);
         left.nodes.reserve(2 * size_t{mid - begin});
         right.nodes.reserve(2 * size_t{end - mid});
-        tbb::parallel_invoke([&] { left.build(begin, mid, depth + 1, left_known); },
-                             [&] { right.build(mid, end, depth + 1, right_known); });
+        tbb::parallel_invoke([&] { left.build(begin, mid, depth + 1, left_known, child_weight[0]); },
+                             [&] { right.build(mid, end, depth + 1, right_known, child_weight[1]); });
         append(left.nodes);
         nodes[self].first_or_second = static_cast<uint32_t>(nodes.size());
         append(right.nodes);
@@ -317,19 +337,28 @@ struct Builder {
         }
     }
 
-    static uint32_t binOf(float c, float lo, double scale, uint32_t nb) {
-        const double f = (double(c) - lo) * scale;
-        const uint32_t b = f <= 0 ? 0u : static_cast<uint32_t>(f);
-        return std::min(b, nb - 1);
+    // The bin of centroid coordinate c: (c - lo) * scale clamped to [0, nb - 1] in float (NaN to 0),
+    // then truncated. binsOf() does the same operations lane by lane, so the partition's bins are
+    // the binning's.
+    static uint32_t binOf(float c, float lo, float scale, uint32_t nb) {
+        const float f = (c - lo) * scale;
+        const float low = 0.0f < f ? f : 0.0f;
+        const float last = float(nb - 1);
+        return static_cast<uint32_t>(low < last ? low : last);
     }
 };
 
 }  // namespace
 
-BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings, std::vector<Box>* boxes_in_order) {
+BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings, const std::vector<uint32_t>* weights) {
     if (boxes.empty()) return {};
     BvhBuild out;
-    if (Builder::isLeafSet(static_cast<uint32_t>(boxes.size()), settings)) {
+    uint64_t total = boxes.size();
+    if (weights) {
+        total = 0;
+        for (const uint32_t w : *weights) total += w;
+    }
+    if (Builder::isLeafSet(static_cast<uint32_t>(boxes.size()), total, settings)) {
         // The root is the one leaf (Builder::build's first test): no centroids, bins or scratch. Most
         // of a mesh's clusters are this small.
         BvhNode leaf;
@@ -340,20 +369,16 @@ BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings, st
         out.nodes.push_back(leaf);
         out.order.resize(boxes.size());
         for (size_t i = 0; i < boxes.size(); ++i) out.order[i] = static_cast<uint32_t>(i);
-        if (boxes_in_order) *boxes_in_order = boxes;
         return out;
     }
     std::vector<Prim> prims(boxes.size());
-    for (size_t i = 0; i < boxes.size(); ++i) prims[i] = Prim{boxes[i], static_cast<uint32_t>(i), 0};
+    for (size_t i = 0; i < boxes.size(); ++i)
+        prims[i] = Prim{boxes[i], static_cast<uint32_t>(i), weights ? (*weights)[i] : 1u};
     Builder b(settings, prims.data());
     b.nodes.reserve(2 * boxes.size());
     b.build(0, static_cast<uint32_t>(boxes.size()), 0);
     out.order.resize(boxes.size());
     for (size_t i = 0; i < boxes.size(); ++i) out.order[i] = prims[i].index;
-    if (boxes_in_order) {
-        boxes_in_order->resize(boxes.size());
-        for (size_t i = 0; i < boxes.size(); ++i) (*boxes_in_order)[i] = prims[i].box;
-    }
     out.nodes = std::move(b.nodes);
     return out;
 }

@@ -31,7 +31,7 @@ struct BvhNode {
 static_assert(sizeof(BvhNode) == 32, "BvhNode layout");
 
 struct BvhSettings {
-    uint32_t max_leaf_size = 4;   // leaves are never larger; a split is forced above this
+    uint32_t max_leaf_size = 4;   // leaves never weigh more (but one primitive is always a leaf)
     uint32_t bins = 16;           // SAH bins per axis
     float traversal_cost = 1.0f;  // relative to one primitive test
 };
@@ -42,8 +42,9 @@ struct BvhBuild {
 };
 
 // Builds over `boxes`; primitive i is boxes[i]. Boxes must be finite with lo <= hi.
-// `boxes_in_order` (optional) receives the boxes in leaf order: boxes[order[i]] at i.
+// `weights` (optional, one per box, each >= 1): what each primitive counts for in the SAH and in
+// max_leaf_size (a box standing for several triangles); without it every primitive counts 1.
 BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings = {},
-                  std::vector<Box>* boxes_in_order = nullptr);
+                  const std::vector<uint32_t>* weights = nullptr);
 
 }  // namespace ivm
