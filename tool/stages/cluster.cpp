@@ -2,15 +2,32 @@
 //
 // Why clusters: each cluster gets an origin of its own close to its triangles (reorigin.cpp), so
 // that the stored float32 local coordinates are small relative to the triangles and the inverse
-// matrices stay well conditioned however far the mesh is from the world origin. Compactness is what
-// matters; perfect balance does not.
+// matrices stay well conditioned however far the mesh is from the world origin. They are also the
+// unit of the two-level BVH (wide_bvh.cpp): a ray pays for entering a cluster (the move into its
+// frame) on top of the node visits, so clusters should be what a good BVH over the triangles would
+// group anyway.
 //
-// How: triangles are sorted by the 63-bit Morton code of their centroid (ties by source index, so
-// the order is unique and any sort gives the same result), then ranges are split recursively at the
-// highest Morton bit in which their first and last codes differ: the split follows the octree cell
-// boundaries, so a cluster never straddles two far-apart regions that happen to be adjacent in the
-// curve. Ranges of one code are cut in the middle. Neighbouring leaves that are small are merged
-// afterwards when together they still fit and their box stays small.
+// How, in three steps:
+//  1. Cells: triangles sorted by the 63-bit Morton code of their centroid (ties by source index), the
+//     ranges split recursively at the highest Morton bit in which their first and last codes differ
+//     (octree cell boundaries; a range of one code is cut in the middle) down to at most 8 triangles.
+//  2. One binned-SAH build (bvh.h) over the cells' boxes, each cell weighing its triangle count,
+//     stopped at the topmost nodes that weigh at most max_triangles: those nodes are the clusters, in
+//     the tree's depth-first order. So the top level that build_bvh.cpp builds over the clusters has
+//     the SAH tree's top as its natural answer, and no cluster straddles two regions that only the
+//     space-filling curve put next to each other. Long thin CAD triangles made clusters cut from the
+//     Morton order overlap: 2CylinderEngine's incoherent rays entered 5.5 clusters and tested 20.7
+//     triangles a ray, 2.7 and 12.8 with these (docs/BENCHMARKS.md). Cells rather than triangles:
+//     a few times fewer primitives for the SAH to bin and partition at every level, at the price of
+//     a little quality (2.5 clusters and 12.0 tests with one triangle a primitive).
+//  3. Within a cluster the triangles are in median-split order: the range is halved at the median
+//     centroid along the longest axis of its centroid box, and each half again. The re-origin stage
+//     cuts a cluster that no single origin serves into halves of its range, so its cuts are these
+//     median splits: compact halves, each a good subtree for the bottom-level BVH (without it the
+//     dragon ends with 8 % more clusters and 30 % more triangles over the 1e-5 error bound).
+//
+// Deterministic: the sort and the median order break ties by source index, the SAH build uses no
+// addresses or thread counts (bvh.h), and every parallel loop writes its own slots.
 //
 // Vertices: each cluster stores its own copy of the vertices its triangles use (VPOS is local to the
 // cluster's origin), sorted by source vertex index; a vertex used by two clusters is stored twice.
@@ -25,8 +42,9 @@
 #include <tbb/parallel_reduce.h>
 #include <tbb/parallel_sort.h>
 
-#include "stages/stages.h"
+#include "bvh.h"
 #include "large_buffer.h"
+#include "stages/stages.h"
 
 namespace ivm {
 namespace {
@@ -86,6 +104,42 @@ void split(const std::vector<Key>& keys, uint32_t begin, uint32_t end, uint32_t 
     }
 }
 
+
+// Largest magnitude a triangle box coordinate is clamped to (a float32 that SAH arithmetic in
+// double cannot overflow): only the grouping sees these boxes, never the file.
+constexpr double kBoxLimit = 1e30;
+
+// Most triangles in one cell, the unit the SAH build groups (step 2 of orderTriangles).
+constexpr uint32_t kCellTriangles = 8;
+
+// A triangle of a cluster being put in median-split order: its centroid and source index.
+struct Placed {
+    float c[3];
+    uint32_t triangle;
+};
+
+// Puts [first, last) in median-split order (header comment).
+void medianOrder(Placed* first, Placed* last) {
+    while (last - first > 2) {
+        float lo[3], hi[3];
+        for (int j = 0; j < 3; ++j) lo[j] = hi[j] = first->c[j];
+        for (const Placed* p = first; p != last; ++p)
+            for (int j = 0; j < 3; ++j) {
+                lo[j] = std::min(lo[j], p->c[j]);
+                hi[j] = std::max(hi[j], p->c[j]);
+            }
+        int axis = 0;
+        for (int j = 1; j < 3; ++j)
+            if (hi[j] - lo[j] > hi[axis] - lo[axis]) axis = j;
+        Placed* mid = first + (last - first) / 2;
+        std::nth_element(first, mid, last, [axis](const Placed& a, const Placed& b) {
+            return a.c[axis] < b.c[axis] || (a.c[axis] == b.c[axis] && a.triangle < b.triangle);
+        });
+        medianOrder(first, mid);
+        first = mid;
+    }
+}
+
 }  // namespace
 
 bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_flags, uint32_t max_triangles,
@@ -100,64 +154,78 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
     const uint32_t* idx = mesh.indices.data();
     const size_t vertex_count = mesh.vertexCount();
 
-    // Centroids from the finite corners only (a degenerate triangle still needs a place). They are
-    // recomputed where needed rather than stored: three doubles per triangle are more memory traffic
-    // (and page faults) than the few additions they save.
-    const auto centroidOf = [&](size_t t, double* c) {
-        double s[3] = {0, 0, 0};
-        int count = 0;
+    // Box of the finite corners of triangle t (false when it has none).
+    const auto cornerBox = [&](size_t t, double* lo, double* hi) {
+        bool any = false;
         for (int k = 0; k < 3; ++k) {
             const uint32_t v = idx[3 * t + k];
             if (v >= vertex_count) continue;
             const double* p = pos + 3ull * v;
             if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2])) continue;
-            for (int j = 0; j < 3; ++j) s[j] += p[j];
-            ++count;
+            for (int j = 0; j < 3; ++j) {
+                lo[j] = any ? std::min(lo[j], p[j]) : p[j];
+                hi[j] = any ? std::max(hi[j], p[j]) : p[j];
+            }
+            any = true;
         }
-        for (int j = 0; j < 3; ++j) c[j] = count ? s[j] / count : 0.0;
-        return count > 0 && std::isfinite(c[0]) && std::isfinite(c[1]) && std::isfinite(c[2]);
+        return any;
     };
-    struct Box {
+    struct Bounds {
         double lo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
     };
     // min/max are exact, so the parallel reduction gives the same box for any split.
-    const Box all = tbb::parallel_reduce(
-        tbb::blocked_range<size_t>(0, n, 8192), Box{},
-        [&](const tbb::blocked_range<size_t>& r, Box b) {
-            double c[3];
+    const Bounds all = tbb::parallel_reduce(
+        tbb::blocked_range<size_t>(0, n, 8192), Bounds{},
+        [&](const tbb::blocked_range<size_t>& r, Bounds b) {
+            double lo[3], hi[3];
             for (size_t t = r.begin(); t < r.end(); ++t)
-                if (centroidOf(t, c))
+                if (cornerBox(t, lo, hi))
                     for (int j = 0; j < 3; ++j) {
-                        b.lo[j] = std::min(b.lo[j], c[j]);
-                        b.hi[j] = std::max(b.hi[j], c[j]);
+                        b.lo[j] = std::min(b.lo[j], 0.5 * lo[j] + 0.5 * hi[j]);
+                        b.hi[j] = std::max(b.hi[j], 0.5 * lo[j] + 0.5 * hi[j]);
                     }
             return b;
         },
-        [](Box a, const Box& b) {
+        [](Bounds a, const Bounds& b) {
             for (int j = 0; j < 3; ++j) {
                 a.lo[j] = std::min(a.lo[j], b.lo[j]);
                 a.hi[j] = std::max(a.hi[j], b.hi[j]);
             }
             return a;
         });
-    const double* lo = all.lo;
-    const double* hi = all.hi;
-    // One scale for all axes keeps the cells cubes, so clusters are compact in space.
-    double extent = 0;
+    // Centroids (box centres) and boxes relative to the centre of the centroids' box, so that
+    // float32 keeps their sizes for a mesh far from the world origin. A triangle without finite
+    // corners gets the empty box at the centre.
+    double centre[3] = {0, 0, 0}, extent = 0;
     for (int j = 0; j < 3; ++j)
-        if (hi[j] >= lo[j]) extent = std::max(extent, hi[j] - lo[j]);
-    const double scale = extent > 0 && std::isfinite(extent) ? 2097151.0 / extent : 0.0;
+        if (all.lo[j] <= all.hi[j]) {
+            centre[j] = 0.5 * all.lo[j] + 0.5 * all.hi[j];
+            extent = std::max(extent, all.hi[j] - all.lo[j]);
+        }
+    if (!std::isfinite(centre[0]) || !std::isfinite(centre[1]) || !std::isfinite(centre[2]))
+        centre[0] = centre[1] = centre[2] = 0;
+    const auto triangleBox = [&](size_t t, Box* b) {
+        double lo[3], hi[3];
+        if (!cornerBox(t, lo, hi))
+            for (int j = 0; j < 3; ++j) lo[j] = hi[j] = centre[j];
+        for (int j = 0; j < 3; ++j) {
+            b->lo[j] = static_cast<float>(std::clamp(lo[j] - centre[j], -kBoxLimit, kBoxLimit));
+            b->hi[j] = static_cast<float>(std::clamp(hi[j] - centre[j], -kBoxLimit, kBoxLimit));
+        }
+    };
 
+    // 1. Morton order of the centroids (one scale for all axes: cubic cells), ties by index.
+    const double scale = extent > 0 && std::isfinite(extent) ? 2097151.0 / extent : 0.0;
     std::vector<Key> keys;
     resizeLarge(&keys, n);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
+        double lo[3], hi[3];
         for (size_t t = r.begin(); t < r.end(); ++t) {
             uint64_t code = 0;
-            double c[3];
-            if (centroidOf(t, c)) {
+            if (cornerBox(t, lo, hi)) {
                 uint64_t q[3];
                 for (int j = 0; j < 3; ++j) {
-                    const double x = (c[j] - lo[j]) * scale;
+                    const double x = (0.5 * lo[j] + 0.5 * hi[j] - all.lo[j]) * scale;
                     q[j] = static_cast<uint64_t>(std::min(2097151.0, std::max(0.0, x)));
                 }
                 code = spread3(q[0]) << 2 | spread3(q[1]) << 1 | spread3(q[2]);
@@ -167,75 +235,81 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
     });
     tbb::parallel_sort(keys.begin(), keys.end());
 
-    std::vector<Range> leaves;
-    if (n) split(keys, 0, static_cast<uint32_t>(n), max, &leaves);
-
-    // Merge neighbouring small leaves whose union still fits and whose centroid box is not much
-    // bigger than the larger of the two: fewer, fuller clusters without giving up compactness.
-    const auto box = [&](Range r, double* bl, double* bh) {
-        for (int j = 0; j < 3; ++j) bl[j] = HUGE_VAL, bh[j] = -HUGE_VAL;
-        double c[3];
-        for (uint32_t i = r.begin; i < r.end; ++i) {
-            if (!centroidOf(keys[i].triangle, c)) continue;
+    // 2. Cells: the Morton ranges split at octree cell boundaries down to at most kCellTriangles
+    // (split() in the header). They are compact and small, so the SAH below loses little by taking
+    // them whole, and it has a few times fewer primitives to bin and partition at every level.
+    std::vector<Range> cells;
+    if (n) split(keys, 0, static_cast<uint32_t>(n), std::min(max, kCellTriangles), &cells);
+    std::vector<Box> cell_boxes(cells.size());
+    std::vector<uint32_t> cell_weights(cells.size());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, cells.size(), 1024), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t c = r.begin(); c < r.end(); ++c) {
+            Box cell;
             for (int j = 0; j < 3; ++j) {
-                bl[j] = std::min(bl[j], c[j]);
-                bh[j] = std::max(bh[j], c[j]);
+                cell.lo[j] = HUGE_VALF;
+                cell.hi[j] = -HUGE_VALF;
             }
+            for (uint32_t i = cells[c].begin; i < cells[c].end; ++i) {
+                Box b;
+                triangleBox(keys[i].triangle, &b);
+                for (int j = 0; j < 3; ++j) {
+                    cell.lo[j] = std::min(cell.lo[j], b.lo[j]);
+                    cell.hi[j] = std::max(cell.hi[j], b.hi[j]);
+                }
+            }
+            cell_boxes[c] = cell;
+            cell_weights[c] = cells[c].end - cells[c].begin;
         }
-    };
-    const auto diagonal = [](const double* bl, const double* bh) {
-        double d = 0;
-        for (int j = 0; j < 3; ++j)
-            if (bh[j] >= bl[j]) d += (bh[j] - bl[j]) * (bh[j] - bl[j]);
-        return std::sqrt(d);
-    };
-    // The leaves' boxes first, in parallel (each is an exact min/max, the same however computed);
-    // the merge decisions then run in order over them.
-    std::vector<double> leaf_boxes(6 * leaves.size());
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t i = r.begin(); i < r.end(); ++i) box(leaves[i], &leaf_boxes[6 * i], &leaf_boxes[6 * i + 3]);
     });
-    std::vector<Range> merged;
-    merged.reserve(leaves.size());
-    double cur_lo[3] = {0, 0, 0}, cur_hi[3] = {0, 0, 0};
-    for (size_t li = 0; li < leaves.size(); ++li) {
-        const Range& leaf = leaves[li];
-        const double* l_lo = &leaf_boxes[6 * li];
-        const double* l_hi = &leaf_boxes[6 * li + 3];
-        if (!merged.empty() && merged.back().end - merged.back().begin + (leaf.end - leaf.begin) <= max) {
-            double u_lo[3], u_hi[3];
-            for (int j = 0; j < 3; ++j) {
-                u_lo[j] = std::min(cur_lo[j], l_lo[j]);
-                u_hi[j] = std::max(cur_hi[j], l_hi[j]);
-            }
-            const double bigger = std::max(diagonal(cur_lo, cur_hi), diagonal(l_lo, l_hi));
-            if (diagonal(u_lo, u_hi) <= 1.5 * bigger) {
-                merged.back().end = leaf.end;
-                std::copy(u_lo, u_lo + 3, cur_lo);
-                std::copy(u_hi, u_hi + 3, cur_hi);
-                continue;
-            }
-        }
-        merged.push_back(leaf);
-        std::copy(l_lo, l_lo + 3, cur_lo);
-        std::copy(l_hi, l_hi + 3, cur_hi);
-    }
 
-    // Triangle order, flags and sources.
-    const size_t cluster_count = merged.size();
-    out->clusters.assign(cluster_count, ivm_cluster{});
+    // 3. The SAH tree over the cells, each weighing its triangle count. A set of at most max
+    // triangles is a leaf at once (traversal_cost = max_leaf_size: bvh.h's isLeafSet), so the
+    // leaves are exactly the topmost nodes that fit a cluster. Above them the split choices are
+    // plain SAH: the added constant does not change which split is cheapest.
+    BvhSettings settings;
+    settings.max_leaf_size = max;
+    settings.traversal_cost = static_cast<float>(max);
+    const BvhBuild tree = buildBvh(cell_boxes, settings, &cell_weights);
+
+    // 4. Clusters: the leaves in depth-first order, each its cells' triangles in median-split order.
+    std::vector<Range> leaves;  // ranges of tree.order
+    for (const BvhNode& node : tree.nodes)
+        if (node.isLeaf()) leaves.push_back(Range{node.first_or_second, node.first_or_second + node.count});
+    std::vector<uint32_t> first_of_leaf(leaves.size() + 1, 0);
+    for (size_t l = 0; l < leaves.size(); ++l) {
+        uint32_t count = 0;
+        for (uint32_t i = leaves[l].begin; i < leaves[l].end; ++i) count += cell_weights[tree.order[i]];
+        first_of_leaf[l + 1] = first_of_leaf[l] + count;
+    }
     resizeLarge(&out->source_triangles, n);
     resizeLarge(&out->triangle_flags, n);
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16384), [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t i = r.begin(); i < r.end(); ++i) {
-            out->source_triangles[i] = keys[i].triangle;
-            out->triangle_flags[i] = source_flags[keys[i].triangle];
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+        std::vector<Placed> placed;
+        for (size_t l = r.begin(); l < r.end(); ++l) {
+            placed.clear();
+            for (uint32_t i = leaves[l].begin; i < leaves[l].end; ++i) {
+                const Range& cell = cells[tree.order[i]];
+                for (uint32_t k = cell.begin; k < cell.end; ++k) {
+                    Box b;
+                    triangleBox(keys[k].triangle, &b);
+                    Placed p;
+                    for (int j = 0; j < 3; ++j) p.c[j] = 0.5f * b.lo[j] + 0.5f * b.hi[j];
+                    p.triangle = keys[k].triangle;
+                    placed.push_back(p);
+                }
+            }
+            medianOrder(placed.data(), placed.data() + placed.size());
+            const uint32_t first = first_of_leaf[l];
+            for (size_t i = 0; i < placed.size(); ++i) {
+                out->source_triangles[first + i] = placed[i].triangle;
+                out->triangle_flags[first + i] = source_flags[placed[i].triangle];
+            }
         }
     });
-
-    for (size_t c = 0; c < cluster_count; ++c) {
-        out->clusters[c].first_triangle = merged[c].begin;
-        out->clusters[c].triangle_count = merged[c].end - merged[c].begin;
+    out->clusters.assign(leaves.size(), ivm_cluster{});
+    for (size_t l = 0; l < leaves.size(); ++l) {
+        out->clusters[l].first_triangle = first_of_leaf[l];
+        out->clusters[l].triangle_count = first_of_leaf[l + 1] - first_of_leaf[l];
     }
     return true;
 }
