@@ -204,25 +204,28 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
         }
     if (!std::isfinite(centre[0]) || !std::isfinite(centre[1]) || !std::isfinite(centre[2]))
         centre[0] = centre[1] = centre[2] = 0;
-    const auto triangleBox = [&](size_t t, Box* b) {
-        double lo[3], hi[3];
-        if (!cornerBox(t, lo, hi))
-            for (int j = 0; j < 3; ++j) lo[j] = hi[j] = centre[j];
-        for (int j = 0; j < 3; ++j) {
-            b->lo[j] = static_cast<float>(std::clamp(lo[j] - centre[j], -kBoxLimit, kBoxLimit));
-            b->hi[j] = static_cast<float>(std::clamp(hi[j] - centre[j], -kBoxLimit, kBoxLimit));
-        }
+
+    const auto local = [&](double x, int j) {
+        return static_cast<float>(std::clamp(x - centre[j], -kBoxLimit, kBoxLimit));
     };
 
     // 1. Morton order of the centroids (one scale for all axes: cubic cells), ties by index.
     const double scale = extent > 0 && std::isfinite(extent) ? 2097151.0 / extent : 0.0;
+    // The float boxes are kept for steps 2 and 4 (cheaper to read back than to recompute).
     std::vector<Key> keys;
     resizeLarge(&keys, n);
+    std::vector<Box> boxes;
+    resizeLarge(&boxes, n);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
         double lo[3], hi[3];
         for (size_t t = r.begin(); t < r.end(); ++t) {
             uint64_t code = 0;
-            if (cornerBox(t, lo, hi)) {
+            const bool finite = cornerBox(t, lo, hi);
+            for (int j = 0; j < 3; ++j) {
+                boxes[t].lo[j] = local(finite ? lo[j] : centre[j], j);
+                boxes[t].hi[j] = local(finite ? hi[j] : centre[j], j);
+            }
+            if (finite) {
                 uint64_t q[3];
                 for (int j = 0; j < 3; ++j) {
                     const double x = (0.5 * lo[j] + 0.5 * hi[j] - all.lo[j]) * scale;
@@ -250,8 +253,7 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
                 cell.hi[j] = -HUGE_VALF;
             }
             for (uint32_t i = cells[c].begin; i < cells[c].end; ++i) {
-                Box b;
-                triangleBox(keys[i].triangle, &b);
+                const Box& b = boxes[keys[i].triangle];
                 for (int j = 0; j < 3; ++j) {
                     cell.lo[j] = std::min(cell.lo[j], b.lo[j]);
                     cell.hi[j] = std::max(cell.hi[j], b.hi[j]);
@@ -290,8 +292,7 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
             for (uint32_t i = leaves[l].begin; i < leaves[l].end; ++i) {
                 const Range& cell = cells[tree.order[i]];
                 for (uint32_t k = cell.begin; k < cell.end; ++k) {
-                    Box b;
-                    triangleBox(keys[k].triangle, &b);
+                    const Box& b = boxes[keys[k].triangle];
                     Placed p;
                     for (int j = 0; j < 3; ++j) p.c[j] = 0.5f * b.lo[j] + 0.5f * b.hi[j];
                     p.triangle = keys[k].triangle;
