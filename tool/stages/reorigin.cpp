@@ -15,9 +15,10 @@
 // refined by a pattern search (axis moves, step halved when none improves) over the 8 worst triangles
 // only, then re-scored on all and kept only if it really is better. Ties go to the earlier candidate:
 // deterministic. Then, if the cluster's worst kappa is still above the ill-conditioning threshold,
-// the cluster is cut in two halves of its Morton range and each half gets its own origin: a long or
-// strongly curved cluster cannot have one good origin, its halves can. A cut is kept only if it lowers
-// the worst kappa by a tenth; slivers, whose kappa no origin fixes, so stop the cutting.
+// the cluster is cut in two halves of its range (median splits: cluster.cpp) and each half gets its
+// own origin: a long or strongly curved cluster cannot have one good origin, its halves can. A cut is
+// kept only if it lowers the worst kappa by a tenth; slivers, whose kappa no origin fixes, so stop the
+// cutting.
 //
 // Global mode: candidates spread over the mesh's box (a fixed Halton set), scored by the smallest
 // plane clearance relative to triangle size, min_t h_t / s_t, over all triangles.

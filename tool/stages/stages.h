@@ -1,7 +1,8 @@
 // The converter's stages, one file each, run in this order by prepareMesh() (tool/convert.cpp):
 //
 //   clean        classify every source triangle (repeated index, non-finite, zero area)
-//   cluster      group triangles into small spatially compact clusters: file triangle order, TSRC
+//   cluster      group triangles into small spatially compact clusters (the topmost nodes of an SAH
+//                tree that fit one): file triangle order, TSRC
 //   reorigin     choose the frame translation and one origin per cluster (cutting clusters that
 //                no single origin serves well)
 //   cluster      per-cluster vertex copies, TRIS, VSRC
