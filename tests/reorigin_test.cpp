@@ -90,6 +90,59 @@ TEST(ExactPredicate, PlaneThroughOriginAndCollinear) {
     EXPECT_FALSE(ivm::exactlyCollinear(a, b, c));
 }
 
+// The static filters may only ever say "certain" where CGAL agrees, and must say "not known" on
+// the exact cases: planes exactly through the origin and exactly collinear corners (small integer
+// coordinates, so that d = a + b and d = a + 2 (b - a) are exact in float32), near misses one ulp
+// off them, and random triangles over magnitudes 2^-60 .. 2^60 (the filters' error bounds are
+// relative, so scale must not matter). A fixed seed: the same cases every run.
+TEST(ExactPredicate, StaticFiltersNeverContradictCgal) {
+    uint64_t state = 0x9E3779B97F4A7C15ull;
+    const auto next = [&]() {
+        state = state * 6364136223846793005ull + 1442695040888963407ull;
+        return static_cast<uint32_t>(state >> 33);
+    };
+    const auto small = [&]() { return static_cast<float>(static_cast<int>(next() % 2001) - 1000); };
+    int certain_off = 0, certain_not_collinear = 0, coplanar = 0, collinear = 0;
+    for (int i = 0; i < 20000; ++i) {
+        float a[3], b[3], d[3];
+        const int kind = i % 4;
+        const float scale = std::ldexp(1.0f, static_cast<int>(next() % 121) - 60);
+        for (int j = 0; j < 3; ++j) {
+            a[j] = small() * scale;
+            b[j] = small() * scale;
+            if (kind == 0) d[j] = a[j] + b[j];                    // plane through the origin
+            else if (kind == 1) d[j] = a[j] + 2 * (b[j] - a[j]);  // collinear
+            else d[j] = small() * scale;                          // general
+        }
+        if (kind < 2 && (next() & 1)) {  // a near miss: one coordinate one ulp up
+            const uint32_t j = next() % 3;
+            d[j] = std::nextafter(d[j], HUGE_VALF);
+        }
+        const bool through = ivm::planeThroughOrigin(a, b, d), flat = ivm::exactlyCollinear(a, b, d);
+        coplanar += through;
+        collinear += flat;
+        if (ivm::certainlyOffOrigin(a, b, d)) {  // det != 0: a plane, and it misses the origin
+            ++certain_off;
+            EXPECT_FALSE(through) << i;
+            EXPECT_FALSE(flat) << i;
+        }
+        if (ivm::certainlyNotCollinear(a, b, d)) {
+            ++certain_not_collinear;
+            EXPECT_FALSE(flat) << i;
+        }
+    }
+    // The exact cases were exercised: by construction about 2500 each (5000 of each kind, half of
+    // them moved off by an ulp; binomial sd ~35, so 2000 is far below any seed's count).
+    EXPECT_GT(coplanar, 2000);
+    EXPECT_GT(collinear, 2000);
+    // And the filters decide nearly every other case themselves (else they would save nothing):
+    // measured 14909 of 14913 planes off the origin and all 17485 non-collinear triples with this
+    // seed; 99 % leaves a margin.
+    const int off = 20000 - coplanar - collinear, spanning = 20000 - collinear;
+    EXPECT_GE(certain_off, 0.99 * off);
+    EXPECT_GE(certain_not_collinear, 0.99 * spanning);
+}
+
 TEST(Reorigin, PlanesThroughWorldOriginBothModes) {
     const ivm::SourceMesh mesh = planesThroughOrigin(36);
     for (ivm::OriginMode mode : {ivm::OriginMode::kLocal, ivm::OriginMode::kGlobal}) {

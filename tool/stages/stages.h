@@ -70,6 +70,12 @@ bool exactCheck(const SourceMesh& mesh, const ConvertSettings& settings, Prepare
 bool planeThroughOrigin(const float* a, const float* b, const float* c);
 bool exactlyCollinear(const float* a, const float* b, const float* c);
 
+// exact_check.cpp: the static filters asked before CGAL. true only when the answer is certain from
+// double arithmetic and its error bound (the plane of (a, b, c) misses the origin; the corners are
+// not collinear); false means "not known", and CGAL decides.
+bool certainlyOffOrigin(const float* a, const float* b, const float* c);
+bool certainlyNotCollinear(const float* a, const float* b, const float* c);
+
 // compute_ivm.cpp: records, error_bounds and the conditioning statistics; flags UNREPRESENTABLE
 // (zero record) and ILL_CONDITIONED.
 void computeIvms(PreparedMesh* out, ConvertStats* stats);
