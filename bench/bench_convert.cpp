@@ -41,6 +41,7 @@
 #define IVM_BENCH_DEFAULT_MESH "dragon_vrip.ply"
 #endif
 #include "bench_commit.h"  // generated at build time: IVM_BENCH_BUILD_COMMIT, IVM_BENCH_BUILD_DIRTY
+#include "output_hash.h"
 #ifndef IVM_SOURCE_DIR
 #define IVM_SOURCE_DIR "."
 #endif
@@ -59,15 +60,7 @@ double median(std::vector<double> v) {
     return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
 }
 
-// FNV-1a, 64 bit: enough to tell two byte strings apart here (not a security property).
-uint64_t hashBytes(const std::vector<uint8_t>& b) {
-    uint64_t h = 1469598103934665603ull;
-    for (const uint8_t x : b) {
-        h ^= x;
-        h *= 1099511628211ull;
-    }
-    return h;
-}
+using ivm::bench::hashBytes;
 
 std::string hex(uint64_t v) {
     char s[17];

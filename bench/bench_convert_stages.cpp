@@ -22,6 +22,7 @@
 #include "convert.h"
 #include "stages/stages.h"
 #include "writer.h"
+#include "output_hash.h"
 
 #ifndef IVM_BENCH_DEFAULT_MESH
 #define IVM_BENCH_DEFAULT_MESH "dragon_vrip.ply"
@@ -35,14 +36,7 @@ double threadCpuSeconds() {
     return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
 }
 
-uint64_t fnv1a(const std::vector<uint8_t>& b) {
-    uint64_t h = 1469598103934665603ull;
-    for (const uint8_t x : b) {
-        h ^= x;
-        h *= 1099511628211ull;
-    }
-    return h;
-}
+using ivm::bench::hashBytes;
 
 }  // namespace
 
@@ -107,7 +101,7 @@ int main(int argc, char** argv) {
             return 1;
         }
         for (int i = 0; i < kStages; ++i) best[i] = std::min(best[i], t[i + 1] - t[i]);
-        hash = fnv1a(bytes);  // the same every repetition: the stages are deterministic
+        hash = hashBytes(bytes);  // the same every repetition: the stages are deterministic
     }
     std::printf("%s: %llu triangles, one TBB thread, min of %d repetitions, CPU s of the thread\n", path.c_str(),
                 static_cast<unsigned long long>(mesh.triangleCount()), repetitions);
