@@ -174,6 +174,24 @@ scene::RenderOptions smallOptions() {
 constexpr int kSeeds = 48;
 constexpr double kSigmas = 5, kDeterministic = 2e-5;
 
+// Every pixel's mean over the seeds against ref(p), p the pixel's ground point: within kSigmas standard
+// errors plus kDeterministic relative (float storage, hit-point error). With `noise_free`, every seed
+// must also give the same value (to kDeterministic). Returns the pixels' variances summed.
+template <class Ref>
+double expectMeansNear(const scene::Scene& s, const scene::RenderOptions& o, const SeedStatistics& st,
+                       const std::string& what, bool noise_free, Ref ref) {
+    double variance = 0;
+    for (uint32_t y = 0; y < o.height; ++y)
+        for (uint32_t x = 0; x < o.width; ++x) {
+            const size_t i = size_t(y) * o.width + x;
+            const double r = ref(groundPoint(s, o, x, y));
+            EXPECT_NEAR(st.mean[i], r, kSigmas * st.standard_error[i] + kDeterministic * r) << what << " pixel " << x << "," << y;
+            if (noise_free) EXPECT_LE(std::sqrt(st.variance[i]), kDeterministic * r) << what << " pixel " << x << "," << y;
+            variance += st.variance[i];
+        }
+    return variance;
+}
+
 TEST(SceneEstimators, UnoccludedAreaLightAllUnbiasedAndCorrelatedNoiseFree) {
     TempDir dir("scene_unoccluded");
     const GroundScene g = groundScene(dir, "ground", true, false);
@@ -185,20 +203,13 @@ TEST(SceneEstimators, UnoccludedAreaLightAllUnbiasedAndCorrelatedNoiseFree) {
     for (scene::Estimator e : {scene::Estimator::kImportance, scene::Estimator::kCorrelated, scene::Estimator::kCombined}) {
         o.estimator = e;
         const SeedStatistics st = overSeeds(s, o, kSeeds);
-        for (uint32_t y = 0; y < o.height; ++y)
-            for (uint32_t x = 0; x < o.width; ++x) {
-                const size_t i = size_t(y) * o.width + x;
-                const Vec3 p = groundPoint(s, o, x, y);
-                const double ref = g.albedo / kPi * rectangleIrradiance(g.radiance, 1, -0.5 - p.x, 0.5 - p.x, -0.5 - p.z, 0.5 - p.z);
-                EXPECT_NEAR(st.mean[i], ref, kSigmas * st.standard_error[i] + kDeterministic * ref)
-                    << scene::estimatorName(e) << " pixel " << x << "," << y;
-                if (e == scene::Estimator::kImportance) {
-                    is_variance += st.variance[i];
-                } else {
-                    // Nothing is occluded: the difference sampled is zero, every seed gives the closed form.
-                    EXPECT_LE(std::sqrt(st.variance[i]), kDeterministic * ref) << scene::estimatorName(e);
-                }
-            }
+        // Nothing is occluded: the difference sampled is zero, every seed gives the closed form, except
+        // for importance sampling.
+        const bool noise_free = e != scene::Estimator::kImportance;
+        const double v = expectMeansNear(s, o, st, scene::estimatorName(e), noise_free, [&g](const Vec3& p) {
+            return g.albedo / kPi * rectangleIrradiance(g.radiance, 1, -0.5 - p.x, 0.5 - p.x, -0.5 - p.z, 0.5 - p.z);
+        });
+        if (!noise_free) is_variance += v;
     }
     EXPECT_GT(is_variance, 0.0) << "importance sampling alone is noisy";
 }
@@ -220,18 +231,11 @@ TEST(SceneEstimators, HalfOccludedAreaLightUnbiased) {
         for (scene::Estimator e : {scene::Estimator::kImportance, scene::Estimator::kCorrelated, scene::Estimator::kCombined}) {
             o.estimator = e;
             const SeedStatistics st = overSeeds(s, o, kSeeds);
-            for (uint32_t y = 0; y < o.height; ++y)
-                for (uint32_t x = 0; x < o.width; ++x) {
-                    const size_t i = size_t(y) * o.width + x;
-                    const Vec3 p = groundPoint(s, o, x, y);
-                    // The occluder's edge (x = 0, y = 0.5) halfway up casts the light's part x > -p.x away.
-                    const double ref =
-                        g.albedo / kPi * rectangleIrradiance(g.radiance, 1, -0.5 - p.x, std::min(0.5, -p.x) - p.x, -0.5 - p.z, 0.5 - p.z);
-                    EXPECT_NEAR(st.mean[i], ref, kSigmas * st.standard_error[i] + kDeterministic * ref)
-                        << scene::estimatorName(e) << (dependent ? " dependent" : " independent") << " pixel " << x << "," << y;
-                    variance[which] += st.variance[i];
-                }
-            ++which;
+            const std::string what = std::string(scene::estimatorName(e)) + (dependent ? " dependent" : " independent");
+            variance[which++] = expectMeansNear(s, o, st, what, false, [&g](const Vec3& p) {
+                // The occluder's edge (x = 0, y = 0.5) halfway up casts the light's part x > -p.x away.
+                return g.albedo / kPi * rectangleIrradiance(g.radiance, 1, -0.5 - p.x, std::min(0.5, -p.x) - p.x, -0.5 - p.z, 0.5 - p.z);
+            });
         }
         std::printf("[ scene ] half-occluded light, %s samples, summed pixel variance: importance %.4g, correlated %.4g, combined %.4g\n",
                     dependent ? "dependent" : "independent", variance[0], variance[1], variance[2]);
