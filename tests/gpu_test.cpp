@@ -865,6 +865,26 @@ TEST(GpuCommand, RenderBackendVulkanWritesTheCpuPicture) {
     EXPECT_EQ(pa, pb);  // measured identical on this sphere (no ties among its 3072 rays)
 }
 
+// The HITS bytes of `ivm trace INPUT --rays RAYS` with one backend ("cpu" or "vulkan"), closest hit or
+// occlusion (`query`), and `extra` arguments; its --json line must name the backend and contain
+// `json_has`. Empty after a failure.
+std::string traceCommandHits(const test::TempDir& dir, const std::string& input, const std::string& rays_path,
+                             const std::string& backend, const std::string& query, const std::vector<std::string>& extra,
+                             const std::string& json_has) {
+    const std::string hits = (dir.path() / (backend + "_" + query + ".bin")).string();
+    std::vector<std::string> args = {test::ivmBinary(), "trace", input, "--rays", rays_path, "--hits", hits, "--backend", backend};
+    args.insert(args.end(), extra.begin(), extra.end());
+    args.push_back("--json");
+    if (query == "occlusion") args.push_back("--occlusion");
+    const auto r = test::runCommand(args);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    if (r.exit_code != 0) return {};
+    EXPECT_NE(r.out.find("\"backend\":\"" + backend + "\""), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find(json_has), std::string::npos) << r.out;
+    std::ifstream in(hits, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
 // `ivm trace --backend vulkan` writes the CPU backend's HITS bytes, closest and any hit, with a few
 // invalid rays among them, far from the origin (a file without BVHN: the per-cluster kernel).
 TEST(GpuCommand, TraceBackendVulkanWritesTheCpuHits) {
@@ -888,19 +908,8 @@ TEST(GpuCommand, TraceBackendVulkanWritesTheCpuHits) {
         dir.write("rays.bin", std::string(reinterpret_cast<const char*>(rays.data()), rays.size() * sizeof(RayRecord)));
     for (const char* query : {"closest", "occlusion"}) {
         std::string bytes[2];
-        for (int b = 0; b < 2; ++b) {
-            const std::string backend = b ? "vulkan" : "cpu";
-            const std::string hits = (dir.path() / (backend + "_" + query + ".bin")).string();
-            std::vector<std::string> args = {test::ivmBinary(), "trace", input, "--rays", rays_path, "--hits", hits,
-                                             "--backend", backend, "--json"};
-            if (std::string(query) == "occlusion") args.push_back("--occlusion");
-            const auto r = test::runCommand(args);
-            ASSERT_EQ(r.exit_code, 0) << r.err;
-            EXPECT_NE(r.out.find("\"backend\":\"" + backend + "\""), std::string::npos) << r.out;
-            EXPECT_NE(r.out.find("\"invalid_rays\":3"), std::string::npos) << r.out;
-            std::ifstream in(hits, std::ios::binary);
-            bytes[b].assign(std::istreambuf_iterator<char>(in), {});
-        }
+        for (int b = 0; b < 2; ++b)
+            bytes[b] = traceCommandHits(dir, input, rays_path, b ? "vulkan" : "cpu", query, {}, "\"invalid_rays\":3");
         ASSERT_EQ(bytes[0].size(), rays.size() * sizeof(HitRecord));
         // Measured identical for these rays (no ties); the tracer bound would allow 0 of 6000 anyway.
         EXPECT_EQ(bytes[0], bytes[1]) << query;
@@ -941,19 +950,9 @@ TEST(GpuCommand, TraceWatertightBackendVulkanWritesTheCpuHits) {
         dir.write("rays.bin", std::string(reinterpret_cast<const char*>(rays.data()), rays.size() * sizeof(RayRecord)));
     for (const char* query : {"closest", "occlusion"}) {
         std::string bytes[2];
-        for (int b = 0; b < 2; ++b) {
-            const std::string backend = b ? "vulkan" : "cpu";
-            const std::string hits = (dir.path() / (backend + "_" + query + ".bin")).string();
-            std::vector<std::string> args = {test::ivmBinary(), "trace", input, "--rays", rays_path, "--hits", hits,
-                                             "--backend", backend, "--watertight", "--json"};
-            if (std::string(query) == "occlusion") args.push_back("--occlusion");
-            const auto r = test::runCommand(args);
-            ASSERT_EQ(r.exit_code, 0) << r.err;
-            EXPECT_NE(r.out.find("\"backend\":\"" + backend + "\""), std::string::npos) << r.out;
-            EXPECT_NE(r.out.find("\"watertight\":true"), std::string::npos) << r.out;
-            std::ifstream in(hits, std::ios::binary);
-            bytes[b].assign(std::istreambuf_iterator<char>(in), {});
-        }
+        for (int b = 0; b < 2; ++b)
+            bytes[b] = traceCommandHits(dir, input, rays_path, b ? "vulkan" : "cpu", query, {"--watertight"},
+                                        "\"watertight\":true");
         ASSERT_EQ(bytes[0].size(), rays.size() * sizeof(HitRecord));
         EXPECT_EQ(bytes[0], bytes[1]) << query;
         size_t misses = 0;
