@@ -297,14 +297,7 @@ private:
     void shadeDiffuse(Vec3 p, Vec3 x, Vec3 n, Vec3 w, uint64_t pixel_id, uint32_t s, uint32_t bounce, Rng& rng, Counters* c,
                       Vec3* radiance) const {
         if (use_shadow_)
-            for (const PunctualLight& light : scene_.lights) {
-                Vec3 to;
-                double dist;
-                const Vec3 i = punctualIntensity(light, p, &to, &dist);
-                const double cos_x = dot(n, to);
-                if (cos_x <= 0 || maxComponent(i) <= 0 || !visible(x, to, dist, kShadow, rng, c)) continue;
-                *radiance += w * i * (std::isinf(dist) ? cos_x : cos_x / (dist * dist));
-            }
+            addPunctualLights(p, x, n, w, [](const Vec3&) { return Vec3{1, 1, 1}; }, rng, c, radiance);
         if (use_area_) {
             Rng lr = lightRng(pixel_id, s, 1, bounce);
             const double u0 = lr.next(), u1 = lr.next(), u2 = lr.next();
@@ -354,6 +347,23 @@ private:
         }
     }
 
+    // The point, spot and directional lights at p (x: p offset for the shadow rays), each through
+    // brdf(to) (the cosine lobe's is 1: its albedo / pi is in w) and one shadow ray where both the light
+    // and the lobe are non-zero.
+    template <class Brdf>
+    void addPunctualLights(Vec3 p, Vec3 x, Vec3 n, Vec3 w, Brdf brdf, Rng& rng, Counters* c, Vec3* radiance) const {
+        for (const PunctualLight& light : scene_.lights) {
+            Vec3 to;
+            double dist;
+            const Vec3 i = punctualIntensity(light, p, &to, &dist);
+            const double cos_x = dot(n, to);
+            if (cos_x <= 0 || maxComponent(i) <= 0) continue;
+            const Vec3 f = brdf(to);
+            if (maxComponent(f) <= 0 || !visible(x, to, dist, kShadow, rng, c)) continue;
+            *radiance += w * f * i * (std::isinf(dist) ? cos_x : cos_x / (dist * dist));
+        }
+    }
+
     // Direct light reflected by the GGX lobe at p towards v (w = throughput * metallic weight): every
     // light kind light-sampled with its own stream (kinds 3 and 4, so the diffuse terms' numbers do
     // not change), by plain importance sampling: the combined estimator's closed forms are for the
@@ -361,16 +371,7 @@ private:
     void shadeGlossy(Vec3 p, Vec3 x, Vec3 n, Vec3 v, Vec3 w, Vec3 f0, double alpha, uint64_t pixel_id, uint32_t s,
                      uint32_t bounce, Rng& rng, Counters* c, Vec3* radiance) const {
         if (use_shadow_)
-            for (const PunctualLight& light : scene_.lights) {
-                Vec3 to;
-                double dist;
-                const Vec3 i = punctualIntensity(light, p, &to, &dist);
-                const double cos_x = dot(n, to);
-                if (cos_x <= 0 || maxComponent(i) <= 0) continue;
-                const Vec3 f = ggx::evaluate(n, v, to, f0, alpha);
-                if (maxComponent(f) <= 0 || !visible(x, to, dist, kShadow, rng, c)) continue;
-                *radiance += w * f * i * (std::isinf(dist) ? cos_x : cos_x / (dist * dist));
-            }
+            addPunctualLights(p, x, n, w, [&](const Vec3& to) { return ggx::evaluate(n, v, to, f0, alpha); }, rng, c, radiance);
         if (use_area_) {
             Rng lr = lightRng(pixel_id, s, 3, bounce);
             const double u0 = lr.next(), u1 = lr.next(), u2 = lr.next();
