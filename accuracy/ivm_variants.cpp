@@ -34,19 +34,11 @@ inline VariantHit ivmTest(const T* r0, const T* r1, const T* r2, const T* q, con
     return h;
 }
 
-// The tracer's move into a cluster frame: float32((o - T) - C), the subtraction in float64.
-inline void localRay(const TriangleInputs& tri, const StudyRay& ray, float o[3], float d[3]) {
-    for (int k = 0; k < 3; ++k) {
-        o[k] = static_cast<float>((ray.o[k] - tri.T[k]) - tri.C[k]);
-        d[k] = static_cast<float>(ray.d[k]);
-    }
-}
-
 }  // namespace
 
 VariantHit ivmLocal12(const TriangleInputs& tri, const StudyRay& ray) {
     float o[3], d[3];
-    localRay(tri, ray, o, d);
+    clusterFrameRay(tri, ray, o, d);
     const float* r = tri.rec12;
     const float q[3] = {r[3], r[7], r[11]};
     return ivmTest<float>(r, r + 4, r + 8, q, o, d);
@@ -102,7 +94,7 @@ VariantHit ivmLocal12Reorigin(const TriangleInputs& tri, const StudyRay& ray) {
 
 VariantHit ivmLocal9(const TriangleInputs& tri, const StudyRay& ray) {
     float o[3], d[3];
-    localRay(tri, ray, o, d);
+    clusterFrameRay(tri, ray, o, d);
     const float* r = tri.rec9;
     float q[3];
     for (int k = 0; k < 3; ++k) q[k] = (r[k] + r[3 + k]) + r[6 + k];
@@ -122,10 +114,7 @@ VariantHit ivmGlobal12(const TriangleInputs& tri, const StudyRay& ray) {
 
 VariantHit ivmDouble(const TriangleInputs& tri, const StudyRay& ray) {
     double o[3], d[3];
-    for (int k = 0; k < 3; ++k) {
-        o[k] = (ray.o[k] - tri.T[k]) - tri.C[k];
-        d[k] = ray.d[k];
-    }
+    clusterFrameRay(tri, ray, o, d);
     const double* r = tri.rec64;
     const double q[3] = {r[3], r[7], r[11]};
     return ivmTest<double>(r, r + 4, r + 8, q, o, d);

@@ -77,13 +77,6 @@ bool ivmPoint(const TriangleInputs& tri, const T* r0, const T* r1, const T* r2, 
     return true;
 }
 
-void localRay32(const TriangleInputs& tri, const StudyRay& ray, float o[3], float d[3]) {
-    for (int k = 0; k < 3; ++k) {
-        o[k] = static_cast<float>((ray.o[k] - tri.T[k]) - tri.C[k]);
-        d[k] = static_cast<float>(ray.d[k]);
-    }
-}
-
 bool world32Point(const TriangleInputs& tri, const VariantHit& hit, SpawnPoint* sp) {
     const float u = static_cast<float>(hit.u), v = static_cast<float>(hit.v);
     const float b[3] = {(1.0f - u) - v, u, v};
@@ -122,7 +115,7 @@ bool spawnPoint(Spawn rule, const TriangleInputs& tri, const StudyRay& ray, cons
         case Spawn::kIvmLocal:
         case Spawn::kIvmLocal9: {
             float o[3], d[3];
-            localRay32(tri, ray, o, d);
+            clusterFrameRay(tri, ray, o, d);
             double q_err[3];
             if (rule == Spawn::kIvmLocal) {
                 const float* r = tri.rec12;
@@ -156,10 +149,7 @@ bool spawnPoint(Spawn rule, const TriangleInputs& tri, const StudyRay& ray, cons
         }
         case Spawn::kIvmLocal64: {
             double o[3], d[3];
-            for (int k = 0; k < 3; ++k) {
-                o[k] = (ray.o[k] - tri.T[k]) - tri.C[k];
-                d[k] = ray.d[k];
-            }
+            clusterFrameRay(tri, ray, o, d);
             const double* r = tri.rec64;
             const double q[3] = {r[3], r[7], r[11]};
             double q_err[3];

@@ -20,6 +20,16 @@ struct StudyRay {
     double o[3], d[3];  // world
 };
 
+// A study ray in a triangle's cluster frame as the tracer forms it (the Stored::kLocal and kLocal64
+// inputs): origin (o - T) - C in float64, then, with Real = float, both rounded to float32 once.
+template <class Real>
+inline void clusterFrameRay(const TriangleInputs& tri, const StudyRay& ray, Real o[3], Real d[3]) {
+    for (int k = 0; k < 3; ++k) {
+        o[k] = static_cast<Real>((ray.o[k] - tri.T[k]) - tri.C[k]);
+        d[k] = static_cast<Real>(ray.d[k]);
+    }
+}
+
 struct Query {
     StudyRay ray;
     uint32_t first = 0, count = 0;  // candidates[first .. first + count)
