@@ -121,6 +121,21 @@
 #define IVM_BVH_MAX_LEAF_TRIANGLES 16u     /* largest leaf the format allows */
 #define IVM_BVH_MAX_DEPTH 64u              /* most levels of the top tree, and of each bottom tree */
 
+/* BVHN format 2 (1.2, format/SPEC.md 6.9.1): one tree in the mesh frame, same header and nodes.
+ * top_node_count = count - 1, cluster_refs = bottom_depth = 0; slot kinds:
+ *   child == IVM_BVH_EMPTY                  empty slot, as format 1
+ *   meta == IVM_BVH_META_INNER (0)          inner: child is a node (breadth-first, as format 1's top)
+ *   meta &  IVM_BVH_META_LEAF               leaf: n = (meta & IVM_BVH_LEAF_COUNT_MASK) + 1 triangles,
+ *                                           file slots child .. child + n - 1, all of cluster
+ *                                           c = (meta & ~IVM_BVH_META_LEAF) >> IVM_BVH_LEAF_CLUSTER_SHIFT
+ * Every box is float32 in the mesh frame (a leaf's holds origin_c + VPOS of its vertices, float64).
+ * A depth-first walk taking used slots in slot order meets the leaves in ascending triangle order. */
+#define IVM_BVH_FORMAT_WIDE8_FLAT 2u       /* the section's format field */
+#define IVM_BVH_META_LEAF 0x80000000u      /* meta bit of a format 2 leaf */
+#define IVM_BVH_LEAF_CLUSTER_SHIFT 4u      /* format 2 leaf: cluster index above the count */
+#define IVM_BVH_LEAF_COUNT_MASK 0xFu       /* format 2 leaf: triangle count minus 1 */
+#define IVM_BVH_LEAF_MAX_CLUSTERS 0x08000000u /* format 2: cluster indices below 2^27 */
+
 /* ivm_bvh_node field offsets in bytes; each array has IVM_BVH_WIDTH entries, one per slot. */
 #define IVM_BVH_NODE_LO_X_OFFSET 0u        /* float32[8] */
 #define IVM_BVH_NODE_LO_Y_OFFSET 32u       /* float32[8] */
