@@ -14,6 +14,7 @@
 #include <limits>
 
 #include "import/import.h"
+#include "import/text_scan.h"
 
 namespace ivm {
 namespace {
@@ -59,15 +60,7 @@ private:
 };
 
 // Splits off the next whitespace-separated token.
-std::string_view token(std::string_view* s) {
-    size_t i = 0;
-    while (i < s->size() && blank((*s)[i])) ++i;
-    size_t j = i;
-    while (j < s->size() && !blank((*s)[j])) ++j;
-    const std::string_view t = s->substr(i, j - i);
-    s->remove_prefix(j);
-    return t;
-}
+std::string_view token(std::string_view* s) { return nextToken(s, blank); }
 
 // A whole token as a number; NaN when the token is not one (from_chars takes no leading '+').
 double number(std::string_view t) {

@@ -38,6 +38,7 @@
 #include <string_view>
 
 #include "import/import.h"
+#include "import/text_scan.h"
 
 namespace ivm {
 namespace {
@@ -89,15 +90,7 @@ struct Element {
 inline bool blank(char c) { return c == ' ' || c == '\t' || c == '\f' || c == '\v'; }
 inline bool space(char c) { return blank(c) || c == '\r' || c == '\n'; }
 
-std::string_view word(std::string_view* s) {
-    size_t i = 0;
-    while (i < s->size() && blank((*s)[i])) ++i;
-    size_t j = i;
-    while (j < s->size() && !blank((*s)[j])) ++j;
-    const std::string_view t = s->substr(i, j - i);
-    s->remove_prefix(j);
-    return t;
-}
+std::string_view word(std::string_view* s) { return nextToken(s, blank); }
 
 bool nativeBigEndian() {
     const uint16_t one = 1;
