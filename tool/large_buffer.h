@@ -9,12 +9,16 @@
 // changes but the speed. Contents and results never depend on it.
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <vector>
 
 #include <sys/mman.h>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 namespace ivm {
 
@@ -34,14 +38,37 @@ inline void adviseHugePages(void* data, size_t bytes) {
 #endif
 }
 
-// v->assign(n, value), with a fresh allocation advised for huge pages before it is first touched
-// when the array is large (a reused allocation is already mapped: nothing to gain).
+// Writes one zero byte into every 4 KiB page of [data, data + bytes), pages shared out between the
+// threads in runs of 2 MiB (one huge page each, so no two threads fault on the same one). For fresh
+// storage that is filled afterwards: the bytes written here are overwritten by that fill.
+inline void touchPagesInParallel(void* data, size_t bytes) {
+    constexpr size_t kPage = size_t{4} << 10, kRun = size_t{2} << 20;
+    unsigned char* const base = static_cast<unsigned char*>(data);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, (bytes + kRun - 1) / kRun, 1),
+                      [&](const tbb::blocked_range<size_t>& r) {
+                          for (size_t run = r.begin(); run < r.end(); ++run) {
+                              const size_t end = std::min(bytes, (run + 1) * kRun);
+                              for (size_t at = run * kRun; at < end; at += kPage)
+                                  static_cast<volatile unsigned char*>(base)[at] = 0;
+                          }
+                      });
+}
+
+// Advice and the parallel first touch for fresh storage of `bytes` (a large allocation only).
+inline void prepareFreshStorage(void* data, size_t bytes) {
+    adviseHugePages(data, bytes);
+    touchPagesInParallel(data, bytes);
+}
+
+// v->assign(n, value), with a fresh allocation advised for huge pages and first touched by all
+// threads (header comment) when the array is large (a reused allocation is already mapped: nothing
+// to gain).
 template <typename T>
 void assignLarge(std::vector<T>* v, size_t n, const T& value) {
     if (n * sizeof(T) >= kLargeBufferBytes && v->capacity() < n) {
         std::vector<T>().swap(*v);
         v->reserve(n);
-        adviseHugePages(v->data(), n * sizeof(T));
+        prepareFreshStorage(v->data(), n * sizeof(T));
     }
     v->assign(n, value);
 }
@@ -52,7 +79,7 @@ void resizeLarge(std::vector<T>* v, size_t n) {
     if (n * sizeof(T) >= kLargeBufferBytes && v->capacity() < n) {
         std::vector<T> fresh;
         fresh.reserve(n);
-        adviseHugePages(fresh.data(), n * sizeof(T));
+        prepareFreshStorage(fresh.data(), n * sizeof(T));
         fresh.insert(fresh.end(), v->begin(), v->end());
         v->swap(fresh);
     }
@@ -70,7 +97,7 @@ public:
         data_.reset();
         data_.reset(new unsigned char[bytes]);
         capacity_ = bytes;
-        if (bytes >= kLargeBufferBytes) adviseHugePages(data_.get(), bytes);
+        if (bytes >= kLargeBufferBytes) prepareFreshStorage(data_.get(), bytes);
     }
     unsigned char* data() { return data_.get(); }
 
