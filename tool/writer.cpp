@@ -72,6 +72,38 @@ void put32(std::vector<uint8_t>& b, size_t at, uint32_t v) { std::memcpy(&b[at],
 void put64(std::vector<uint8_t>& b, size_t at, uint64_t v) { std::memcpy(&b[at], &v, 8); }
 void put16(std::vector<uint8_t>& b, size_t at, uint16_t v) { std::memcpy(&b[at], &v, 2); }
 
+// ivm_validate(file, IVM_CHECK_ALL) with its checks run as groups at once: on the dragon the checks
+// took 0.055 s on one thread (checksums 0.016, clusters 0.007, values and flags 0.010, BVH 0.021),
+// the longest part of the writer that no other thread could share. Each check is safe alone: the
+// loader bounds every access by the parsed section sizes, never by an earlier check's verdict (its
+// BVH check says so where it reads cluster ranges). The groups keep ivm_validate's order, and the
+// first group that fails in that order gives the diagnostic, which is what one sequential call
+// stopping at its first failure reports. Checks the loader may add later run in a last group.
+ivm_result validateInParallel(const ivm_file& file, ivm_diagnostic* diag) {
+    constexpr uint32_t kGroups[] = {IVM_CHECK_CHECKSUMS | IVM_CHECK_PADDING | IVM_CHECK_FRAME, IVM_CHECK_CLUSTERS,
+                                    IVM_CHECK_VALUES | IVM_CHECK_FLAGS, IVM_CHECK_BVH};
+    constexpr size_t kCount = sizeof kGroups / sizeof kGroups[0];
+    uint32_t checks[kCount + 1];
+    uint32_t covered = 0;
+    for (size_t g = 0; g < kCount; ++g) {
+        checks[g] = kGroups[g];
+        covered |= kGroups[g];
+    }
+    checks[kCount] = IVM_CHECK_ALL & ~covered;
+    ivm_result results[kCount + 1];
+    ivm_diagnostic diags[kCount + 1];
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, kCount + 1, 1), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t g = r.begin(); g < r.end(); ++g)
+            results[g] = checks[g] ? ivm_validate(&file, checks[g], &diags[g]) : IVM_OK;
+    });
+    for (size_t g = 0; g <= kCount; ++g)
+        if (results[g] != IVM_OK) {
+            *diag = diags[g];
+            return results[g];
+        }
+    return IVM_OK;
+}
+
 }  // namespace
 
 std::vector<uint8_t> layoutIvm(const std::vector<SectionPayload>& sections) {
@@ -165,7 +197,7 @@ std::vector<uint8_t> serializeIvm(const PreparedMesh& m, std::string* error) {
     ivm_file file;
     ivm_diagnostic diag;
     ivm_result r = ivm_parse(b.data(), b.size(), &file, &diag);
-    if (r == IVM_OK) r = ivm_validate(&file, IVM_CHECK_ALL, &diag);
+    if (r == IVM_OK) r = validateInParallel(file, &diag);
     if (r != IVM_OK) {
         if (error) {
             char type[5];
