@@ -4,8 +4,13 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <new>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
+
+#include "large_buffer.h"
 
 namespace ivm {
 namespace {
@@ -48,7 +53,10 @@ struct SplitScratch {
     std::vector<Bin> bins;
     std::vector<uint64_t> right_count;
     std::vector<double> right_area;
-    std::vector<Prim> partition;
+    // The partition's right side, never zero-filled (a vector<Prim> of the root's size was a serial
+    // fill of fresh pages); grown without the parallel first touch, whose wait could run another
+    // build on this thread's scratch.
+    UninitBuffer partition;
 };
 
 SplitScratch& threadScratch() {
@@ -190,7 +198,7 @@ struct Builder {
         std::vector<Bin>& bins = sc.bins;
         std::vector<uint64_t>& right_count = sc.right_count;
         std::vector<double>& right_area = sc.right_area;
-        std::vector<Prim>& partition_scratch = sc.partition;
+        UninitBuffer& partition_scratch = sc.partition;
         bins.resize(3 * nb);
         right_area.resize(nb);
         right_count.resize(nb);
@@ -276,16 +284,17 @@ struct Builder {
             // scratch array, where std::stable_partition allocates on every call.
             const float lo = cbox.lo[best_axis];
             const float sc = scale[best_axis];
-            partition_scratch.resize(n);
+            partition_scratch.reserve(size_t{n} * sizeof(Prim), false);
+            Prim* const right_side = reinterpret_cast<Prim*>(partition_scratch.data());
             uint32_t left = begin, right = 0;
             for (uint32_t i = begin; i < end; ++i) {
                 const Prim p = prims[i];
                 if (binOf(centroid(p, best_axis), lo, sc, nb) < best_bin)
                     prims[left++] = p;
                 else
-                    partition_scratch[right++] = p;
+                    new (&right_side[right++]) Prim(p);
             }
-            std::copy(partition_scratch.begin(), partition_scratch.begin() + right, prims + left);
+            std::copy(right_side, right_side + right, prims + left);
             mid = left;
             const Bin* ab = bins.data() + best_axis * nb;
             for (int side = 0; side < 2; ++side) {
@@ -371,14 +380,23 @@ BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings, co
         for (size_t i = 0; i < boxes.size(); ++i) out.order[i] = static_cast<uint32_t>(i);
         return out;
     }
-    std::vector<Prim> prims(boxes.size());
-    for (size_t i = 0; i < boxes.size(); ++i)
-        prims[i] = Prim{boxes[i], static_cast<uint32_t>(i), weights ? (*weights)[i] : 1u};
-    Builder b(settings, prims.data());
+    // The records written once each, by all threads, into storage that is not zero-filled first (a
+    // vector<Prim> was a serial fill of fresh pages the size of the input, before the serial copy).
+    UninitBuffer prim_storage;
+    prim_storage.reserve(boxes.size() * sizeof(Prim));
+    Prim* const prims = reinterpret_cast<Prim*>(prim_storage.data());
+    constexpr size_t kGrain = 16384;
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, boxes.size(), kGrain), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i < r.end(); ++i)
+            new (&prims[i]) Prim{boxes[i], static_cast<uint32_t>(i), weights ? (*weights)[i] : 1u};
+    });
+    Builder b(settings, prims);
     b.nodes.reserve(2 * boxes.size());
     b.build(0, static_cast<uint32_t>(boxes.size()), 0);
-    out.order.resize(boxes.size());
-    for (size_t i = 0; i < boxes.size(); ++i) out.order[i] = prims[i].index;
+    resizeLarge(&out.order, boxes.size());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, boxes.size(), kGrain), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i < r.end(); ++i) out.order[i] = prims[i].index;
+    });
     out.nodes = std::move(b.nodes);
     return out;
 }

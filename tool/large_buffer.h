@@ -90,14 +90,21 @@ void resizeLarge(std::vector<T>* v, size_t n) {
 // large one is advised for huge pages before its first touch. For data that is written before it is
 // read (a stage's temporary copy of an array); reserve() keeps the old allocation when it is large
 // enough, and its contents are then whatever was last written.
+// `touch_in_parallel` false: advice only, no parallel first touch, for a caller that must not let its
+// thread run other TBB tasks meanwhile (the parallel loop's wait would).
 class UninitBuffer {
 public:
-    void reserve(size_t bytes) {
+    void reserve(size_t bytes, bool touch_in_parallel = true) {
         if (bytes <= capacity_) return;
         data_.reset();
         data_.reset(new unsigned char[bytes]);
         capacity_ = bytes;
-        if (bytes >= kLargeBufferBytes) prepareFreshStorage(data_.get(), bytes);
+        if (bytes >= kLargeBufferBytes) {
+            if (touch_in_parallel)
+                prepareFreshStorage(data_.get(), bytes);
+            else
+                adviseHugePages(data_.get(), bytes);
+        }
     }
     unsigned char* data() { return data_.get(); }
 

@@ -34,6 +34,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <new>
 
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
@@ -70,16 +71,24 @@ struct Range {
     uint32_t begin, end;
 };
 
-// Splits [begin, end) of sorted keys into leaves of at most max elements, in order.
-void split(const std::vector<Key>& keys, uint32_t begin, uint32_t end, uint32_t max, std::vector<Range>* leaves) {
+// Splits `root` of sorted keys into leaves of at most max elements, passing each to emit(range,
+// false) in order. A range of more than max but at most `part` elements is not split here but passed
+// whole as emit(range, true), in its place in that order: splitting it later gives the leaves this
+// call would have given there, so the parts can be split by other threads (cellsOf).
+template <typename Emit>
+void splitRanges(const Key* keys, Range root, uint32_t max, uint32_t part, Emit&& emit) {
     // Explicit stack (depth is at most 63 bit levels plus log2(n) middle cuts, but keep it off the
     // call stack anyway); ranges are pushed right first so leaves come out in order.
-    std::vector<Range> stack{{begin, end}};
+    std::vector<Range> stack{root};
     while (!stack.empty()) {
         const Range r = stack.back();
         stack.pop_back();
         if (r.end - r.begin <= max) {
-            leaves->push_back(r);
+            emit(r, false);
+            continue;
+        }
+        if (r.end - r.begin <= part) {
+            emit(r, true);
             continue;
         }
         const uint64_t first = keys[r.begin].code, last = keys[r.end - 1].code;
@@ -95,15 +104,45 @@ void split(const std::vector<Key>& keys, uint32_t begin, uint32_t end, uint32_t 
             const uint64_t mask = uint64_t{1} << bit;
             // First key in the range whose code has that bit set (codes share all higher bits).
             mid = static_cast<uint32_t>(
-                std::partition_point(keys.begin() + r.begin, keys.begin() + r.end,
+                std::partition_point(keys + r.begin, keys + r.end,
                                      [&](const Key& k) { return (k.code & mask) == 0; }) -
-                keys.begin());
+                keys);
         }
         stack.push_back({mid, r.end});
         stack.push_back({r.begin, mid});
     }
 }
 
+// The leaves of splitRanges over all n keys, in order: the top of the recursion on this thread down
+// to parts of at most n / 64 keys, the parts split by all threads, then joined in order (the one-thread
+// split was the longest serial step of this stage after the zero fills).
+std::vector<Range> cellsOf(const Key* keys, uint32_t n, uint32_t max) {
+    if (n == 0) return {};
+    const uint32_t part = std::max<uint32_t>(4096, n / 64);
+    std::vector<Range> items;
+    std::vector<uint8_t> is_part;
+    splitRanges(keys, Range{0, n}, max, part, [&](Range r, bool whole) {
+        items.push_back(r);
+        is_part.push_back(whole);
+    });
+    std::vector<std::vector<Range>> split_parts(items.size());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, items.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i < r.end(); ++i)
+            if (is_part[i])
+                splitRanges(keys, items[i], max, 0, [&](Range leaf, bool) { split_parts[i].push_back(leaf); });
+    });
+    size_t total = 0;
+    for (size_t i = 0; i < items.size(); ++i) total += is_part[i] ? split_parts[i].size() : 1;
+    std::vector<Range> cells;
+    cells.reserve(total);
+    for (size_t i = 0; i < items.size(); ++i) {
+        if (is_part[i])
+            cells.insert(cells.end(), split_parts[i].begin(), split_parts[i].end());
+        else
+            cells.push_back(items[i]);
+    }
+    return cells;
+}
 
 // Largest magnitude a triangle box coordinate is clamped to (a float32 that SAH arithmetic in
 // double cannot overflow): only the grouping sees these boxes, never the file.
@@ -211,16 +250,20 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
 
     // 1. Morton order of the centroids (one scale for all axes: cubic cells), ties by index.
     const double scale = extent > 0 && std::isfinite(extent) ? 2097151.0 / extent : 0.0;
-    // The float boxes are kept for steps 2 and 4 (cheaper to read back than to recompute).
-    std::vector<Key> keys;
-    resizeLarge(&keys, n);
-    std::vector<Box> boxes;
-    resizeLarge(&boxes, n);
+    // The float boxes are kept for steps 2 and 4 (cheaper to read back than to recompute). Both
+    // arrays are written once by the parallel loop below, so they are not zero-filled first (that
+    // was a serial pass over 35 MB of fresh pages for the dragon).
+    UninitBuffer key_storage, box_storage;
+    key_storage.reserve(n * sizeof(Key));
+    box_storage.reserve(n * sizeof(Box));
+    Key* const keys = reinterpret_cast<Key*>(key_storage.data());
+    Box* const boxes = reinterpret_cast<Box*>(box_storage.data());
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
         double lo[3], hi[3];
         for (size_t t = r.begin(); t < r.end(); ++t) {
             uint64_t code = 0;
             const bool finite = cornerBox(t, lo, hi);
+            new (&boxes[t]) Box;
             for (int j = 0; j < 3; ++j) {
                 boxes[t].lo[j] = local(finite ? lo[j] : centre[j], j);
                 boxes[t].hi[j] = local(finite ? hi[j] : centre[j], j);
@@ -233,18 +276,19 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
                 }
                 code = spread3(q[0]) << 2 | spread3(q[1]) << 1 | spread3(q[2]);
             }
-            keys[t] = Key{code, static_cast<uint32_t>(t)};
+            new (&keys[t]) Key{code, static_cast<uint32_t>(t)};
         }
     });
-    tbb::parallel_sort(keys.begin(), keys.end());
+    tbb::parallel_sort(keys, keys + n);
 
     // 2. Cells: the Morton ranges split at octree cell boundaries down to at most kCellTriangles
-    // (split() in the header). They are compact and small, so the SAH below loses little by taking
-    // them whole, and it has a few times fewer primitives to bin and partition at every level.
-    std::vector<Range> cells;
-    if (n) split(keys, 0, static_cast<uint32_t>(n), std::min(max, kCellTriangles), &cells);
-    std::vector<Box> cell_boxes(cells.size());
-    std::vector<uint32_t> cell_weights(cells.size());
+    // (splitRanges() and cellsOf() above). They are compact and small, so the SAH below loses little
+    // by taking them whole, and it has a few times fewer primitives to bin and partition at every level.
+    const std::vector<Range> cells = cellsOf(keys, static_cast<uint32_t>(n), std::min(max, kCellTriangles));
+    std::vector<Box> cell_boxes;
+    resizeLarge(&cell_boxes, cells.size());
+    std::vector<uint32_t> cell_weights;
+    resizeLarge(&cell_weights, cells.size());
     tbb::parallel_for(tbb::blocked_range<size_t>(0, cells.size(), 1024), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t c = r.begin(); c < r.end(); ++c) {
             Box cell;
@@ -275,6 +319,7 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
 
     // 4. Clusters: the leaves in depth-first order, each its cells' triangles in median-split order.
     std::vector<Range> leaves;  // ranges of tree.order
+    leaves.reserve(tree.nodes.size() / 2 + 1);  // a binary tree has at most (nodes + 1) / 2 leaves
     for (const BvhNode& node : tree.nodes)
         if (node.isLeaf()) leaves.push_back(Range{node.first_or_second, node.first_or_second + node.count});
     std::vector<uint32_t> first_of_leaf(leaves.size() + 1, 0);
@@ -307,11 +352,13 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
             }
         }
     });
-    out->clusters.assign(leaves.size(), ivm_cluster{});
-    for (size_t l = 0; l < leaves.size(); ++l) {
-        out->clusters[l].first_triangle = first_of_leaf[l];
-        out->clusters[l].triangle_count = first_of_leaf[l + 1] - first_of_leaf[l];
-    }
+    assignLarge(&out->clusters, leaves.size(), ivm_cluster{});
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size(), 4096), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t l = r.begin(); l < r.end(); ++l) {
+            out->clusters[l].first_triangle = first_of_leaf[l];
+            out->clusters[l].triangle_count = first_of_leaf[l + 1] - first_of_leaf[l];
+        }
+    });
     return true;
 }
 

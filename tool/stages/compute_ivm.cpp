@@ -132,16 +132,41 @@ void computeIvms(PreparedMesh* out, ConvertStats* stats) {
     // Statistics over the non-degenerate triangles. Each (bound, source triangle) is packed in one
     // uint64: a non-negative float's bits order like its value, and the inverted source index makes
     // "larger key" mean "worse bound, then smaller source index", so the order is total and unique.
-    std::vector<uint64_t> keys;
-    keys.reserve(n);
+    // Built by all threads in file order: each chunk counts its keys, a prefix sum gives where they
+    // go (the serial loop over every triangle was most of this stage's time outside parallel loops).
+    constexpr size_t kChunk = 16384;
+    const size_t chunks = (n + kChunk - 1) / kChunk;
+    std::vector<size_t> chunk_first(chunks + 1, 0), chunk_ill(chunks, 0);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks, 1), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t c = r.begin(); c < r.end(); ++c) {
+            size_t count = 0, ill = 0;
+            for (size_t i = c * kChunk; i < std::min(n, (c + 1) * kChunk); ++i) {
+                const uint8_t f = out->triangle_flags[i];
+                count += (f & IVM_TRI_DEGENERATE) == 0;
+                ill += (f & (IVM_TRI_DEGENERATE | IVM_TRI_ILL_CONDITIONED)) == IVM_TRI_ILL_CONDITIONED;
+            }
+            chunk_first[c + 1] = count;
+            chunk_ill[c] = ill;
+        }
+    });
     stats->ill_conditioned = 0;
-    for (size_t i = 0; i < n; ++i) {
-        if (out->triangle_flags[i] & IVM_TRI_DEGENERATE) continue;
-        uint32_t bits;
-        std::memcpy(&bits, &out->error_bounds[i], 4);
-        keys.push_back(uint64_t{bits} << 32 | (0xFFFFFFFFu - out->source_triangles[i]));
-        stats->ill_conditioned += (out->triangle_flags[i] & IVM_TRI_ILL_CONDITIONED) != 0;
+    for (size_t c = 0; c < chunks; ++c) {
+        chunk_first[c + 1] += chunk_first[c];
+        stats->ill_conditioned += chunk_ill[c];
     }
+    std::vector<uint64_t> keys;
+    resizeLarge(&keys, chunk_first[chunks]);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks, 1), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t c = r.begin(); c < r.end(); ++c) {
+            size_t at = chunk_first[c];
+            for (size_t i = c * kChunk; i < std::min(n, (c + 1) * kChunk); ++i) {
+                if (out->triangle_flags[i] & IVM_TRI_DEGENERATE) continue;
+                uint32_t bits;
+                std::memcpy(&bits, &out->error_bounds[i], 4);
+                keys[at++] = uint64_t{bits} << 32 | (0xFFFFFFFFu - out->source_triangles[i]);
+            }
+        }
+    });
     stats->error_bound_max = 0;
     stats->error_bound_p99 = 0;
     stats->worst_triangles.clear();

@@ -654,16 +654,24 @@ void chooseOrigins(const SourceMesh& mesh, const ConvertSettings& settings, Prep
             placeRange(mesh, *out, cl.first_triangle, end, 0, &t, &pieces[c], &worst);
         }
     });
+    // Where each cluster's pieces land (a prefix sum), then the pieces written there by all threads:
+    // pushing them one by one outgrew the reserved size (cut clusters) and copied the array on one
+    // thread.
+    std::vector<size_t> first_piece(cluster_count + 1, 0);
+    for (size_t c = 0; c < cluster_count; ++c) first_piece[c + 1] = first_piece[c] + pieces[c].size();
     std::vector<ivm_cluster> clusters;
-    clusters.reserve(cluster_count);
-    for (const std::vector<Piece>& list : pieces)
-        for (const Piece& p : list) {
-            ivm_cluster cl{};
-            std::copy(p.origin, p.origin + 3, cl.origin);
-            cl.first_triangle = p.begin;
-            cl.triangle_count = p.end - p.begin;
-            clusters.push_back(cl);
-        }
+    resizeLarge(&clusters, first_piece[cluster_count]);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, cluster_count, 1024), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t c = r.begin(); c < r.end(); ++c)
+            for (size_t k = 0; k < pieces[c].size(); ++k) {
+                const Piece& p = pieces[c][k];
+                ivm_cluster cl{};
+                std::copy(p.origin, p.origin + 3, cl.origin);
+                cl.first_triangle = p.begin;
+                cl.triangle_count = p.end - p.begin;
+                clusters[first_piece[c] + k] = cl;
+            }
+    });
     out->clusters.swap(clusters);
 }
 
