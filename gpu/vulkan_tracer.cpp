@@ -42,7 +42,9 @@ VulkanTracer::VulkanTracer(const ivm_file& file, const Settings& settings)
     : file_(file), context_(std::make_unique<Context>()) {
     const uint64_t record_bytes = uint64_t(file.triangle_count) * file.record_floats * 4;
     const uint64_t cluster_bytes = uint64_t(file.cluster_count) * IVM_CLUS_STRIDE;
-    const uint64_t bvh_bytes = file.bvh ? uint64_t(file.bvh_element_count) * IVM_BVH_STRIDE : 0;
+    // Format 1 only so far: with another BVHN the cluster-loop kernel runs.
+    const bool two_level = file.bvh && file.bvh_format == IVM_BVH_FORMAT_WIDE8;
+    const uint64_t bvh_bytes = two_level ? uint64_t(file.bvh_element_count) * IVM_BVH_STRIDE : 0;
     const uint64_t limit = context_->device().max_storage_buffer_range;
     const struct {
         const char* name;
@@ -53,7 +55,7 @@ VulkanTracer::VulkanTracer(const ivm_file& file, const Settings& settings)
             throw GpuError(std::string("the ") + sec.name + " section (" + std::to_string(sec.bytes) +
                            " bytes) is larger than one storage buffer binding may be on " + context_->device().name +
                            " (" + std::to_string(limit) + " bytes)");
-    traversal_ = settings.traversal == Traversal::kBvhn && file.bvh && fitsStack(file.bvh->top_depth) &&
+    traversal_ = settings.traversal == Traversal::kBvhn && two_level && fitsStack(file.bvh->top_depth) &&
                          fitsStack(file.bvh->bottom_depth)
                      ? Traversal::kBvhn
                      : Traversal::kClusters;

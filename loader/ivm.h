@@ -352,11 +352,14 @@ typedef struct ivm_file {
     const float* error_bounds;        /* TERR, optional                         */
     const uint8_t* bvh_nodes;         /* BVHN payload, optional (any format)    */
     uint64_t bvh_nodes_size;
-    /* BVHN of format IVM_BVH_FORMAT_WIDE8 (NULL otherwise: another format is ignored). nodes points at
-     * element 0, so nodes[i] is node i for 1 <= i < bvh_element_count. */
+    /* BVHN of format IVM_BVH_FORMAT_WIDE8 or IVM_BVH_FORMAT_WIDE8_FLAT, which bvh_format says (NULL and
+     * 0 otherwise: another format is ignored). A reader that knows one format only MUST test
+     * bvh_format, not just bvh. bvh_elements points at element 0, so bvh_elements[i] is node i for
+     * 1 <= i < bvh_element_count. */
     const ivm_bvh_header* bvh;
     const ivm_bvh_node* bvh_elements;
     uint32_t bvh_element_count;
+    uint32_t bvh_format;              /* IVM_BVH_FORMAT_WIDE8 (1), IVM_BVH_FORMAT_WIDE8_FLAT (2), or 0 */
     const char* metadata;             /* META, optional, not NUL-terminated     */
     uint64_t metadata_size;
 } ivm_file;
@@ -768,9 +771,11 @@ ivm_result ivm_parse(const void* data, size_t size, ivm_file* file, ivm_diagnost
                   (e.format == IVM_RECORD_IVM12 && e.stride == IVM_RECORD_IVM12_STRIDE)))
                 return ivm__fail(diag, IVM_ERROR_SECTION_LAYOUT, e.type, at + 32, i);
         } else if (e.type == IVM_SECTION_BVHN) {
-            /* Format IVM_BVH_FORMAT_WIDE8 is defined (1.1): a header element and 256-byte nodes. Any
-             * other format is ignored, as 1.0 readers ignore every BVHN, so 1.x can add variants. */
-            if (e.format == IVM_BVH_FORMAT_WIDE8 && (e.stride != IVM_BVH_STRIDE || e.count < 1 || e.count > UINT32_MAX))
+            /* Formats IVM_BVH_FORMAT_WIDE8 (1.1) and IVM_BVH_FORMAT_WIDE8_FLAT (1.2) are defined: a header
+             * element and 256-byte nodes. Any other format is ignored, as 1.0 readers ignore every BVHN,
+             * so 1.x can add variants. */
+            if ((e.format == IVM_BVH_FORMAT_WIDE8 || e.format == IVM_BVH_FORMAT_WIDE8_FLAT) &&
+                (e.stride != IVM_BVH_STRIDE || e.count < 1 || e.count > UINT32_MAX))
                 return ivm__fail(diag, IVM_ERROR_SECTION_LAYOUT, e.type, at + 32, i);
         } else if (e.stride != ivm__known[known].stride || e.format != 0) {
             return ivm__fail(diag, IVM_ERROR_SECTION_LAYOUT, e.type, at + 32, i);
@@ -840,10 +845,11 @@ ivm_result ivm_parse(const void* data, size_t size, ivm_file* file, ivm_diagnost
     {
         int bvh = ivm__known_index(IVM_SECTION_BVHN), meta = ivm__known_index(IVM_SECTION_META);
         if (present[bvh]) file->bvh_nodes_size = found[bvh].size;
-        if (present[bvh] && found[bvh].format == IVM_BVH_FORMAT_WIDE8) {
+        if (present[bvh] && (found[bvh].format == IVM_BVH_FORMAT_WIDE8 || found[bvh].format == IVM_BVH_FORMAT_WIDE8_FLAT)) {
             file->bvh = (const ivm_bvh_header*)(const void*)(b + found[bvh].offset);
             file->bvh_elements = (const ivm_bvh_node*)(const void*)(b + found[bvh].offset);
             file->bvh_element_count = (uint32_t)found[bvh].count;
+            file->bvh_format = found[bvh].format;
         }
         if (present[meta]) file->metadata_size = found[meta].size;
     }
@@ -1031,6 +1037,111 @@ static ivm_result ivm__bvh_bottom(const ivm_file* f, uint32_t root, uint32_t c, 
     return IVM_OK;
 }
 
+/* The nodes of a format 2 BVHN (format/SPEC.md 6.9.1), whose header ivm__validate_bvh has checked:
+ * first the nodes in element order (breadth-first links, slot kinds, leaves inside their cluster,
+ * boxes), then the depth-first walk in slot order, which must meet the leaves in ascending triangle
+ * order with only degenerate triangles between them. The walk keeps, per level of the path below the
+ * root, the node and its next slot: at most top_depth - 1 <= 63 pairs, on the C stack. */
+static ivm_result ivm__validate_bvh_flat(const ivm_file* f, ivm_diagnostic* diag) {
+    const ivm_bvh_header* h = f->bvh;
+    const ivm_bvh_node* nodes = f->bvh_elements;
+    const uint32_t count = f->bvh_element_count;
+    uint32_t k, i, next_node = 2, level_end = 1, levels = 1, max_leaf = 0;
+    uint64_t where = 0, next_triangle = 0;
+    ivm_result r = IVM_OK;
+#define IVM__BVH_FAIL(code, element) return ivm__fail(diag, code, IVM_SECTION_BVHN, IVM_NO_LOCATION, element)
+    for (i = 1; i < next_node; ++i) {
+        const ivm_bvh_node* n = &nodes[i];
+        int used, s;
+        if (i > level_end) {
+            ++levels;
+            level_end = next_node - 1;
+        }
+        if (levels > h->top_depth) IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, i);
+        used = ivm__bvh_slots(n, &r);
+        if (used < 0) IVM__BVH_FAIL(r, i);
+        if (i == 1)
+            for (s = 0; s < used; ++s)
+                for (k = 0; k < 3; ++k)
+                    if (!(n->bounds_lo[k][s] >= h->bounds_lo[k] && n->bounds_hi[k][s] <= h->bounds_hi[k]))
+                        IVM__BVH_FAIL(IVM_ERROR_BVH_BOUNDS, 0);
+        for (s = 0; s < used; ++s) {
+            const uint32_t child = n->child[s], meta = n->meta[s];
+            if (meta == IVM_BVH_META_INNER) {
+                if (child != next_node || child >= count) IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, i);
+                ++next_node;
+                if (!ivm__bvh_contains(n, (uint32_t)s, &nodes[child])) IVM__BVH_FAIL(IVM_ERROR_BVH_BOUNDS, i);
+            } else if (meta & IVM_BVH_META_LEAF) {
+                const uint32_t tris = (meta & IVM_BVH_LEAF_COUNT_MASK) + 1u;
+                const uint32_t c = (meta & ~IVM_BVH_META_LEAF) >> IVM_BVH_LEAF_CLUSTER_SHIFT;
+                const ivm_cluster* cl;
+                uint64_t t;
+                if (tris > h->max_leaf_triangles || c >= f->cluster_count) IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, i);
+                cl = &f->clusters[c];
+                /* Inside the cluster, and the cluster inside the file (without IVM_CHECK_CLUSTERS it may
+                 * not be), so that the flags and indices below exist. */
+                if (child < cl->first_triangle || (uint64_t)child + tris > (uint64_t)cl->first_triangle + cl->triangle_count ||
+                    (uint64_t)cl->first_triangle + cl->triangle_count > f->triangle_count)
+                    IVM__BVH_FAIL(IVM_ERROR_BVH_LEAVES, i);
+                if (tris > max_leaf) max_leaf = tris;
+                for (t = child; t < (uint64_t)child + tris; ++t) {
+                    uint32_t j;
+                    if (f->triangle_flags[t] & IVM_TRI_DEGENERATE) continue; /* never hit, never boxed */
+                    for (j = 0; j < 3; ++j) {
+                        const uint32_t v = f->indices[3ull * t + j];
+                        if (v >= f->vertex_count) return ivm__fail(diag, IVM_ERROR_INDEX_OUT_OF_RANGE, IVM_SECTION_TRIS, IVM_NO_LOCATION, t);
+                        for (k = 0; k < 3; ++k) {
+                            /* The vertex in the mesh frame, in float64, against the float32 box. */
+                            const double p = cl->origin[k] + (double)f->positions[3ull * v + k];
+                            if (!(p >= (double)n->bounds_lo[k][s] && p <= (double)n->bounds_hi[k][s]))
+                                IVM__BVH_FAIL(IVM_ERROR_BVH_BOUNDS, i);
+                        }
+                    }
+                }
+            } else {
+                IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, i); /* meta neither inner nor a leaf */
+            }
+        }
+    }
+    if (next_node != count || levels != h->top_depth || max_leaf != h->max_leaf_triangles)
+        IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, 0);
+    {
+        /* The pass above made the nodes a tree of top_depth levels reached once each from node 1, so
+         * the path below never holds more than top_depth - 1 pairs. */
+        uint32_t path_node[IVM_BVH_MAX_DEPTH], path_slot[IVM_BVH_MAX_DEPTH];
+        uint32_t depth = 0, node = 1, s = 0;
+        for (;;) {
+            const ivm_bvh_node* n = &nodes[node];
+            if (s < IVM_BVH_WIDTH && n->child[s] != IVM_BVH_EMPTY) {
+                const uint32_t child = n->child[s], meta = n->meta[s];
+                ++s;
+                if (meta == IVM_BVH_META_INNER) {
+                    if (depth + 1 >= IVM_BVH_MAX_DEPTH) IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, node);
+                    path_node[depth] = node;
+                    path_slot[depth] = s;
+                    ++depth;
+                    node = child;
+                    s = 0;
+                } else {
+                    if (child < next_triangle) IVM__BVH_FAIL(IVM_ERROR_BVH_LEAVES, node);
+                    if (!ivm__all_degenerate(f, next_triangle, child, &where))
+                        return ivm__fail(diag, IVM_ERROR_BVH_LEAVES, IVM_SECTION_TFLG, IVM_NO_LOCATION, where);
+                    next_triangle = (uint64_t)child + (meta & IVM_BVH_LEAF_COUNT_MASK) + 1u;
+                }
+            } else {
+                if (depth == 0) break;
+                --depth;
+                node = path_node[depth];
+                s = path_slot[depth];
+            }
+        }
+    }
+    if (!ivm__all_degenerate(f, next_triangle, f->triangle_count, &where))
+        return ivm__fail(diag, IVM_ERROR_BVH_LEAVES, IVM_SECTION_TFLG, IVM_NO_LOCATION, where);
+#undef IVM__BVH_FAIL
+    return IVM_OK;
+}
+
 static ivm_result ivm__validate_bvh(const ivm_file* f, ivm_diagnostic* diag) {
     const ivm_bvh_header* h = f->bvh;
     const ivm_bvh_node* nodes = f->bvh_elements;
@@ -1046,6 +1157,9 @@ static ivm_result ivm__validate_bvh(const ivm_file* f, ivm_diagnostic* diag) {
         IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, 0);
     for (k = 0; k < 50; ++k)
         if (h->reserved1[k]) IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, 0);
+    /* Format 2: every node is in the one tree, and there are no cluster references or bottom trees. */
+    if (f->bvh_format == IVM_BVH_FORMAT_WIDE8_FLAT && (h->top_node_count != count - 1 || h->cluster_refs || h->bottom_depth))
+        IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, 0);
     if (h->top_node_count == 0) {
         /* Nothing traceable: no nodes, a zero header, and every triangle degenerate. */
         if (count != 1 || h->cluster_refs || h->max_leaf_triangles || h->top_depth || h->bottom_depth)
@@ -1063,6 +1177,7 @@ static ivm_result ivm__validate_bvh(const ivm_file* f, ivm_diagnostic* diag) {
         memcpy(&hi, &h->bounds_hi[k], 4);
         if (!ivm__finite_bits(lo) || !ivm__finite_bits(hi)) IVM__BVH_FAIL(IVM_ERROR_BVH_BOUNDS, 0);
     }
+    if (f->bvh_format == IVM_BVH_FORMAT_WIDE8_FLAT) return ivm__validate_bvh_flat(f, diag);
     next_root = h->top_node_count + 1;
     /* The top level, breadth-first from element 1: the k-th inner link met in element and slot order is
      * element k + 2, so every node is reached exactly once and only from an earlier one. */

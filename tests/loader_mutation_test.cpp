@@ -107,7 +107,7 @@ TEST(LoaderMutation, EntriesReplacedAndResized) {
 // the padding check; with the checksums recomputed the data rules must catch or tolerate them.
 TEST(LoaderMutation, RandomPayloadDamage) {
     std::mt19937_64 rng(42);
-    for (const Bytes& original : {exampleBytes(), fullExampleBytes()}) {
+    for (const Bytes& original : {exampleBytes(), fullExampleBytes(), flatExampleBytes()}) {
         const size_t end = tableEnd(original);
         int raw_caught = 0, fixed_accepted = 0, unchanged = 0;
         const int rounds = 3000;

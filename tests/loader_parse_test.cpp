@@ -360,7 +360,30 @@ TEST(LoaderUnknownSections, ReservedBvhnIsAcceptedWithAnyLayout) {
     EXPECT_EQ(f.bvh_nodes_size, 64u);
     ASSERT_NE(f.bvh_nodes, nullptr);
     EXPECT_EQ(f.bvh_nodes[63], 0xAB);
+    EXPECT_EQ(f.bvh, nullptr);  // an unknown format: no tree to follow
+    EXPECT_EQ(f.bvh_format, 0u);
     EXPECT_EQ(ivm_validate(&f, IVM_CHECK_ALL, nullptr), IVM_OK);
+}
+
+// The two known BVHN formats give the tree's views and say which format they are.
+TEST(LoaderParse, BvhViewsSayTheirFormat) {
+    const struct {
+        Bytes bytes;
+        uint32_t format;
+    } files[] = {{fullExampleBytes(), IVM_BVH_FORMAT_WIDE8}, {flatExampleBytes(), IVM_BVH_FORMAT_WIDE8_FLAT}};
+    for (const auto& file : files) {
+        ExactBuffer buf(file.bytes);
+        ivm_file f;
+        ASSERT_EQ(ivm_parse(buf.data(), buf.size(), &f, nullptr), IVM_OK);
+        ivm_section s;
+        ASSERT_TRUE(ivm_find_section(&f, IVM_SECTION_BVHN, &s));
+        EXPECT_EQ(s.format, file.format);
+        EXPECT_EQ(f.bvh_format, file.format);
+        EXPECT_EQ(static_cast<const void*>(f.bvh), s.data);
+        EXPECT_EQ(static_cast<const void*>(f.bvh_elements), s.data);
+        EXPECT_EQ(f.bvh_element_count, s.count);
+        EXPECT_EQ(ivm_validate(&f, IVM_CHECK_ALL, nullptr), IVM_OK);
+    }
 }
 
 // The writer's fixed section order is not required: a reader accepts any table order whose payloads

@@ -31,7 +31,13 @@ struct RuleCase {
     std::function<void(Bytes&)> edit;
     uint32_t checks = IVM_CHECK_ALL;
     bool full = false;  // start from fullExampleBytes() (all optional sections)
+    bool flat = false;  // start from flatExampleBytes() (the same with a format 2 BVHN)
 };
+
+// A case on flatExampleBytes(), checksums fixed after the edit.
+RuleCase flatCase(const char* what, ivm_result expected, std::function<void(Bytes&)> edit, Fix fix = Fix::kAll) {
+    return {what, expected, fix, std::move(edit), IVM_CHECK_ALL, false, true};
+}
 
 size_t entry(const Bytes& b, uint32_t type, uint32_t field) {
     const int i = findEntry(b, type);
@@ -64,6 +70,12 @@ size_t flags(const Bytes& b, uint32_t t) { return payload(b, IVM_SECTION_TFLG) +
 // root is the reference to cluster 0).
 size_t bvhElement(const Bytes& b, uint32_t e) { return payload(b, IVM_SECTION_BVHN) + size_t{IVM_BVH_STRIDE} * e; }
 size_t firstBottomRoot(const Bytes& b) { return bvhElement(b, get32(b, bvhElement(b, 1) + IVM_BVH_NODE_CHILD_OFFSET)); }
+// Format 2 (flatExampleBytes): field `offset` of slot `s` of node `e`, or of the header.
+size_t flatSlot(const Bytes& b, uint32_t e, uint32_t offset, uint32_t s) { return bvhElement(b, e) + offset + 4 * s; }
+size_t flatHeader(const Bytes& b, uint32_t offset) { return bvhElement(b, 0) + offset; }
+uint32_t flatLeaf(uint32_t cluster, uint32_t triangles) {
+    return IVM_BVH_META_LEAF | (cluster << IVM_BVH_LEAF_CLUSTER_SHIFT) | (triangles - 1);
+}
 
 std::vector<RuleCase> cases() {
     return {
@@ -225,7 +237,67 @@ std::vector<RuleCase> cases() {
          [](Bytes& b) { putFloat(b, bvhElement(b, 1) + IVM_BVH_NODE_LO_Y_OFFSET, kNaN); }, IVM_CHECK_ALL, true},
         {"BVHN cluster box does not hold the moved cluster root", IVM_ERROR_BVH_BOUNDS, Fix::kAll,
          [](Bytes& b) { putFloat(b, bvhElement(b, 1) + IVM_BVH_NODE_HI_X_OFFSET, 0.0f); }, IVM_CHECK_ALL, true},
+        // ---- BVHN format 2 (rules 15, 27 to 29), on flatExampleBytes(): node 1 = [inner -> node 2, leaf
+        // of triangle 2 in cluster 1], node 2 = [leaf of triangle 0, leaf of the degenerate triangle 1],
+        // both of cluster 0, whose origin is (0.5, 0, 0).
+        flatCase("BVHN format 2 with stride 128", IVM_ERROR_SECTION_LAYOUT,
+                 [](Bytes& b) {
+                     put32(b, entry(b, IVM_SECTION_BVHN, kEntryStride), 128);
+                     put64(b, entry(b, IVM_SECTION_BVHN, kEntryCount), 2 * get64(b, entry(b, IVM_SECTION_BVHN, kEntryCount)));
+                 }, Fix::kTableHeader),
+        flatCase("BVHN format 2: top_node_count not count - 1", IVM_ERROR_BVH_STRUCTURE,
+                 [](Bytes& b) { put32(b, flatHeader(b, IVM_BVH_HEADER_TOP_NODE_COUNT_OFFSET), 1); }),
+        flatCase("BVHN format 2: cluster_refs 1", IVM_ERROR_BVH_STRUCTURE,
+                 [](Bytes& b) { put32(b, flatHeader(b, IVM_BVH_HEADER_CLUSTER_REFS_OFFSET), 1); }),
+        flatCase("BVHN format 2: bottom_depth 1", IVM_ERROR_BVH_STRUCTURE,
+                 [](Bytes& b) { put32(b, flatHeader(b, IVM_BVH_HEADER_BOTTOM_DEPTH_OFFSET), 1); }),
+        flatCase("BVHN format 2: max_leaf_triangles not the largest leaf", IVM_ERROR_BVH_STRUCTURE,
+                 [](Bytes& b) { put32(b, flatHeader(b, IVM_BVH_HEADER_MAX_LEAF_OFFSET), 2); }),
+        flatCase("BVHN format 2: top_depth 1 for a tree of two levels", IVM_ERROR_BVH_STRUCTURE,
+                 [](Bytes& b) { put32(b, flatHeader(b, IVM_BVH_HEADER_TOP_DEPTH_OFFSET), 1); }),
+        flatCase("BVHN format 2: a reserved header word", IVM_ERROR_BVH_STRUCTURE, [](Bytes& b) { put32(b, flatHeader(b, 56), 1); }),
+        flatCase("BVHN format 2: a slot meta of format 1 (a bare leaf count)", IVM_ERROR_BVH_STRUCTURE,
+                 [](Bytes& b) { put32(b, flatSlot(b, 1, IVM_BVH_NODE_META_OFFSET, 1), 1); }),
+        flatCase("BVHN format 2: a leaf naming no cluster", IVM_ERROR_BVH_STRUCTURE,
+                 [](Bytes& b) { put32(b, flatSlot(b, 1, IVM_BVH_NODE_META_OFFSET, 1), flatLeaf(9, 1)); }),
+        flatCase("BVHN format 2: a leaf longer than max_leaf_triangles", IVM_ERROR_BVH_STRUCTURE,
+                 [](Bytes& b) { put32(b, flatSlot(b, 1, IVM_BVH_NODE_META_OFFSET, 1), flatLeaf(1, 2)); }),
+        flatCase("BVHN format 2: an inner link to itself (a cycle)", IVM_ERROR_BVH_STRUCTURE,
+                 [](Bytes& b) { put32(b, flatSlot(b, 1, IVM_BVH_NODE_CHILD_OFFSET, 0), 1); }),
+        flatCase("BVHN format 2: an inner link past the last node", IVM_ERROR_BVH_STRUCTURE,
+                 [](Bytes& b) { put32(b, flatSlot(b, 1, IVM_BVH_NODE_CHILD_OFFSET, 0), 3); }),
+        flatCase("BVHN format 2: a leaf outside its cluster", IVM_ERROR_BVH_LEAVES,
+                 [](Bytes& b) { put32(b, flatSlot(b, 1, IVM_BVH_NODE_CHILD_OFFSET, 1), 1); }),
+        flatCase("BVHN format 2: the walk skips a non-degenerate triangle", IVM_ERROR_BVH_LEAVES,
+                 [](Bytes& b) { put32(b, flatSlot(b, 2, IVM_BVH_NODE_CHILD_OFFSET, 0), 1); }),
+        flatCase("BVHN format 2: a leaf starts before the previous one ended", IVM_ERROR_BVH_LEAVES,
+                 [](Bytes& b) {  // the first leaf grows to triangles 0 and 1, which the next one repeats
+                     put32(b, flatSlot(b, 2, IVM_BVH_NODE_META_OFFSET, 0), flatLeaf(0, 2));
+                     put32(b, flatHeader(b, IVM_BVH_HEADER_MAX_LEAF_OFFSET), 2);
+                 }),
+        flatCase("BVHN format 2: a non-degenerate triangle and no nodes", IVM_ERROR_BVH_LEAVES,
+                 [](Bytes& b) {
+                     std::vector<RawSection> sections = extractSections(b);
+                     for (RawSection& s : sections)
+                         if (s.type == IVM_SECTION_BVHN) {
+                             s.count = 1;
+                             s.payload.assign(IVM_BVH_STRIDE, 0);
+                             s.payload[0] = IVM_BVH_WIDTH;
+                         }
+                     b = assembleIvm(sections);
+                 }, Fix::kNone),
+        flatCase("BVHN format 2: an inner box misses its child's boxes", IVM_ERROR_BVH_BOUNDS,
+                 [](Bytes& b) { putFloat(b, flatSlot(b, 1, IVM_BVH_NODE_HI_X_OFFSET, 0), 1.0f); }),
+        flatCase("BVHN format 2: a leaf box in the cluster frame (x up to 1, not 0.5 + 1)", IVM_ERROR_BVH_BOUNDS,
+                 [](Bytes& b) { putFloat(b, flatSlot(b, 2, IVM_BVH_NODE_HI_X_OFFSET, 0), 1.0f); }),
+        flatCase("BVHN format 2: the header box misses the root", IVM_ERROR_BVH_BOUNDS,
+                 [](Bytes& b) { putFloat(b, flatHeader(b, IVM_BVH_HEADER_BOUNDS_HI_OFFSET), 0.0f); }),
+        flatCase("BVHN format 2: a box with an infinity", IVM_ERROR_BVH_BOUNDS,
+                 [](Bytes& b) { putFloat(b, flatSlot(b, 2, IVM_BVH_NODE_HI_Z_OFFSET, 1), kInf); }),
         // ---- edits that stay valid --------------------------------------------------------------
+        flatCase("BVHN format 2 as written", IVM_OK, [](Bytes&) {}, Fix::kNone),
+        flatCase("BVHN format 2: a leaf box larger than needed, inside its parent's", IVM_OK,
+                 [](Bytes& b) { putFloat(b, flatSlot(b, 2, IVM_BVH_NODE_HI_X_OFFSET, 1), 1.5f); }),
         {"BVHN of an unknown format is ignored", IVM_OK, Fix::kAll,
          [](Bytes& b) {
              put32(b, entry(b, IVM_SECTION_BVHN, kEntryFormat), 9);
@@ -249,7 +321,7 @@ std::vector<RuleCase> cases() {
 }
 
 ivm_result run(const RuleCase& c, ivm_diagnostic* diag) {
-    Bytes b = c.full ? fullExampleBytes() : exampleBytes();
+    Bytes b = c.flat ? flatExampleBytes() : c.full ? fullExampleBytes() : exampleBytes();
     c.edit(b);
     switch (c.fix) {
     case Fix::kNone: break;
@@ -303,6 +375,21 @@ TEST(LoaderRules, DiagnosticsLocateTheProblem) {
     RuleCase flags_case{"", IVM_ERROR_BAD_TRIANGLE_FLAGS, Fix::kAll, [](Bytes& b) { b[flags(b, 2)] = 0x80; }};
     ASSERT_EQ(run(flags_case, &d), IVM_ERROR_BAD_TRIANGLE_FLAGS);
     EXPECT_EQ(d.section_type, IVM_SECTION_TFLG);
+    EXPECT_EQ(d.element, 2u);
+
+    // Format 2: a gap in the walk names the skipped triangle, an overlap the node of the leaf.
+    ASSERT_EQ(run(flatCase("", IVM_ERROR_BVH_LEAVES, [](Bytes& b) { put32(b, flatSlot(b, 2, IVM_BVH_NODE_CHILD_OFFSET, 0), 1); }), &d),
+              IVM_ERROR_BVH_LEAVES);
+    EXPECT_EQ(d.section_type, IVM_SECTION_TFLG);
+    EXPECT_EQ(d.element, 0u);
+    ASSERT_EQ(run(flatCase("", IVM_ERROR_BVH_LEAVES,
+                           [](Bytes& b) {
+                               put32(b, flatSlot(b, 2, IVM_BVH_NODE_META_OFFSET, 0), flatLeaf(0, 2));
+                               put32(b, flatHeader(b, IVM_BVH_HEADER_MAX_LEAF_OFFSET), 2);
+                           }),
+                  &d),
+              IVM_ERROR_BVH_LEAVES);
+    EXPECT_EQ(d.section_type, IVM_SECTION_BVHN);
     EXPECT_EQ(d.element, 2u);
 
     RuleCase ok_case{"", IVM_OK, Fix::kNone, [](Bytes&) {}};

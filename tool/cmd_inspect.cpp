@@ -108,7 +108,7 @@ nlohmann::json toJson(const std::string& path, const ivm_file& f, const Summary&
         doc["bounds"] = {{"min", {s.world_min[0], s.world_min[1], s.world_min[2]}},
                          {"max", {s.world_max[0], s.world_max[1], s.world_max[2]}}};
     }
-    if (f.bvh) {
+    if (f.bvh && f.bvh_format == IVM_BVH_FORMAT_WIDE8) {
         doc["bvh"] = {{"format", "wide8"},
                       {"top_nodes", f.bvh->top_node_count},
                       {"bottom_nodes", f.bvh_element_count - 1 - f.bvh->top_node_count},
@@ -142,7 +142,7 @@ void printHuman(const std::string& path, const ivm_file& f, const Summary& s) {
         std::printf("  degenerate  %" PRIu64 " zero-area, %" PRIu64 " repeated-index, %" PRIu64 " non-finite, %" PRIu64
                     " unrepresentable\n",
                     s.zero_area, s.repeated_index, s.non_finite, s.unrepresentable);
-    if (f.bvh)
+    if (f.bvh && f.bvh_format == IVM_BVH_FORMAT_WIDE8)
         std::printf("  bvh         8-wide, %u top + %u bottom nodes, depth %u + %u, leaves of at most %u triangle%s, "
                     "%.1f bytes per triangle\n",
                     f.bvh->top_node_count, f.bvh_element_count - 1 - f.bvh->top_node_count, f.bvh->top_depth,

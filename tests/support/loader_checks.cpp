@@ -4,6 +4,7 @@
 
 #include "stages/stages.h"
 #include "support/example_file.h"
+#include "support/simple_bvh.h"
 #include "writer.h"
 
 namespace ivm::test {
@@ -23,6 +24,17 @@ std::vector<uint8_t> fullExampleBytes() {
     buildStoredBvh(ConvertSettings{}, &m);  // BVHN (the example's triangles are already in leaf order)
     std::string error;
     std::vector<uint8_t> b = serializeIvm(m, &error);
+    if (b.empty()) throw std::runtime_error(error);
+    return b;
+}
+
+std::vector<uint8_t> flatExampleBytes() {
+    const std::vector<uint8_t> full = fullExampleBytes();
+    const ExactBuffer buf(full);
+    ivm_file f;
+    if (ivm_parse(buf.data(), buf.size(), &f, nullptr) != IVM_OK) throw std::runtime_error("the full example does not parse");
+    std::string error;
+    std::vector<uint8_t> b = withSimpleFlatBvh(f, 1, &error);
     if (b.empty()) throw std::runtime_error(error);
     return b;
 }
@@ -108,6 +120,28 @@ std::string traceable(const ivm_file& f) {
             }
     }
     if (f.frame->origin_mode > IVM_ORIGIN_GLOBAL) return "origin mode";
+    if (f.bvh && f.bvh_format == IVM_BVH_FORMAT_WIDE8_FLAT) {
+        // Format 2: every link names a later node, each node is linked once, every leaf lies in its
+        // cluster, so a tracer can follow the tree without further checks.
+        std::vector<int> linked(f.bvh_element_count, 0);
+        for (uint32_t i = 1; i < f.bvh_element_count; ++i) {
+            const ivm_bvh_node& n = f.bvh_elements[i];
+            for (uint32_t s = 0; s < IVM_BVH_WIDTH && n.child[s] != IVM_BVH_EMPTY; ++s) {
+                if (n.meta[s] == IVM_BVH_META_INNER) {
+                    if (n.child[s] <= i || n.child[s] >= f.bvh_element_count || linked[n.child[s]]++)
+                        return "BVHN node " + std::to_string(i) + " slot " + std::to_string(s) + " links badly";
+                    continue;
+                }
+                const uint32_t c = (n.meta[s] & ~IVM_BVH_META_LEAF) >> IVM_BVH_LEAF_CLUSTER_SHIFT;
+                const uint64_t first = n.child[s], end = first + (n.meta[s] & IVM_BVH_LEAF_COUNT_MASK) + 1;
+                if (!(n.meta[s] & IVM_BVH_META_LEAF) || c >= f.cluster_count || first < f.clusters[c].first_triangle ||
+                    end > uint64_t{f.clusters[c].first_triangle} + f.clusters[c].triangle_count)
+                    return "BVHN node " + std::to_string(i) + " slot " + std::to_string(s) + " is a bad leaf";
+            }
+        }
+        for (uint32_t i = 2; i < f.bvh_element_count; ++i)
+            if (!linked[i]) return "BVHN node " + std::to_string(i) + " is not linked";
+    }
     return {};
 }
 

@@ -36,6 +36,10 @@ private:
 // in fullExampleBytes(), BVHN.
 std::vector<uint8_t> exampleBytes();
 std::vector<uint8_t> fullExampleBytes();
+// fullExampleBytes() with its BVHN replaced by a format 2 one (support/simple_bvh.h, leaves of one
+// triangle): elements 0 header, 1 the root [inner -> 2, leaf of triangle 2 (cluster 1)], 2 the
+// subtree of cluster 0 [leaf of triangle 0, leaf of the degenerate triangle 1].
+std::vector<uint8_t> flatExampleBytes();
 
 // Empty string when every view of a successfully parsed file lies inside [data, data + size), has the
 // size its counts imply, and every required view is present; otherwise what is wrong.

@@ -7,6 +7,7 @@ set(t ${IVM_ROOT}/tests)
 add_executable(ivm_loader_tests_sanitized
   ${t}/loader_parse_test.cpp ${t}/loader_rules_test.cpp ${t}/loader_validate_test.cpp ${t}/loader_mutation_test.cpp
   ${t}/spec_test.cpp ${t}/writer_test.cpp ${t}/support/example_file.cpp ${t}/support/loader_checks.cpp
+  ${t}/support/simple_bvh.cpp
   ${IVM_ROOT}/tool/writer.cpp ${IVM_ROOT}/tool/dump.cpp ${IVM_ROOT}/tool/loader_impl.cpp
   # fullExampleBytes() carries a BVHN: the BVH stage and its builders, sanitized too
   ${IVM_ROOT}/tool/stages/build_bvh.cpp ${IVM_ROOT}/tool/wide_bvh.cpp ${IVM_ROOT}/tool/bvh.cpp)
