@@ -11,7 +11,10 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "ivm.h"
+#include "support/loader_checks.h"
 #include "support/run_command.h"
+#include "support/simple_bvh.h"
 
 extern char** environ;
 
@@ -95,14 +98,66 @@ TEST_F(Cli, InspectShowsTheStoredBvh) {
     ASSERT_EQ(j.exit_code, 0) << j.err;
     const auto doc = nlohmann::json::parse(j.out);
     ASSERT_TRUE(doc.contains("bvh"));
-    EXPECT_EQ(doc["bvh"]["format"], "wide8");
-    EXPECT_GE(doc["bvh"]["top_nodes"].get<int>(), 1);
-    EXPECT_EQ(doc["bvh"]["cluster_refs"], doc["clusters"]);  // the knot has no all-degenerate cluster
+    if (doc["bvh"]["format"] == "wide8_flat") {  // the converter's format 2 (its keys: BvhFormat2IsInspected)
+        EXPECT_GE(doc["bvh"]["nodes"].get<int>(), 1);
+    } else {
+        EXPECT_EQ(doc["bvh"]["format"], "wide8");
+        EXPECT_GE(doc["bvh"]["top_nodes"].get<int>(), 1);
+        EXPECT_EQ(doc["bvh"]["cluster_refs"], doc["clusters"]);  // the knot has no all-degenerate cluster
+    }
     EXPECT_LE(doc["bvh"]["max_leaf_triangles"].get<int>(), 8);
     const auto d = runCommand({ivmBinary(), "inspect", std::string(IVM_SOURCE_DIR) + "/tests/fuzz/corpus/bvh.ivm", "--dump"});
     ASSERT_EQ(d.exit_code, 0) << d.err;
     EXPECT_NE(d.out.find("BVHN payload: header and 4 8-wide nodes"), std::string::npos) << d.out;
     EXPECT_NE(d.out.find("cluster 0 root 2"), std::string::npos) << d.out;
+}
+
+// A BVHN of format 2 (format/SPEC.md 6.9.1; here the tests' simple builder's, over the knot): check
+// validates it, inspect counts it, --dump decodes its leaves.
+TEST_F(Cli, BvhFormat2IsInspected) {
+    const std::vector<uint8_t> knot = readBytes(knot_);
+    ivm_file f;
+    ASSERT_EQ(ivm_parse(knot.data(), knot.size(), &f, nullptr), IVM_OK);
+    std::string error;
+    const std::vector<uint8_t> flat = ivm::test::withSimpleFlatBvh(f, 4, &error);
+    ASSERT_FALSE(flat.empty()) << error;
+    const std::string path = dir_ + "/knot_flat.ivm";
+    writeBytes(path, flat);
+    const auto c = runCommand({ivmBinary(), "check", path});
+    EXPECT_EQ(c.exit_code, 0) << c.err;
+
+    ASSERT_EQ(ivm_parse(flat.data(), flat.size(), &f, nullptr), IVM_OK);
+    const auto j = runCommand({ivmBinary(), "inspect", path, "--json"});
+    ASSERT_EQ(j.exit_code, 0) << j.err;
+    const auto bvh = nlohmann::json::parse(j.out)["bvh"];
+    EXPECT_EQ(bvh["format"], "wide8_flat");
+    EXPECT_EQ(bvh["nodes"], f.bvh_element_count - 1);
+    EXPECT_EQ(bvh["depth"], f.bvh->top_depth);
+    EXPECT_EQ(bvh["max_leaf_triangles"], 4);
+    // The builder cuts each cluster into leaves of 4 in file order and keeps them together in the walk.
+    uint64_t leaves = 0;
+    for (uint32_t c = 0; c < f.cluster_count; ++c) leaves += (f.clusters[c].triangle_count + 3) / 4;
+    EXPECT_EQ(bvh["leaves"], leaves);
+    EXPECT_EQ(bvh["cluster_runs"], f.cluster_count);  // the knot has no all-degenerate cluster
+    EXPECT_GT(bvh["mean_leaf_triangles"].get<double>(), 1.0);
+    EXPECT_LE(bvh["mean_leaf_triangles"].get<double>(), 4.0);
+    const auto h = runCommand({ivmBinary(), "inspect", path});
+    ASSERT_EQ(h.exit_code, 0) << h.err;
+    EXPECT_NE(h.out.find("bvh         8-wide one level (format 2), " + std::to_string(f.bvh_element_count - 1) + " nodes"),
+              std::string::npos)
+        << h.out;
+    EXPECT_NE(h.out.find(std::to_string(f.cluster_count) + " cluster runs"), std::string::npos) << h.out;
+
+    const std::string small = dir_ + "/example_flat.ivm";
+    writeBytes(small, ivm::test::flatExampleBytes());
+    const auto d = runCommand({ivmBinary(), "inspect", small, "--dump"});
+    ASSERT_EQ(d.exit_code, 0) << d.err;
+    EXPECT_NE(d.out.find("BVHN payload (format 2, one tree in the mesh frame): header and 2 8-wide nodes"), std::string::npos)
+        << d.out;
+    EXPECT_NE(d.out.find("node 1 child slots 0-3: node 2; cluster 1 triangles 2+1; empty; empty"), std::string::npos) << d.out;
+    EXPECT_NE(d.out.find("node 2 child slots 0-3: cluster 0 triangles 0+1; cluster 0 triangles 1+1; empty; empty"),
+              std::string::npos)
+        << d.out;
 }
 
 TEST_F(Cli, CheckNamesFileRuleAndCode) {

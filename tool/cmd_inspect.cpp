@@ -60,6 +60,61 @@ Summary summarize(const ivm_file& f) {
     return s;
 }
 
+// A format 2 BVHN (format/SPEC.md 6.9.1) in numbers. inspect only parses, so the walk guards every
+// link (a later node inside the section, at most IVM_BVH_MAX_DEPTH levels) and gives up on the first
+// bad one: `walked` false then, and only the element-order counts are meaningful.
+struct FlatBvhStats {
+    uint64_t nodes = 0, leaves = 0, used_slots = 0, leaf_triangles = 0;
+    uint64_t cluster_runs = 0;  // runs of leaves of one cluster along the depth-first walk
+    bool walked = false;
+};
+
+FlatBvhStats flatBvhStats(const ivm_file& f) {
+    FlatBvhStats st;
+    const uint32_t count = f.bvh_element_count;
+    st.nodes = count - 1;
+    for (uint32_t i = 1; i < count; ++i) {
+        const ivm_bvh_node& n = f.bvh_elements[i];
+        for (uint32_t s = 0; s < IVM_BVH_WIDTH && n.child[s] != IVM_BVH_EMPTY; ++s) {
+            ++st.used_slots;
+            if (n.meta[s] & IVM_BVH_META_LEAF) {
+                ++st.leaves;
+                st.leaf_triangles += (n.meta[s] & IVM_BVH_LEAF_COUNT_MASK) + 1;
+            }
+        }
+    }
+    if (count < 2) return st;
+    uint32_t path_node[IVM_BVH_MAX_DEPTH], path_slot[IVM_BVH_MAX_DEPTH];
+    uint32_t depth = 0, node = 1, s = 0, last_cluster = 0;
+    bool any = false;
+    for (;;) {
+        const ivm_bvh_node& n = f.bvh_elements[node];
+        if (s < IVM_BVH_WIDTH && n.child[s] != IVM_BVH_EMPTY) {
+            const uint32_t child = n.child[s], meta = n.meta[s];
+            ++s;
+            if (meta & IVM_BVH_META_LEAF) {
+                const uint32_t c = (meta & ~IVM_BVH_META_LEAF) >> IVM_BVH_LEAF_CLUSTER_SHIFT;
+                st.cluster_runs += !any || c != last_cluster;
+                any = true;
+                last_cluster = c;
+            } else {
+                if (child <= node || child >= count || depth + 1 >= IVM_BVH_MAX_DEPTH) return st;
+                path_node[depth] = node;
+                path_slot[depth++] = s;
+                node = child;
+                s = 0;
+            }
+        } else if (depth == 0) {
+            break;
+        } else {
+            node = path_node[--depth];
+            s = path_slot[depth];
+        }
+    }
+    st.walked = true;
+    return st;
+}
+
 const char* recordName(uint32_t format) { return format == IVM_RECORD_IVM9 ? "IVM9" : "IVM12"; }
 const char* originModeName(uint32_t mode) { return mode == IVM_ORIGIN_GLOBAL ? "global" : "local"; }
 
@@ -117,6 +172,17 @@ nlohmann::json toJson(const std::string& path, const ivm_file& f, const Summary&
                       {"bottom_depth", f.bvh->bottom_depth},
                       {"max_leaf_triangles", f.bvh->max_leaf_triangles},
                       {"bytes_per_triangle", f.triangle_count ? double(f.bvh_nodes_size) / f.triangle_count : 0.0}};
+    } else if (f.bvh && f.bvh_format == IVM_BVH_FORMAT_WIDE8_FLAT) {
+        const FlatBvhStats b = flatBvhStats(f);
+        doc["bvh"] = {{"format", "wide8_flat"},
+                      {"nodes", b.nodes},
+                      {"depth", f.bvh->top_depth},
+                      {"leaves", b.leaves},
+                      {"max_leaf_triangles", f.bvh->max_leaf_triangles},
+                      {"mean_leaf_triangles", b.leaves ? double(b.leaf_triangles) / b.leaves : 0.0},
+                      {"mean_used_slots", b.nodes ? double(b.used_slots) / b.nodes : 0.0},
+                      {"cluster_runs", b.walked ? json(b.cluster_runs) : json(nullptr)},
+                      {"bytes_per_triangle", f.triangle_count ? double(f.bvh_nodes_size) / f.triangle_count : 0.0}};
     }
     if (f.metadata) {
         json meta = json::parse(f.metadata, f.metadata + f.metadata_size, nullptr, false);
@@ -148,6 +214,19 @@ void printHuman(const std::string& path, const ivm_file& f, const Summary& s) {
                     f.bvh->top_node_count, f.bvh_element_count - 1 - f.bvh->top_node_count, f.bvh->top_depth,
                     f.bvh->bottom_depth, f.bvh->max_leaf_triangles, f.bvh->max_leaf_triangles == 1 ? "" : "s",
                     f.triangle_count ? double(f.bvh_nodes_size) / f.triangle_count : 0.0);
+    if (f.bvh && f.bvh_format == IVM_BVH_FORMAT_WIDE8_FLAT) {
+        const FlatBvhStats b = flatBvhStats(f);
+        std::printf("  bvh         8-wide one level (format 2), %" PRIu64 " nodes (%.2f of 8 slots used), depth %u, %" PRIu64
+                    " leaves of at most %u triangle%s (mean %.2f), ",
+                    b.nodes, b.nodes ? double(b.used_slots) / b.nodes : 0.0, f.bvh->top_depth, b.leaves,
+                    f.bvh->max_leaf_triangles, f.bvh->max_leaf_triangles == 1 ? "" : "s",
+                    b.leaves ? double(b.leaf_triangles) / b.leaves : 0.0);
+        if (b.walked)
+            std::printf("%" PRIu64 " cluster runs, ", b.cluster_runs);
+        else
+            std::printf("links not followed (run 'ivm check'), ");
+        std::printf("%.1f bytes per triangle\n", f.triangle_count ? double(f.bvh_nodes_size) / f.triangle_count : 0.0);
+    }
     std::printf("  sections\n    %-5s %-3s %12s %12s %10s %6s %6s %10s\n", "type", "req", "offset", "size", "count",
                 "stride", "format", "crc32c");
     for (uint32_t i = 0; i < f.section_count; ++i) {

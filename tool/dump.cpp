@@ -202,8 +202,15 @@ void dumpPayload(Dumper& d, const ivm_section& s, uint32_t index) {
         break;
     }
     case IVM_SECTION_BVHN:
-        if (s.format != IVM_BVH_FORMAT_WIDE8 || s.stride != IVM_BVH_STRIDE || s.count < 1) goto raw;
-        d.heading(format("BVHN payload: header and %" PRIu64 " 8-wide nodes of 256 bytes at 0x%06" PRIx64, s.count - 1, at));
+        if ((s.format != IVM_BVH_FORMAT_WIDE8 && s.format != IVM_BVH_FORMAT_WIDE8_FLAT) || s.stride != IVM_BVH_STRIDE ||
+            s.count < 1)
+            goto raw;
+        if (s.format == IVM_BVH_FORMAT_WIDE8)
+            d.heading(format("BVHN payload: header and %" PRIu64 " 8-wide nodes of 256 bytes at 0x%06" PRIx64, s.count - 1, at));
+        else
+            d.heading(format("BVHN payload (format 2, one tree in the mesh frame): header and %" PRIu64
+                             " 8-wide nodes of 256 bytes at 0x%06" PRIx64,
+                             s.count - 1, at));
         d.line(at + 0, 4, format("width = %u", d.u32(at)));
         d.line(at + 4, 4, format("top_node_count = %u", d.u32(at + 4)));
         d.line(at + 8, 4, format("cluster_refs = %u", d.u32(at + 8)));
@@ -235,6 +242,11 @@ void dumpPayload(Dumper& d, const ivm_section& s, uint32_t index) {
                     v += i ? "; " : "";
                     if (child == IVM_BVH_EMPTY) v += "empty";
                     else if (meta == IVM_BVH_META_INNER) v += format("node %u", child);
+                    else if (s.format == IVM_BVH_FORMAT_WIDE8_FLAT)
+                        v += (meta & IVM_BVH_META_LEAF)
+                                 ? format("cluster %u triangles %u+%u", (meta & ~IVM_BVH_META_LEAF) >> IVM_BVH_LEAF_CLUSTER_SHIFT,
+                                          child, (meta & IVM_BVH_LEAF_COUNT_MASK) + 1)
+                                 : format("meta 0x%08x?", meta);
                     else if (meta & IVM_BVH_META_CLUSTER) v += format("cluster %u root %u", meta & IVM_BVH_META_INDEX_MASK, child);
                     else v += format("triangles %u+%u", child, meta);
                 }
