@@ -5,10 +5,12 @@
 // of --runs runs; the CPU peer (all cores, TBB) is measured in the same run on the same rays, and the
 // agreement of every GPU hit with the CPU's is counted. Prints one JSON document, then a Markdown table.
 //
-//   bench_gpu [--mesh PATH] [--width W --height H] [--rays N] [--runs R] [--simple-bvh]
+//   bench_gpu [--mesh PATH] [--width W --height H] [--rays N] [--runs R] [--simple-bvh] [--flat-bvh]
 // PATH: any mesh importMesh reads (converted with the default settings) or an .ivm file; default:
 // the dragon of the shared meshes (IVM_BENCH_DEFAULT_MESH). --simple-bvh adds the tests' simple BVHN
 // (tests/support/simple_bvh.h) to a file that has none, so that the GPU's BVHN kernel is timed.
+// --flat-bvh replaces the file's BVHN by the tests' simple format 2 one (withSimpleFlatBvh), so that
+// trace_flat.comp is timed.
 #include <nlohmann/json.hpp>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -126,11 +128,15 @@ int main(int argc, char** argv) {
     uint32_t width = 1920, height = 1080;
     size_t ray_count = size_t(1) << 21;
     int runs = 5;
-    bool simple_bvh = false;
+    bool simple_bvh = false, flat_bvh = false;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
         if (a == "--simple-bvh") {
             simple_bvh = true;
+            continue;
+        }
+        if (a == "--flat-bvh") {
+            flat_bvh = true;
             continue;
         }
         if (i + 1 >= argc) {
@@ -169,8 +175,8 @@ int main(int argc, char** argv) {
         return 1;
     }
     bool added_bvh = false;
-    if (simple_bvh && !file.bvh) {
-        bytes = ivm::test::withSimpleBvh(file, 4, &error);
+    if ((simple_bvh && !file.bvh) || flat_bvh) {
+        bytes = flat_bvh ? ivm::test::withSimpleFlatBvh(file, 4, &error) : ivm::test::withSimpleBvh(file, 4, &error);
         if (bytes.empty() || ivm_parse(bytes.data(), bytes.size(), &file, nullptr) != IVM_OK) {
             std::fprintf(stderr, "bench_gpu: %s: %s\n", path.c_str(), error.c_str());
             return 1;
@@ -204,6 +210,7 @@ int main(int argc, char** argv) {
                           {"has_bvhn", file.bvh != nullptr},
                           {"bvhn_from", added_bvh ? "tests/support/simple_bvh" : file.bvh ? "the file" : "none"},
                           {"traversal", gpu->traversal() == ivm::gpu::Traversal::kBvhn ? "bvhn" : "clusters"},
+                          {"bvhn_format", gpu->bvhFormat()},
                           {"device", gpu->device().name},
                           {"device_type", gpu->device().type},
                           {"vulkan", gpu->device().api_version},
@@ -223,7 +230,9 @@ int main(int argc, char** argv) {
     std::printf("%s\n\n", doc.dump(2).c_str());
     std::printf("%s, %u triangles, GPU traversal %s, on %s (%s) vs CPU with %d threads, median of %d\n\n", path.c_str(),
                 file.triangle_count,
-                gpu->traversal() == ivm::gpu::Traversal::kBvhn ? (added_bvh ? "BVHN (simple, added)" : "BVHN") : "per cluster",
+                gpu->traversal() != ivm::gpu::Traversal::kBvhn ? "per cluster"
+                : gpu->bvhFormat() == IVM_BVH_FORMAT_WIDE8_FLAT ? (added_bvh ? "BVHN format 2 (simple, added)" : "BVHN format 2")
+                : added_bvh ? "BVHN (simple, added)" : "BVHN",
                 gpu->device().name.c_str(), gpu->device().type.c_str(), tbb::this_task_arena::max_concurrency(), runs);
     std::printf("| rays | count | GPU kernel Mrays/s | GPU batch Mrays/s | CPU Mrays/s | kernel / CPU | identical |\n");
     std::printf("|---|---:|---:|---:|---:|---:|---:|\n");

@@ -1,7 +1,7 @@
 # ivm_gpu: the Vulkan compute tracer. Kernels are GLSL (gpu/shaders), compiled to SPIR-V by glslc at
 # build time and embedded in the binary as generated headers (cmake/EmbedSpirv.cmake). The Vulkan
 # loader is opened at run time (dlopen), so nothing links libvulkan and `ivm` runs without it.
-set(IVM_GPU_SHADERS record_pairs watertight_pairs trace_clusters trace_bvh)
+set(IVM_GPU_SHADERS record_pairs watertight_pairs trace_clusters trace_bvh trace_flat)
 set(shader_dir ${CMAKE_CURRENT_SOURCE_DIR}/shaders)
 set(gen_dir ${CMAKE_CURRENT_BINARY_DIR}/generated)
 file(MAKE_DIRECTORY ${gen_dir})

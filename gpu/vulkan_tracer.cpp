@@ -5,6 +5,7 @@
 
 #include "trace_bvh_spv.h"
 #include "trace_clusters_spv.h"
+#include "trace_flat_spv.h"
 #include "trace_data.h"
 
 namespace ivm::gpu {
@@ -32,9 +33,11 @@ struct BvhPush {
 };
 static_assert(sizeof(ClustersPush) == sizeof(BvhPush), "one push constant size for both kernels");
 
-// trace_bvh.comp's stacks (TOP_STACK, BOTTOM_STACK): a tree of depth D needs 7 (D - 1) + 1 entries.
-constexpr uint32_t kKernelStack = 64;
-bool fitsStack(uint32_t depth) { return depth == 0 || 7ull * (depth - 1) + 1 <= kKernelStack; }
+// The kernels push every slot a ray enters, leaves and cluster references too, so a tree of depth D
+// needs 7 D + 1 entries (each level on the path leaves at most 7 siblings, the last node pushes 8).
+// trace_bvh.comp's stacks (TOP_STACK, BOTTOM_STACK) and trace_flat.comp's (FLAT_STACK):
+constexpr uint32_t kKernelStack = 64, kFlatStack = 128;
+bool fitsStack(uint32_t depth, uint32_t entries) { return 7ull * depth + 1 <= entries; }
 
 }  // namespace
 
@@ -42,9 +45,12 @@ VulkanTracer::VulkanTracer(const ivm_file& file, const Settings& settings)
     : file_(file), context_(std::make_unique<Context>()) {
     const uint64_t record_bytes = uint64_t(file.triangle_count) * file.record_floats * 4;
     const uint64_t cluster_bytes = uint64_t(file.cluster_count) * IVM_CLUS_STRIDE;
-    // Format 1 only so far: with another BVHN the cluster-loop kernel runs.
-    const bool two_level = file.bvh && file.bvh_format == IVM_BVH_FORMAT_WIDE8;
-    const uint64_t bvh_bytes = two_level ? uint64_t(file.bvh_element_count) * IVM_BVH_STRIDE : 0;
+    // A BVHN of format 1 goes to trace_bvh.comp, one of format 2 to trace_flat.comp, when its depths fit
+    // the kernel's stacks; otherwise (and with none) the cluster loop runs.
+    const bool two_level = file.bvh && file.bvh_format == IVM_BVH_FORMAT_WIDE8 &&
+                           fitsStack(file.bvh->top_depth, kKernelStack) && fitsStack(file.bvh->bottom_depth, kKernelStack);
+    const bool flat = file.bvh && file.bvh_format == IVM_BVH_FORMAT_WIDE8_FLAT && fitsStack(file.bvh->top_depth, kFlatStack);
+    const uint64_t bvh_bytes = two_level || flat ? uint64_t(file.bvh_element_count) * IVM_BVH_STRIDE : 0;
     const uint64_t limit = context_->device().max_storage_buffer_range;
     const struct {
         const char* name;
@@ -55,13 +61,13 @@ VulkanTracer::VulkanTracer(const ivm_file& file, const Settings& settings)
             throw GpuError(std::string("the ") + sec.name + " section (" + std::to_string(sec.bytes) +
                            " bytes) is larger than one storage buffer binding may be on " + context_->device().name +
                            " (" + std::to_string(limit) + " bytes)");
-    traversal_ = settings.traversal == Traversal::kBvhn && two_level && fitsStack(file.bvh->top_depth) &&
-                         fitsStack(file.bvh->bottom_depth)
-                     ? Traversal::kBvhn
-                     : Traversal::kClusters;
-    watertight_ = settings.watertight;  // both kernels have it (shaders/watertight.glsl)
-    if (traversal_ == Traversal::kBvhn)
+    traversal_ = settings.traversal == Traversal::kBvhn && (two_level || flat) ? Traversal::kBvhn : Traversal::kClusters;
+    bvh_format_ = traversal_ == Traversal::kBvhn ? file.bvh_format : 0;
+    watertight_ = settings.watertight;  // every kernel has it (shaders/watertight.glsl)
+    if (bvh_format_ == IVM_BVH_FORMAT_WIDE8)
         kernel_ = context_->createKernel(kTraceBvhSpirv, sizeof kTraceBvhSpirv / 4, 7, sizeof(BvhPush));
+    else if (bvh_format_ == IVM_BVH_FORMAT_WIDE8_FLAT)  // the same bindings and push constants
+        kernel_ = context_->createKernel(kTraceFlatSpirv, sizeof kTraceFlatSpirv / 4, 7, sizeof(BvhPush));
     else
         kernel_ = context_->createKernel(kTraceClustersSpirv, sizeof kTraceClustersSpirv / 4, 6, sizeof(ClustersPush));
     // The payloads exactly as they lie in the mapped file.

@@ -23,7 +23,7 @@ struct BatchTiming {
 
 // How the kernel finds the records a ray may hit.
 enum class Traversal {
-    kBvhn,      // the file's BVHN (format IVM_BVH_FORMAT_WIDE8): trace_bvh.comp
+    kBvhn,      // the file's BVHN: trace_bvh.comp (format 1, two levels) or trace_flat.comp (format 2)
     kClusters,  // every cluster whose CLUS box the ray enters, its records one by one: trace_clusters.comp
 };
 
@@ -51,6 +51,8 @@ public:
 
     const DeviceInfo& device() const { return context_->device(); }
     Traversal traversal() const { return traversal_; }
+    // The format of the BVHN traversed (IVM_BVH_FORMAT_WIDE8 or IVM_BVH_FORMAT_WIDE8_FLAT); 0 with kClusters.
+    uint32_t bvhFormat() const { return bvh_format_; }
     bool watertight() const { return watertight_; }
 
 private:
@@ -67,6 +69,7 @@ private:
     std::unique_ptr<Context> context_;
     std::unique_ptr<Kernel> kernel_;
     Traversal traversal_ = Traversal::kClusters;
+    uint32_t bvh_format_ = 0;
     std::unique_ptr<Buffer> records_, clusters_, bvh_;
     std::unique_ptr<Buffer> pads_;  // BVHN kernel: 2 floats per file cluster, clusterBoxPad (trace_data.h)
     std::unique_ptr<Buffer> vertex_err_;  // BVHN kernel: clusterVertexError per file cluster, then the top pad

@@ -481,17 +481,20 @@ void boundsOf(const Tracer& t, double c[3], double* radius) {
     *radius = 0.5 * std::sqrt(*radius);
 }
 
-// The file with a BVHN section added (tests/support/simple_bvh.h), parsed and validated.
-bool addBvh(const LoadedFile& in, LoadedFile* out) {
+// The file with a BVHN section added (tests/support/simple_bvh.h) of format 1 (two levels) or, with
+// `flat`, format 2 (one tree whose leaves name their cluster), parsed and validated.
+bool addBvh(const LoadedFile& in, LoadedFile* out, bool flat = false) {
     std::string error;
-    out->bytes = test::withSimpleBvh(in.file, 4, &error);
+    out->bytes = flat ? test::withSimpleFlatBvh(in.file, 4, &error) : test::withSimpleBvh(in.file, 4, &error);
     EXPECT_TRUE(error.empty()) << error;
     return !out->bytes.empty() && ivm_parse(out->bytes.data(), out->bytes.size(), &out->file, nullptr) == IVM_OK &&
-           out->file.bvh != nullptr;
+           out->file.bvh != nullptr && out->file.bvh_format == (flat ? IVM_BVH_FORMAT_WIDE8_FLAT : IVM_BVH_FORMAT_WIDE8);
 }
 
-// Both GPU traversals against the CPU tracer: the per-cluster loop over the file as it is, and the
-// BVHN kernel over the same file with a BVHN added (the CPU tracer builds its own trees either way).
+// The GPU traversals against the CPU tracer: the per-cluster loop over the file as it is, the file's
+// own BVHN when it has one, and both BVHN kernels over the same file with a simple BVHN of format 1
+// (trace_bvh.comp) and of format 2 (trace_flat.comp) added. The CPU tracer traces the file as it is
+// (its own BVHN, or trees it builds), so every GPU tree is checked against another tree's answers.
 // `with_clusters` false: BVHN only (the per-cluster loop is slow on lavapipe for large meshes).
 void tracersAgree(const std::string& name, const LoadedFile& lf, size_t ray_count, uint32_t seed,
                   bool with_clusters = true) {
@@ -509,13 +512,17 @@ void tracersAgree(const std::string& name, const LoadedFile& lf, size_t ray_coun
     if (lf.file.bvh) {  // the converter's own BVHN: the tree the CPU tracer traverses too
         const gpu::VulkanTracer own(lf.file);
         ASSERT_EQ(own.traversal(), gpu::Traversal::kBvhn);
+        ASSERT_EQ(own.bvhFormat(), lf.file.bvh_format);
         expectAgreement((name + ", the file's BVHN").c_str(), compareTracers(cpu, own, rays));
     }
-    LoadedFile with_bvh;
-    ASSERT_TRUE(addBvh(lf, &with_bvh));
-    const gpu::VulkanTracer by_bvh(with_bvh.file);
-    ASSERT_EQ(by_bvh.traversal(), gpu::Traversal::kBvhn);
-    expectAgreement((name + ", simple BVHN").c_str(), compareTracers(cpu, by_bvh, rays));
+    for (const bool flat : {false, true}) {
+        LoadedFile with_bvh;
+        ASSERT_TRUE(addBvh(lf, &with_bvh, flat));
+        const gpu::VulkanTracer by_bvh(with_bvh.file);
+        ASSERT_EQ(by_bvh.traversal(), gpu::Traversal::kBvhn);
+        ASSERT_EQ(by_bvh.bvhFormat(), flat ? IVM_BVH_FORMAT_WIDE8_FLAT : IVM_BVH_FORMAT_WIDE8);
+        expectAgreement((name + (flat ? ", simple BVHN format 2" : ", simple BVHN")).c_str(), compareTracers(cpu, by_bvh, rays));
+    }
 }
 
 void generatedMeshAgrees(const char* name, std::vector<test::Triangle> tris, const BuildOptions& opt, size_t ray_count) {
@@ -642,18 +649,22 @@ TEST(GpuTracer, StagedTransfersGiveTheSameHits) {
 TEST(GpuTracer, EmptyBvhHitsNothing) {
     IVM_NEED_VULKAN();
     std::vector<test::Triangle> tris = {{0, 0, 0, 1, 0, 0, 2, 0, 0}, {0, 0, 0, 0, 0, 0, 0, 1, 0}};
-    LoadedFile lf, with_bvh;
+    LoadedFile lf;
     ASSERT_TRUE(test::load(test::buildMesh(tris, BuildOptions()), &lf));
-    ASSERT_TRUE(addBvh(lf, &with_bvh));
-    EXPECT_EQ(with_bvh.file.bvh->top_node_count, 0u);
-    const gpu::VulkanTracer gpu(with_bvh.file);
-    ASSERT_EQ(gpu.traversal(), gpu::Traversal::kBvhn);
-    Ray r;
-    r.origin[0] = 0.5;
-    r.origin[2] = -1;
-    Hit h;
-    gpu.intersect(&r, 1, &h);
-    EXPECT_FALSE(h.valid());
+    for (const bool flat : {false, true}) {
+        LoadedFile with_bvh;
+        ASSERT_TRUE(addBvh(lf, &with_bvh, flat));
+        EXPECT_EQ(with_bvh.file.bvh->top_node_count, 0u);
+        const gpu::VulkanTracer gpu(with_bvh.file);
+        ASSERT_EQ(gpu.traversal(), gpu::Traversal::kBvhn);
+        ASSERT_EQ(gpu.bvhFormat(), with_bvh.file.bvh_format);
+        Ray r;
+        r.origin[0] = 0.5;
+        r.origin[2] = -1;
+        Hit h;
+        gpu.intersect(&r, 1, &h);
+        EXPECT_FALSE(h.valid());
+    }
 }
 
 // The far sphere (radius 1000 at kFarSphereCentre), subdivided `subdivisions` times, as a
@@ -685,14 +696,18 @@ void convertFarSphere(int subdivisions, SourceMesh* source, LoadedFile* lf) {
 // both: the mode fattens triangles by their bound) they may pick differently: such ties are allowed
 // for the loop only, each checked against the CPU's watertight test of the GPU's triangle (same t, u,
 // v bits, at the CPU's closest t); any other difference, and every same-triangle hit's bits, must agree.
-void watertightFarSphereAgrees(gpu::Traversal traversal, const char* name) {
+// `flat`: the BVHN kernel over the tests' simple format 2 BVHN (trace_flat.comp) in place of the file's,
+// on the 5-times sphere; its tree is not the CPU's either, so ties are allowed and checked as the loop's.
+void watertightFarSphereAgrees(gpu::Traversal traversal, const char* name, bool flat = false) {
     IVM_NEED_VULKAN();
     const double* c = kFarSphereCentre;
     const bool loop = traversal == gpu::Traversal::kClusters;
     SourceMesh source;
-    LoadedFile lf;
-    convertFarSphere(loop ? 4 : 5, &source, &lf);
+    LoadedFile converted, with_flat;
+    convertFarSphere(loop ? 4 : 5, &source, &converted);
     if (::testing::Test::HasFatalFailure()) return;
+    if (flat) ASSERT_TRUE(addBvh(converted, &with_flat, true));
+    const LoadedFile& lf = flat ? with_flat : converted;
     std::vector<Ray> rays;
     const std::vector<double>& p = source.positions;
     for (size_t t = 0; t + 9 <= p.size(); t += 9)
@@ -716,8 +731,11 @@ void watertightFarSphereAgrees(gpu::Traversal traversal, const char* name) {
     const gpu::VulkanTracer gpu(lf.file, gs);
     ASSERT_TRUE(gpu.watertight());
     ASSERT_EQ(gpu.traversal(), traversal);
+    if (flat) ASSERT_EQ(gpu.bvhFormat(), IVM_BVH_FORMAT_WIDE8_FLAT);
     const Agreement a = compareTracers(cpu, gpu, rays);
-    if (loop) {
+    // Where the GPU's order of visits is not the CPU's (the loop; another tree than the CPU traces),
+    // same-t ties may be broken differently; each is checked below.
+    if (loop || flat) {
         std::printf("[ %s ] %zu rays: %zu identical, %zu same-t ties, %zu bit differences, %zu occlusion differences\n",
                     name, a.rays, a.same, a.ties, a.bit_differences, a.occlusion_differences);
         EXPECT_EQ(a.different_triangle, a.ties);  // every other answer is the CPU's
@@ -775,6 +793,9 @@ void watertightFarSphereAgrees(gpu::Traversal traversal, const char* name) {
 
 TEST(GpuTracer, WatertightFarSphereAgreesWithCpuAndHasNoMisses) {
     watertightFarSphereAgrees(gpu::Traversal::kBvhn, "far sphere, watertight, BVHN");
+}
+TEST(GpuTracer, WatertightFlatBvhAgreesWithCpuAndHasNoMisses) {
+    watertightFarSphereAgrees(gpu::Traversal::kBvhn, "far sphere, watertight, BVHN format 2", true);
 }
 TEST(GpuTracer, WatertightClusterLoopAgreesWithCpuAndHasNoMisses) {
     watertightFarSphereAgrees(gpu::Traversal::kClusters, "far sphere, watertight, cluster loop");
