@@ -35,6 +35,7 @@ struct ConvertOptions {
     std::string record = "ivm12";
     uint32_t cluster_triangles = ConvertSettings{}.cluster_triangles;
     bool no_bvh = false;
+    std::string bvh = "two-level";
 };
 
 struct Job {
@@ -190,6 +191,7 @@ int runConvert(const ConvertOptions& o) {
     settings.record_format = o.record == "ivm9" ? IVM_RECORD_IVM9 : IVM_RECORD_IVM12;
     settings.cluster_triangles = o.cluster_triangles;
     settings.bvh = !o.no_bvh;
+    settings.bvh_format = o.bvh == "one-level" ? IVM_BVH_FORMAT_WIDE8_FLAT : IVM_BVH_FORMAT_WIDE8;
 
     std::vector<std::string> missing;
     const auto files = expandInputs(o.inputs, &missing);
@@ -322,6 +324,10 @@ CLI::App* addConvertCommand(CLI::App& app, int* exit_code) {
     cmd->add_flag("--fail-fast", o->fail_fast, "Stop at the first failed file (default: keep going)");
     cmd->add_flag("--no-bvh", o->no_bvh,
                   "Store no acceleration structure (BVHN); tracers then build one at load (default: store it)");
+    cmd->add_option("--bvh", o->bvh,
+                    "two-level: BVHN format 1, a tree over clusters and one per cluster; one-level: format 2, one "
+                    "tree whose leaves name their cluster (default: two-level)")
+        ->check(CLI::IsMember({"two-level", "one-level"}));
     cmd->add_option("--report", o->report_path, "Write a JSON report with per-file results and phase timings");
     cmd->add_option("--origin", o->origin, "local: an origin per cluster; global: one for the mesh (default: local)")
         ->check(CLI::IsMember({"local", "global"}));

@@ -38,7 +38,8 @@ std::string metadata(const ConvertSettings& settings, uint32_t cluster_triangles
     j["settings"] = {{"origin", settings.origin == OriginMode::kGlobal ? "global" : "local"},
                      {"record_format", recordName(settings.record_format)},
                      {"cluster_triangles", cluster_triangles},
-                     {"bvh", settings.bvh}};
+                     {"bvh", settings.bvh},
+                     {"bvh_format", settings.bvh_format == IVM_BVH_FORMAT_WIDE8_FLAT ? "one-level" : "two-level"}};
     nlohmann::json worst = nlohmann::json::array();
     for (const auto& w : s.worst_triangles) worst.push_back({{"source_triangle", w.first}, {"error_bound", w.second}});
     j["stats"] = {{"source_triangles", s.source_triangles},

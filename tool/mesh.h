@@ -47,6 +47,7 @@ struct PreparedMesh {
     std::vector<float> error_bounds;         // TERR (optional: empty)
     std::string metadata_json;               // META (optional: empty)
     std::vector<ivm_bvh_node> bvh;           // BVHN: element 0 the header, then nodes (optional: empty)
+    uint32_t bvh_format = IVM_BVH_FORMAT_WIDE8;  // BVHN's format field (IVM_BVH_FORMAT_WIDE8 or _WIDE8_FLAT)
 
     uint32_t recordFloats() const { return record_format == IVM_RECORD_IVM9 ? 9u : 12u; }
     size_t triangleCount() const { return indices.size() / 3; }

@@ -46,11 +46,16 @@ struct WideTree {
 };
 
 // Collapses a binary tree: each wide node takes its binary node's two children and keeps opening
-// the inner child with the largest surface (the first such one on ties) until it has eight.
-WideTree collapse(const BvhBuild& bin) {
+// the inner child with the largest surface (the first such one on ties) until it has eight. The
+// opened child's two children take its place, so the slots keep the binary tree's left-to-right
+// order. Leaves: with `scan_order` (format 1) a leaf's primitives are appended to `order` as the
+// breadth-first scan meets the leaf; without (format 2) `order` is the binary tree's own (its
+// depth-first leaf order, which the left-to-right slots keep) and a leaf links into it as it is.
+WideTree collapse(const BvhBuild& bin, bool scan_order = true) {
     WideTree w;
     if (bin.nodes.empty()) return w;
-    w.order.reserve(bin.order.size());
+    if (scan_order) w.order.reserve(bin.order.size());
+    else w.order = bin.order;
     std::vector<uint32_t> queue{0}, level{1};  // binary node of each wide node, its level
     for (size_t qi = 0; qi < queue.size(); ++qi) {
         const uint32_t b = queue[qi];
@@ -85,10 +90,14 @@ WideTree collapse(const BvhBuild& bin) {
             s.box = k.box;
             if (k.isLeaf()) {
                 s.kind = Slot::kLeaf;
-                s.link = static_cast<uint32_t>(w.order.size());
                 s.count = k.count;
-                w.order.insert(w.order.end(), bin.order.begin() + k.first_or_second,
-                               bin.order.begin() + k.first_or_second + k.count);
+                if (scan_order) {
+                    s.link = static_cast<uint32_t>(w.order.size());
+                    w.order.insert(w.order.end(), bin.order.begin() + k.first_or_second,
+                                   bin.order.begin() + k.first_or_second + k.count);
+                } else {
+                    s.link = k.first_or_second;
+                }
                 w.max_leaf = std::max(w.max_leaf, k.count);
             } else {
                 s.kind = Slot::kInner;
@@ -125,6 +134,36 @@ Box triangleBox(const BvhInput& in, uint32_t t) {
 float roundDown(double v) { return std::nextafter(static_cast<float>(v), -kInf); }
 float roundUp(double v) { return std::nextafter(static_cast<float>(v), kInf); }
 
+// The float32 nearest below (floorFloat) or above (ceilFloat) a float64: the IEEE directed roundings.
+float floorFloat(double v) {
+    const float f = static_cast<float>(v);
+    return double(f) > v ? std::nextafter(f, -kInf) : f;
+}
+float ceilFloat(double v) {
+    const float f = static_cast<float>(v);
+    return double(f) < v ? std::nextafter(f, kInf) : f;
+}
+
+// A triangle's box in the mesh frame (format 2's leaf boxes): per axis origin + VPOS in float64
+// (SPEC 6.9.1), rounded outward to float32.
+Box meshFrameTriangleBox(const BvhInput& in, const double origin[3], uint32_t t) {
+    double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+    for (int j = 0; j < 3; ++j) {
+        const float* p = in.positions + 3ull * in.indices[3ull * t + j];
+        for (int k = 0; k < 3; ++k) {
+            const double v = origin[k] + double(p[k]);
+            lo[k] = std::min(lo[k], v);
+            hi[k] = std::max(hi[k], v);
+        }
+    }
+    Box b;
+    for (int k = 0; k < 3; ++k) {
+        b.lo[k] = floorFloat(lo[k]);
+        b.hi[k] = ceilFloat(hi[k]);
+    }
+    return b;
+}
+
 void setEmpty(ivm_bvh_node& n, uint32_t s) {
     for (int k = 0; k < 3; ++k) n.bounds_lo[k][s] = n.bounds_hi[k][s] = 0.0f;
     n.child[s] = IVM_BVH_EMPTY;
@@ -150,15 +189,167 @@ BvhInput bvhInputOf(const ivm_file& f) {
     return in;
 }
 
-WideBvh buildWideBvh(const BvhInput& in, const WideBvhSettings& settings) {
-    const uint32_t nc = in.cluster_count;
-    std::vector<WideTree> trees(nc);
+bool oneLevelFits(uint32_t cluster_count) { return cluster_count <= IVM_BVH_LEAF_MAX_CLUSTERS; }
+
+namespace {
+
+BvhSettings clusterTreeSettings(const WideBvhSettings& settings) {
     BvhSettings bottom;
     bottom.max_leaf_size = std::clamp<uint32_t>(settings.max_leaf_triangles, 1, IVM_BVH_MAX_LEAF_TRIANGLES);
     bottom.bins = settings.bins;
     // A SIMD leaf tests up to eight records for about the price of one node visit, so splitting a set
     // that fits one leaf never pays: with a node costing as much as a full leaf, SAH keeps such sets whole.
     bottom.traversal_cost = static_cast<float>(bottom.max_leaf_size);
+    return bottom;
+}
+
+// Format 2 (SPEC 6.9.1). One binary tree: the top SAH over the clusters' mesh-frame boxes (one
+// cluster a leaf), each leaf replaced by its cluster's SAH tree over its triangles' mesh-frame
+// boxes, so every cluster is one subtree. Its depth-first leaf order is the file's triangle order
+// (clusters in it, each cluster's triangles in it, degenerate ones after its leaves), so that the
+// depth-first walk of the collapsed tree meets the leaves in ascending triangle order.
+WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::task_arena& arena) {
+    const uint32_t nc = in.cluster_count;
+    std::vector<BvhBuild> trees(nc);  // by input cluster; order holds input triangle indices
+    const BvhSettings bottom = clusterTreeSettings(settings);
+    arena.execute([&] {
+        tbb::parallel_for(tbb::blocked_range<uint32_t>(0, nc), [&](const tbb::blocked_range<uint32_t>& r) {
+            std::vector<Box> boxes;
+            std::vector<uint32_t> slots;
+            for (uint32_t c = r.begin(); c != r.end(); ++c) {
+                const ivm_cluster& cl = in.clusters[c];
+                boxes.clear();
+                slots.clear();
+                for (uint32_t t = cl.first_triangle; t < cl.first_triangle + cl.triangle_count; ++t) {
+                    if (in.triangle_flags[t] & IVM_TRI_DEGENERATE) continue;  // never hit: in no leaf
+                    boxes.push_back(meshFrameTriangleBox(in, cl.origin, t));
+                    slots.push_back(t);
+                }
+                if (boxes.empty()) continue;
+                trees[c] = buildBvh(boxes, bottom);
+                for (uint32_t& o : trees[c].order) o = slots[o];  // local primitive -> input triangle
+            }
+        });
+    });
+
+    std::vector<Box> top_boxes;
+    std::vector<uint32_t> top_clusters;
+    for (uint32_t c = 0; c < nc; ++c) {
+        if (trees[c].nodes.empty()) continue;
+        top_boxes.push_back(trees[c].nodes[0].box);
+        top_clusters.push_back(c);
+    }
+    BvhSettings top_settings;
+    top_settings.max_leaf_size = 1;
+    top_settings.bins = settings.bins;
+    const BvhBuild top = buildBvh(top_boxes, top_settings);
+
+    // The joined binary tree, depth-first as BvhBuild's: a top leaf becomes its cluster's tree.
+    BvhBuild joined;
+    joined.nodes.reserve(top.nodes.size());
+    joined.order.reserve(in.triangle_count);
+    WideBvh out;
+    std::vector<uint32_t> new_index(nc, UINT32_MAX);
+    std::vector<uint32_t> cluster_pos;  // by new cluster index: its first position in joined.order
+    std::vector<std::pair<uint32_t, uint32_t>> todo;  // (top node, joined index of its parent's second link or UINT32_MAX)
+    if (!top.nodes.empty()) todo.push_back({0, UINT32_MAX});
+    while (!todo.empty()) {  // explicit stack: left child first, so nodes come out depth-first
+        const auto [b, link_from] = todo.back();
+        todo.pop_back();
+        if (link_from != UINT32_MAX) joined.nodes[link_from].first_or_second = static_cast<uint32_t>(joined.nodes.size());
+        const BvhNode& tn = top.nodes[b];
+        if (!tn.isLeaf()) {
+            joined.nodes.push_back(tn);
+            const uint32_t self = static_cast<uint32_t>(joined.nodes.size() - 1);
+            todo.push_back({tn.first_or_second, self});
+            todo.push_back({b + 1, UINT32_MAX});
+            continue;
+        }
+        const uint32_t c = top_clusters[top.order[tn.first_or_second]];
+        const BvhBuild& t = trees[c];
+        const uint32_t node_base = static_cast<uint32_t>(joined.nodes.size());
+        const uint32_t prim_base = static_cast<uint32_t>(joined.order.size());
+        new_index[c] = static_cast<uint32_t>(out.cluster_order.size());
+        out.cluster_order.push_back(c);
+        cluster_pos.push_back(prim_base);
+        for (BvhNode n : t.nodes) {
+            n.first_or_second += n.isLeaf() ? prim_base : node_base;
+            joined.nodes.push_back(n);
+        }
+        joined.order.insert(joined.order.end(), t.order.begin(), t.order.end());
+    }
+    const uint32_t referenced = static_cast<uint32_t>(out.cluster_order.size());
+    for (uint32_t c = 0; c < nc; ++c)
+        if (new_index[c] == UINT32_MAX) {
+            new_index[c] = static_cast<uint32_t>(out.cluster_order.size());
+            out.cluster_order.push_back(c);
+        }
+    // Triangle order: cluster by cluster in the new order, leaf order first, degenerate ones after;
+    // slot_of_pos maps a position of joined.order to its new slot, cluster_of_pos to its new cluster.
+    std::vector<uint32_t> slot_of_pos(joined.order.size()), cluster_of_pos(joined.order.size());
+    out.triangle_order.reserve(in.triangle_count);
+    for (uint32_t j = 0; j < nc; ++j) {
+        const uint32_t c = out.cluster_order[j];
+        const ivm_cluster& cl = in.clusters[c];
+        if (j < referenced)
+            for (uint32_t i = 0; i < trees[c].order.size(); ++i) {
+                slot_of_pos[cluster_pos[j] + i] = static_cast<uint32_t>(out.triangle_order.size());
+                cluster_of_pos[cluster_pos[j] + i] = j;
+                out.triangle_order.push_back(trees[c].order[i]);
+            }
+        for (uint32_t t = cl.first_triangle; t < cl.first_triangle + cl.triangle_count; ++t)
+            if (in.triangle_flags[t] & IVM_TRI_DEGENERATE) out.triangle_order.push_back(t);
+    }
+
+    const WideTree w = collapse(joined, false);
+    const uint32_t node_count = static_cast<uint32_t>(w.nodes.size());
+    resizeLarge(&out.elements, 1 + uint64_t{node_count});  // zeroed: every unused byte stays 0
+    for (uint32_t i = 0; i < node_count; ++i) {
+        ivm_bvh_node& n = out.elements[1 + i];
+        const WideNode& wn = w.nodes[i];
+        for (uint32_t s = 0; s < IVM_BVH_WIDTH; ++s) {
+            if (s >= wn.used) {
+                setEmpty(n, s);
+                continue;
+            }
+            const Slot& sl = wn.slots[s];
+            for (int k = 0; k < 3; ++k) {
+                n.bounds_lo[k][s] = sl.box.lo[k];
+                n.bounds_hi[k][s] = sl.box.hi[k];
+            }
+            if (sl.kind == Slot::kInner) {
+                n.child[s] = 1 + sl.link;
+                n.meta[s] = IVM_BVH_META_INNER;
+            } else {
+                n.child[s] = slot_of_pos[sl.link];
+                n.meta[s] = IVM_BVH_META_LEAF | cluster_of_pos[sl.link] << IVM_BVH_LEAF_CLUSTER_SHIFT | (sl.count - 1);
+            }
+        }
+    }
+
+    ivm_bvh_header h;
+    std::memset(&h, 0, sizeof h);
+    h.width = IVM_BVH_WIDTH;
+    h.top_node_count = node_count;
+    h.max_leaf_triangles = w.max_leaf;
+    h.top_depth = w.depth;
+    if (node_count)
+        for (int k = 0; k < 3; ++k) {
+            h.bounds_lo[k] = w.root_box.lo[k];
+            h.bounds_hi[k] = w.root_box.hi[k];
+        }
+    std::memcpy(out.elements.data(), &h, sizeof h);
+    return out;
+}
+
+}  // namespace
+
+WideBvh buildWideBvh(const BvhInput& in, const WideBvhSettings& settings) {
+    const uint32_t nc = in.cluster_count;
+    tbb::task_arena arena(settings.threads ? static_cast<int>(settings.threads) : tbb::task_arena::automatic);
+    if (settings.layout == BvhLayout::kOneLevel && oneLevelFits(nc)) return buildOneLevel(in, settings, arena);
+    std::vector<WideTree> trees(nc);
+    const BvhSettings bottom = clusterTreeSettings(settings);
     // boxes/slots: one allocation per task, reused cluster after cluster.
     auto buildCluster = [&](uint32_t c, std::vector<Box>& boxes, std::vector<uint32_t>& slots) {
         const ivm_cluster& cl = in.clusters[c];
@@ -174,7 +365,6 @@ WideBvh buildWideBvh(const BvhInput& in, const WideBvhSettings& settings) {
         trees[c] = collapse(buildBvh(boxes, bottom));
         for (uint32_t& o : trees[c].order) o = slots[o];  // local primitive -> input triangle
     };
-    tbb::task_arena arena(settings.threads ? static_cast<int>(settings.threads) : tbb::task_arena::automatic);
     {
         arena.execute([&] {
             tbb::parallel_for(tbb::blocked_range<uint32_t>(0, nc), [&](const tbb::blocked_range<uint32_t>& r) {

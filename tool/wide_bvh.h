@@ -1,8 +1,12 @@
-// The 8-wide two-level BVH of format/SPEC.md section 6.9 (BVHN), built from a file's clusters: the
-// converter stores it (stages/build_bvh.cpp) and the tracer builds the same one when a file has none.
+// The 8-wide BVH of format/SPEC.md section 6.9 (BVHN, format 1: two levels) or 6.9.1 (format 2: one
+// level), built from a file's clusters: the converter stores it (stages/build_bvh.cpp) and the tracer
+// builds the same one when a file has none.
 //
-// Both levels are binned-SAH binary trees (bvh.h) collapsed to 8 children per node, largest child
-// first, and laid out breadth-first as the format requires. The build also decides the order the
+// Format 1: both levels are binned-SAH binary trees (bvh.h) collapsed to 8 children per node, by
+// opening the largest child first, and laid out breadth-first as the format requires. Format 2: the
+// same per-cluster trees, built over mesh-frame boxes, hung under the top tree's cluster leaves to
+// make one binary tree, collapsed the same way (an opened child's two children take its place, so
+// slots keep the binary tree's left-to-right order) and laid out breadth-first. The build also decides the order the
 // format wants the triangles and clusters in: each cluster's triangles in leaf order (degenerate ones,
 // which no leaf holds, last) and the clusters in the order the top level references them (clusters
 // with nothing to hit last). Node links refer to that new numbering.
@@ -28,7 +32,13 @@ struct BvhInput {
     const uint8_t* triangle_flags = nullptr;
 };
 
+// Which BVHN format: two levels (format 1, SPEC 6.9: a top tree over clusters, a tree per cluster in
+// its frame) or one level (format 2, SPEC 6.9.1: one tree in the mesh frame, each cluster one subtree
+// of it, leaves naming their cluster).
+enum class BvhLayout { kTwoLevel, kOneLevel };
+
 struct WideBvhSettings {
+    BvhLayout layout = BvhLayout::kTwoLevel;
     uint32_t max_leaf_triangles = 8;  // 1 .. IVM_BVH_MAX_LEAF_TRIANGLES
     uint32_t bins = 16;               // SAH bins per axis
     uint32_t threads = 0;             // per-cluster builds in parallel; 0: all cores. Same result for any.
@@ -47,6 +57,9 @@ struct WideBvh {
 };
 
 WideBvh buildWideBvh(const BvhInput& input, const WideBvhSettings& settings = {});
+
+// Clusters a format 2 leaf can name (its meta has 27 bits for the index); a mesh with more gets format 1.
+bool oneLevelFits(uint32_t cluster_count);
 
 // A BvhInput over a parsed file.
 BvhInput bvhInputOf(const ivm_file& file);

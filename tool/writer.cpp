@@ -154,7 +154,11 @@ std::vector<uint8_t> layoutIvm(const std::vector<SectionPayload>& sections) {
     static const uint8_t identifier[8] = IVM_IDENTIFIER_BYTES;
     std::memcpy(&b[0], identifier, 8);
     put16(b, 8, IVM_FORMAT_VERSION_MAJOR);
-    put16(b, 10, IVM_FORMAT_VERSION_MINOR);
+    // A BVHN of format 2 came with version 1.2 (SPEC 6.9.1): such a file says at least 1.2.
+    uint16_t minor = IVM_FORMAT_VERSION_MINOR;
+    for (const SectionPayload& s : sections)
+        if (s.type == IVM_SECTION_BVHN && s.format == IVM_BVH_FORMAT_WIDE8_FLAT && minor < 2) minor = 2;
+    put16(b, 10, minor);
     put32(b, 12, IVM_HEADER_SIZE);
     put64(b, 16, file_size);
     put64(b, 24, IVM_HEADER_SIZE);
@@ -174,7 +178,7 @@ std::vector<uint8_t> serializeIvm(const PreparedMesh& m, std::string* error) {
         section(IVM_SECTION_CLUS, true, IVM_CLUS_STRIDE, 0, m.clusters),
     };
     // Optional, but what a tracer reads first: right after the small tables (SPEC.md section 8).
-    if (!m.bvh.empty()) sections.push_back(section(IVM_SECTION_BVHN, false, IVM_BVH_STRIDE, IVM_BVH_FORMAT_WIDE8, m.bvh));
+    if (!m.bvh.empty()) sections.push_back(section(IVM_SECTION_BVHN, false, IVM_BVH_STRIDE, m.bvh_format, m.bvh));
     for (const SectionPayload& s :
          {section(IVM_SECTION_IVMR, true, m.recordFloats() * 4u, m.record_format, m.records, m.recordFloats()),
           section(IVM_SECTION_TRIS, true, IVM_TRIS_STRIDE, 0, m.indices, 3),

@@ -1,7 +1,7 @@
-// BVH stage: the 8-wide two-level BVH (wide_bvh.h) of the finished file, stored as BVHN, and the
-// triangle and cluster order the format asks of it (format/SPEC.md 6.9): each cluster's triangles in
-// leaf order, so that a leaf is a contiguous run of IVMR records, and the clusters in the order the
-// top level references them. Runs last, on final records: moving a whole cluster or a triangle within
+// BVH stage: the 8-wide BVH (wide_bvh.h) of the finished file, stored as BVHN (format 1, two levels,
+// or format 2, one level, as ConvertSettings::bvh_format says), and the triangle and cluster order
+// the format asks of it (format/SPEC.md 6.9, 6.9.1): each cluster's triangles in leaf order, so that
+// a leaf is a contiguous run of IVMR records, and the clusters in the order the tree meets them. Runs last, on final records: moving a whole cluster or a triangle within
 // its cluster changes no local coordinate, so every record, bound and flag moves unchanged, and
 // TSRC/VSRC keep the source numbering.
 //
@@ -115,8 +115,11 @@ void buildStoredBvh(const ConvertSettings& settings, PreparedMesh* out) {
     in.indices = out->indices.data();
     in.positions = out->positions.data();
     in.triangle_flags = out->triangle_flags.data();
-    (void)settings;
-    WideBvh bvh = buildWideBvh(in, WideBvhSettings{});
+    WideBvhSettings ws;
+    const bool one_level = settings.bvh_format == IVM_BVH_FORMAT_WIDE8_FLAT && oneLevelFits(in.cluster_count);
+    ws.layout = one_level ? BvhLayout::kOneLevel : BvhLayout::kTwoLevel;
+    WideBvh bvh = buildWideBvh(in, ws);
+    out->bvh_format = one_level ? IVM_BVH_FORMAT_WIDE8_FLAT : IVM_BVH_FORMAT_WIDE8;
 
     // New cluster j is old cluster cluster_order[j]: its triangles and vertices move as one run each
     // (the triangles also reordered within the run by triangle_order).
