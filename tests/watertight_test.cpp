@@ -137,20 +137,23 @@ TEST(WatertightTracer, NoMissesOnTheFarSphereOnEveryPath) {
     ASSERT_EQ(s.edges.queries.size(), 30720u);
     ASSERT_EQ(s.vertices.queries.size(), 10242u);
     int paths = 0;
-    for (TracePath path : {TracePath::kScalar, TracePath::kAvx2, TracePath::kAvx512}) {
+    for (TracePath path : {TracePath::kScalar, TracePath::kAvx2, TracePath::kAvx512})
+    for (bool one_level : {false, true}) {  // the file's format 1 BVHN; format 2 built at load
         if (!tracePathSupported(path)) continue;
-        ++paths;
+        paths += !one_level;
         Tracer::Settings settings;
         settings.path = path;
         settings.watertight = true;
+        settings.use_file_bvh = !one_level;
+        settings.build_one_level = one_level;
         const Tracer tracer(s.file.file, settings);
         ASSERT_TRUE(tracer.watertight());
         for (const accuracy::RaySet* rays : {&s.edges, &s.vertices}) {
             const Outcome o = traceAll(tracer, s, *rays);
-            std::printf("[ watertight %s, %s ] %zu rays, %zu misses, %zu off the aimed triangles, max t rel err %.3g, "
+            std::printf("[ watertight %s%s, %s ] %zu rays, %zu misses, %zu off the aimed triangles, max t rel err %.3g, "
                         "max bary err %.3g\n",
-                        tracePathName(path), rays->name.c_str(), o.rays, o.misses, o.off_candidates, o.max_t_rel,
-                        o.max_bary);
+                        tracePathName(path), one_level ? " one-level" : "", rays->name.c_str(), o.rays, o.misses,
+                        o.off_candidates, o.max_t_rel, o.max_bary);
             EXPECT_EQ(o.misses, 0u) << tracePathName(path) << " " << rays->name;
             EXPECT_EQ(o.off_candidates, 0u) << tracePathName(path) << " " << rays->name;
             EXPECT_LE(o.max_t_rel, 1.2e-6);

@@ -152,6 +152,7 @@ double clusterVertexError(const ivm_file& file, uint32_t cluster);
 struct TraceData {
     const ivm_bvh_node* nodes = nullptr;  // element index = node index (element 0, the header, unused)
     uint32_t top_node_count = 0;
+    bool one_level = false;               // BVHN format 2 (SPEC 6.9.1), else format 1
     const float* records = nullptr;       // in leaf order (slot numbering of the BVH)
     uint32_t record_floats = 12;
     bool ivm12 = true;

@@ -181,6 +181,8 @@ Tracer::Tracer(const ivm_file& file, const Settings& settings) : file_(file) {
             for (int k = 0; k < 3; ++k) st.origins[3ull * c + k] = file.clusters[c].origin[k];
     } else {
         WideBvhSettings ws;
+        ws.layout = settings.build_one_level ? BvhLayout::kOneLevel : BvhLayout::kTwoLevel;
+        d.one_level = settings.build_one_level && oneLevelFits(file.cluster_count);
         ws.max_leaf_triangles = std::clamp<uint32_t>(settings.bottom_leaf_size, 1, IVM_BVH_MAX_LEAF_TRIANGLES);
         ws.bins = settings.bins;
         ws.threads = settings.threads;

@@ -1,4 +1,4 @@
-// The traversal of the 8-wide two-level BVH (format/SPEC.md 6.9), one template over a "kernel" that
+// The traversal of the 8-wide BVH (format/SPEC.md 6.9 two levels, 6.9.1 one level), one template over a "kernel" that
 // tests the eight boxes of a node and the records of a leaf. Included by tracer_scalar.cpp,
 // tracer_avx2.cpp and tracer_avx512.cpp, each compiled for its instruction set; everything here has
 // internal linkage so that no copy compiled for one set can be picked up by another path.
@@ -221,12 +221,13 @@ inline void pushHits(const ivm_bvh_node* n, uint32_t mask, const float* entry, S
     *sp = top;
 }
 
-// A cluster reference's entry (once per cluster reference): into the cluster's frame (K::enter, the
-// closest approach), the interval in t_local, the bottom level's node ray (K::boxRay) and, watertight,
-// the error terms of the move (wr).
+// A cluster's entry: into the cluster's frame (K::enter, the closest approach), the interval in
+// t_local and, watertight, the error terms of the move (wr); with `box_ray` (format 1, whose bottom
+// tree is traversed in the cluster's frame) also the bottom level's node ray (K::boxRay). Format 1
+// makes it once per cluster reference, format 2 once per run of leaves of one cluster.
 template <class K>
 inline void enterClusterRay(const TraceData& D, const TraceRay& R, uint32_t cluster, double tfar_w, ClusterRay* c,
-                            WatertightRay* wr) {
+                            WatertightRay* wr, bool box_ray = true) {
     const double* origin = D.origins + 3ull * cluster;
     K::enter(R, origin, &c->t0, &c->lr);
     // The ray interval in the cluster's parameter t_local = t - t0, rounded outward: the box and
@@ -241,20 +242,88 @@ inline void enterClusterRay(const TraceData& D, const TraceRay& R, uint32_t clus
         const double oe = std::fmax(std::fmax(wr->o_err[0], wr->o_err[1]), wr->o_err[2]);
         extra = 2 * (oe + wr->vertex_err);
     }
-    K::boxRay(R.top, c->lr, D.pads + 2ull * cluster, extra, &c->br);
+    if (box_ray) K::boxRay(R.top, c->lr, D.pads + 2ull * cluster, extra, &c->br);
 }
 
+// The closest hit found so far: as a world ray parameter (float64, t0 + t_local), and its float32
+// rounding up for the mesh-frame node tests (rounding up culls nothing a hit could need).
+struct ClosestSoFar {
+    double tfar_w;
+    float tfar;
+    bool found;
+};
+
+// A leaf: records first .. first + n - 1 of the cluster the ray was moved into (c), tested from its
+// frame. A closer hit updates `best` (and c's interval end) and is written to `hit`. True when the
+// leaf gave the closest hit so far.
+template <class K, bool kAnyHit>
+inline bool testLeaf(const TraceData& D, const TraceRay& R, ClusterRay* c, const WatertightRay& wr, uint32_t first,
+                     uint32_t n, uint32_t cluster, ClosestSoFar* best, RawHit* hit, TraceCounters* counters) {
+    float t[IVM_BVH_MAX_LEAF_TRIANGLES], u[IVM_BVH_MAX_LEAF_TRIANGLES], v[IVM_BVH_MAX_LEAF_TRIANGLES];
+    if (counters) counters->triangle_tests += n;
+    const float* recs = D.records + static_cast<uint64_t>(first) * D.record_floats;
+    uint32_t mask = D.ivm12 ? K::leaf(recs, n, true, c->lr, c->tnear_l, c->tfar_l, t, u, v)
+                            : ScalarKernel::leaf(recs, n, false, c->lr, c->tnear_l, c->tfar_l, t, u, v);
+    if (D.vertex_err) {
+        // Watertight: the records the plain test rejected, again with the error bound (its
+        // fast path is the plain test, so the plain hits stand as they are). Scalar on every path.
+        const uint32_t floats = D.ivm12 ? 12u : 9u;
+        for (uint32_t i = 0; i < n; ++i) {
+            if (mask >> i & 1u) continue;
+            WatertightHit wh;
+            if (!intersectWatertight(recs + uint64_t{floats} * i, D.ivm12, wr, c->tnear_l, c->tfar_l, &wh)) continue;
+            t[i] = wh.t;
+            u[i] = wh.b[1];
+            v[i] = wh.b[2];
+            mask |= 1u << i;
+        }
+    }
+    // The closest lane with tnear < t0 + t_local < tfar in float64; the lowest on ties, as a
+    // loop over the records in order would pick.
+    int closest = -1;
+    double closest_t = best->tfar_w;
+    while (mask) {
+        const int i = __builtin_ctz(mask);
+        mask &= mask - 1;
+        const double tw = c->t0 + double(t[i]);
+        if (tw > double(R.tnear) && tw < closest_t) {
+            closest_t = tw;
+            closest = i;
+            if (kAnyHit) break;
+        }
+    }
+    if (closest < 0) return false;
+    best->found = true;
+    best->tfar_w = closest_t;
+    best->tfar = roundUp(closest_t);
+    c->tfar_l = roundUp(closest_t - c->t0);
+    hit->t = closest_t;
+    hit->u = u[closest];
+    hit->v = v[closest];
+    hit->slot = first + static_cast<uint32_t>(closest);
+    hit->cluster = cluster;
+    return true;
+}
+
+// One traversal for both BVHN formats (D.one_level says which; the same for every ray of a Tracer,
+// so the branch on it predicts). Format 1 (SPEC 6.9): the top level in the mesh frame; a cluster
+// reference moves the ray into the cluster's frame and traverses its bottom tree there, with the
+// bottom node ray (boxes grown by the cluster's pad), on the same stack above the top level's
+// entries. Format 2 (6.9.1): every node in the mesh frame with the top level's node ray (its
+// topBoxPad growth covers every cluster's hits); a leaf names its cluster, and the ray is moved
+// into that cluster's frame when it is not the one the last leaf was tested in, so once per run of
+// leaves of one cluster.
 template <class K, bool kAnyHit>
 bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounters* counters) {
     // 7 (depth - 1) + 1 entries per level suffice (SPEC.md 6.9); both levels share the array.
     StackItem stack[2 * (7 * IVM_BVH_MAX_DEPTH + 1)];
     int sp = 0;
-    // The closest hit so far as a world ray parameter (float64, t0 + t_local), and its float32
-    // rounding up for the top level's mesh-frame tests (rounding up culls nothing a hit could need).
-    double tfar_w = R.tfar;
-    float tfar = R.tfar;
-    bool found = false;
+    ClosestSoFar best = {R.tfar, R.tfar, false};
     float entry[IVM_BVH_WIDTH];
+    // Format 2: the cluster whose frame the ray is in (c, wr), or none yet.
+    uint32_t entered = UINT32_MAX;
+    ClusterRay c;
+    WatertightRay wr{};
     // A node with one hit slot descends into it directly (`descend`) instead of pushing it and
     // popping it again at once: the same visits in the same order, without the stack round trip for
     // what is the commonest case (about 7 % of a ray's instructions).
@@ -263,11 +332,11 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
     while (descend || sp > 0) {
         if (!descend) top = stack[--sp];
         descend = false;
-        if (top.entry > tfar) continue;
+        if (top.entry > best.tfar) continue;
         if (top.meta == IVM_BVH_META_INNER) {
             const ivm_bvh_node* n = D.nodes + top.child;
             if (counters) ++counters->node_visits;
-            const uint32_t mask = K::node(n, R.top, R.tnear, tfar, entry);
+            const uint32_t mask = K::node(n, R.top, R.tnear, best.tfar, entry);
             if (mask && !(mask & (mask - 1))) {
                 const uint32_t s = static_cast<uint32_t>(__builtin_ctz(mask));
                 top = {n->child[s], n->meta[s], entry[s]};
@@ -277,28 +346,34 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
             pushHits(n, mask, entry, stack, &sp);
             continue;
         }
-        // A cluster reference: into the cluster's frame once (enterCluster), then its bottom tree.
+        if (D.one_level) {
+            // A format 2 leaf: its cluster, then its records from that cluster's frame.
+            const uint32_t cluster = (top.meta & ~IVM_BVH_META_LEAF) >> IVM_BVH_LEAF_CLUSTER_SHIFT;
+            if (cluster != entered) {
+                enterClusterRay<K>(D, R, cluster, best.tfar_w, &c, &wr, false);
+                entered = cluster;
+                if (counters) ++counters->cluster_visits;
+            }
+            const uint32_t count = (top.meta & IVM_BVH_LEAF_COUNT_MASK) + 1;
+            if (testLeaf<K, kAnyHit>(D, R, &c, wr, top.child, count, cluster, &best, hit, counters) && kAnyHit)
+                return true;
+            continue;
+        }
+        // A format 1 cluster reference: into the cluster's frame once (enterCluster), then its bottom tree.
         const uint32_t cluster = top.meta & IVM_BVH_META_INDEX_MASK;
-        ClusterRay c;
-        WatertightRay wr{};
-        enterClusterRay<K>(D, R, cluster, tfar_w, &c, &wr);
-        const LeafRay& lr = c.lr;
-        const NodeRay& br = c.br;
-        const double t0 = c.t0;
-        const float tnear_l = c.tnear_l;
-        float tfar_l = c.tfar_l;
+        enterClusterRay<K>(D, R, cluster, best.tfar_w, &c, &wr);
         if (counters) ++counters->cluster_visits;
         const int base = sp;
-        StackItem b = {top.child, IVM_BVH_META_INNER, tnear_l};
+        StackItem b = {top.child, IVM_BVH_META_INNER, c.tnear_l};
         bool descend_b = true;
         while (descend_b || sp > base) {
             if (!descend_b) b = stack[--sp];
             descend_b = false;
-            if (b.entry > tfar_l) continue;
+            if (b.entry > c.tfar_l) continue;
             if (b.meta == IVM_BVH_META_INNER) {
                 const ivm_bvh_node* n = D.nodes + b.child;
                 if (counters) ++counters->node_visits;
-                const uint32_t mask = K::node(n, br, tnear_l, tfar_l, entry);
+                const uint32_t mask = K::node(n, c.br, c.tnear_l, c.tfar_l, entry);
                 if (mask && !(mask & (mask - 1))) {
                     const uint32_t s = static_cast<uint32_t>(__builtin_ctz(mask));
                     b = {n->child[s], n->meta[s], entry[s]};
@@ -308,53 +383,11 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
                 pushHits(n, mask, entry, stack, &sp);
                 continue;
             }
-            float t[IVM_BVH_MAX_LEAF_TRIANGLES], u[IVM_BVH_MAX_LEAF_TRIANGLES], v[IVM_BVH_MAX_LEAF_TRIANGLES];
-            if (counters) counters->triangle_tests += b.meta;
-            const float* recs = D.records + static_cast<uint64_t>(b.child) * D.record_floats;
-            uint32_t mask = D.ivm12 ? K::leaf(recs, b.meta, true, lr, tnear_l, tfar_l, t, u, v)
-                                    : ScalarKernel::leaf(recs, b.meta, false, lr, tnear_l, tfar_l, t, u, v);
-            if (D.vertex_err) {
-                // Watertight: the records the plain test rejected, again with the error bound (its
-                // fast path is the plain test, so the plain hits stand as they are). Scalar on every path.
-                const uint32_t floats = D.ivm12 ? 12u : 9u;
-                for (uint32_t i = 0; i < b.meta; ++i) {
-                    if (mask >> i & 1u) continue;
-                    WatertightHit wh;
-                    if (!intersectWatertight(recs + uint64_t{floats} * i, D.ivm12, wr, tnear_l, tfar_l, &wh)) continue;
-                    t[i] = wh.t;
-                    u[i] = wh.b[1];
-                    v[i] = wh.b[2];
-                    mask |= 1u << i;
-                }
-            }
-            // The closest lane with tnear < t0 + t_local < tfar in float64; the lowest on ties, as a
-            // loop over the records in order would pick.
-            int best = -1;
-            double best_t = tfar_w;
-            while (mask) {
-                const int i = __builtin_ctz(mask);
-                mask &= mask - 1;
-                const double tw = t0 + double(t[i]);
-                if (tw > double(R.tnear) && tw < best_t) {
-                    best_t = tw;
-                    best = i;
-                    if (kAnyHit) break;
-                }
-            }
-            if (best < 0) continue;
-            found = true;
-            tfar_w = best_t;
-            tfar = roundUp(tfar_w);
-            tfar_l = roundUp(tfar_w - t0);
-            hit->t = best_t;
-            hit->u = u[best];
-            hit->v = v[best];
-            hit->slot = b.child + static_cast<uint32_t>(best);
-            hit->cluster = cluster;
-            if (kAnyHit) return true;
+            if (testLeaf<K, kAnyHit>(D, R, &c, wr, b.child, b.meta, cluster, &best, hit, counters) && kAnyHit)
+                return true;
         }
     }
-    return found;
+    return best.found;
 }
 
 // A query: the ray's set-up and the traversal, both compiled for K's instruction set.
