@@ -109,6 +109,7 @@ struct Options {
     bool smoke = false;
     double min_agreement = 0.9999;
     uint32_t terrain_cells = 512;  // per side
+    bool one_level = false;        // --bvh one-level: the files get BVHN format 2 (SPEC 6.9.1), else format 1
 };
 
 // ---- Meshes ----
@@ -634,6 +635,7 @@ bool runMesh(const MeshSource& src, const Options& opt, RTCDevice device, MeshRe
     ConvertStats stats;
     ConvertSettings settings;
     settings.source_name = src.name;
+    settings.bvh_format = opt.one_level ? IVM_BVH_FORMAT_WIDE8_FLAT : IVM_BVH_FORMAT_WIDE8;
     if (!prepareMesh(mesh, settings, &prepared, &stats, &error)) {
         std::fprintf(stderr, "bench_embree: %s: %s\n", src.name.c_str(), error.c_str());
         return false;
@@ -668,7 +670,9 @@ bool runMesh(const MeshSource& src, const Options& opt, RTCDevice device, MeshRe
         load_s.push_back(secondsSince(t));
         const int64_t heap_before = g_heap_live;
         t = Clock::now();
-        tracer = std::make_unique<Tracer>(opened.file);
+        Tracer::Settings ts;
+        ts.build_one_level = opt.one_level;  // for a loader that does not read format 2 (it builds the same tree)
+        tracer = std::make_unique<Tracer>(opened.file, ts);
         build_s.push_back(secondsSince(t));
         m.ours_heap_bytes = static_cast<uint64_t>(std::max<int64_t>(0, g_heap_live - heap_before));
     }
@@ -788,6 +792,7 @@ int usage(const char* why) {
                  "bench_embree: %s\n"
                  "usage: bench_embree [--repetitions N (5)] [--rays N (262144)] [--json FILE|-] [--meshes DIR]\n"
                  "                    [--only NAME,...] [--terrain-cells N (512)] [--min-agreement F (0.9999)] [--smoke]\n"
+                 "                    [--bvh two-level|one-level (two-level)]\n"
                  "  meshes: bunny dragon 2CylinderEngine (from DIR, skipped when absent) terrain (generated)\n"
                  "  --smoke: a 48x48-cell terrain, 3000 rays, 1 repetition, agreement >= 99.9 %% (the CTest smoke test)\n",
                  why);
@@ -814,6 +819,8 @@ int run(int argc, char** argv) {
             opt.terrain_cells = static_cast<uint32_t>(std::atoi(v));
         } else if (a == "--min-agreement" && (v = value())) {
             opt.min_agreement = std::atof(v);
+        } else if (a == "--bvh" && (v = value()) && (std::string(v) == "two-level" || std::string(v) == "one-level")) {
+            opt.one_level = std::string(v) == "one-level";
         } else if (a == "--only" && (v = value())) {
             std::string s = v;
             for (size_t p = 0; p != std::string::npos;) {
@@ -950,6 +957,7 @@ int run(int argc, char** argv) {
                                 {"load_average_after", load_after}}},
                               {"repetitions", opt.repetitions},
                               {"rays_per_set", opt.rays},
+                              {"bvh", opt.one_level ? "one-level" : "two-level"},
                               {"skipped", skipped},
                               {"geometric_means", geo}};
         nlohmann::json meshes = nlohmann::json::array();

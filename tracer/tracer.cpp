@@ -167,10 +167,11 @@ Tracer::Tracer(const ivm_file& file, const Settings& settings) : file_(file) {
     }
     const uint32_t floats = file.record_floats;
     ivm_bvh_header header;
-    if (settings.use_file_bvh && file.bvh && file.bvh_format == IVM_BVH_FORMAT_WIDE8) {
-        // Stored, validated (IVM_CHECK_BVH): trace the mapped bytes as they are. (Format 2 is not traced
-        // yet: the tracer builds its own.)
+    if (settings.use_file_bvh && file.bvh &&
+        (file.bvh_format == IVM_BVH_FORMAT_WIDE8 || file.bvh_format == IVM_BVH_FORMAT_WIDE8_FLAT)) {
+        // Stored, validated (IVM_CHECK_BVH): trace the mapped bytes as they are, of either format.
         uses_file_bvh_ = true;
+        d.one_level = file.bvh_format == IVM_BVH_FORMAT_WIDE8_FLAT;
         std::memcpy(&header, file.bvh, sizeof header);
         d.nodes = file.bvh_elements;
         node_count_ = file.bvh_element_count - 1;
