@@ -315,6 +315,62 @@ TEST(OneLevelBvh, TracerFindsTheSameHitsAsTwoLevelOnGeneratedMeshes) {
     }
 }
 
+// The converter's two files of one mesh, each traced on its stored BVHN (fully validated by the
+// loader, IVM_CHECK_ALL): the same t bits, the same source triangle but for exact-t ties.
+void storedFormatsAgree(const std::string& path, size_t ray_count) {
+    SourceMesh source;
+    std::string error;
+    ASSERT_TRUE(importMesh(path, &source, &error)) << error;
+    LoadedFile files[2];
+    for (int f = 0; f < 2; ++f) {
+        ConvertSettings settings;
+        settings.bvh_format = f ? IVM_BVH_FORMAT_WIDE8_FLAT : IVM_BVH_FORMAT_WIDE8;
+        PreparedMesh m;
+        ConvertStats stats;
+        ASSERT_TRUE(prepareMesh(source, settings, &m, &stats, &error)) << error;
+        ASSERT_TRUE(test::load(m, &files[f]));
+        ASSERT_EQ(files[f].file.bvh_format, settings.bvh_format);
+    }
+    const Tracer two(files[0].file), one(files[1].file);
+    ASSERT_TRUE(two.usesFileBvh());
+    ASSERT_TRUE(one.usesFileBvh());
+    EXPECT_EQ(one.bottomNodeCount(), 0u);
+    double lo[3], hi[3], c[3], radius = 0;
+    ASSERT_TRUE(two.worldBounds(lo, hi));
+    for (int k = 0; k < 3; ++k) {
+        c[k] = 0.5 * (lo[k] + hi[k]);
+        radius += (hi[k] - lo[k]) * (hi[k] - lo[k]);
+    }
+    radius = 0.5 * std::sqrt(radius);
+    std::vector<Ray> rays = test::randomRays(c, radius, ray_count, 41);
+    const std::vector<Ray> aimed = test::raysAtTriangles(files[0].file, c, radius, ray_count, 42);
+    rays.insert(rays.end(), aimed.begin(), aimed.end());
+    Comparison cmp;
+    for (size_t i = 0; i < rays.size(); ++i) {
+        ++cmp.rays;
+        const Hit a = two.intersect(rays[i], &cmp.two), b = one.intersect(rays[i], &cmp.one);
+        ASSERT_EQ(a.valid(), b.valid()) << "ray " << i;
+        if (!a.valid()) continue;
+        ++cmp.hits;
+        ASSERT_EQ(std::memcmp(&a.t, &b.t, sizeof a.t), 0) << "ray " << i << ": t " << a.t << " vs " << b.t;
+        if (a.source_triangle != b.source_triangle) ++cmp.other_triangle_same_t;
+        ASSERT_EQ(two.occluded(rays[i]), one.occluded(rays[i])) << "ray " << i;
+    }
+    printComparison(path.substr(path.find_last_of('/') + 1) + " stored", cmp);
+    EXPECT_GT(cmp.hits, rays.size() / 3);
+    EXPECT_LE(cmp.other_triangle_same_t, cmp.hits / 100);
+}
+
+TEST(OneLevelBvh, StoredFormat2TracesAsFormat1OnTheKnot) {
+    storedFormatsAgree(std::string(IVM_SOURCE_DIR) + "/samples/knot.obj", 10000);
+}
+
+TEST(OneLevelBvh, StoredFormat2TracesAsFormat1On2CylinderEngine) {
+    const std::string path = std::string(IVM_SHARED_MESHES_DIR) + "/gltf/2CylinderEngine.glb";
+    if (!std::ifstream(path)) GTEST_SKIP() << "no " << path;
+    storedFormatsAgree(path, 10000);
+}
+
 // A corpus mesh through the converter (format 1 stored) against format 2 built at load from the same
 // file. Skipped when the shared meshes are not there.
 TEST(OneLevelBvh, TracerFindsTheSameHitsAsTwoLevelOnTheBunny) {

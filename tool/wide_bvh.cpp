@@ -48,7 +48,10 @@ struct WideTree {
 // Collapses a binary tree: each wide node takes its binary node's two children and keeps opening
 // the inner child with the largest surface (the first such one on ties) until it has eight. The
 // opened child's two children take its place, so the slots keep the binary tree's left-to-right
-// order. Leaves: with `scan_order` (format 1) a leaf's primitives are appended to `order` as the
+// order. Format 2 (one tree over every cluster) first opens, largest first, the inner children
+// whose whole subtree fits in the slots left: by area alone the tree's many small subtrees near the
+// clusters became nodes of two or three slots of their own (bunny: 3873 nodes, 3.98 used slots a
+// node, against 2614 and 5.42 this way, 4.6 bytes a triangle less, node visits a ray about 2 % fewer). Leaves: with `scan_order` (format 1) a leaf's primitives are appended to `order` as the
 // breadth-first scan meets the leaf; without (format 2) `order` is the binary tree's own (its
 // depth-first leaf order, which the left-to-right slots keep) and a leaf links into it as it is.
 WideTree collapse(const BvhBuild& bin, bool scan_order = true) {
@@ -56,6 +59,13 @@ WideTree collapse(const BvhBuild& bin, bool scan_order = true) {
     if (bin.nodes.empty()) return w;
     if (scan_order) w.order.reserve(bin.order.size());
     else w.order = bin.order;
+    // Format 2: leaves below each binary node, for the choice of the child to open (below).
+    std::vector<uint32_t> leaves;
+    if (!scan_order) {
+        leaves.resize(bin.nodes.size());
+        for (size_t b = bin.nodes.size(); b-- > 0;)
+            leaves[b] = bin.nodes[b].isLeaf() ? 1u : leaves[b + 1] + leaves[bin.nodes[b].first_or_second];
+    }
     std::vector<uint32_t> queue{0}, level{1};  // binary node of each wide node, its level
     for (size_t qi = 0; qi < queue.size(); ++qi) {
         const uint32_t b = queue[qi];
@@ -70,11 +80,17 @@ WideTree collapse(const BvhBuild& bin, bool scan_order = true) {
         while (n < IVM_BVH_WIDTH) {
             int best = -1;
             double best_area = -1;
-            for (uint32_t i = 0; i < n; ++i)
-                if (!bin.nodes[kids[i]].isLeaf() && halfArea(bin.nodes[kids[i]].box) > best_area) {
-                    best_area = halfArea(bin.nodes[kids[i]].box);
+            bool best_fits = false;
+            for (uint32_t i = 0; i < n; ++i) {
+                if (bin.nodes[kids[i]].isLeaf()) continue;
+                const bool fits = !leaves.empty() && leaves[kids[i]] <= IVM_BVH_WIDTH - n + 1;  // all of it fits
+                const double area = halfArea(bin.nodes[kids[i]].box);
+                if ((fits && !best_fits) || (fits == best_fits && area > best_area)) {
+                    best_area = area;
+                    best_fits = fits;
                     best = static_cast<int>(i);
                 }
+            }
             if (best < 0) break;
             const uint32_t opened = kids[best];
             for (uint32_t i = n; i > static_cast<uint32_t>(best) + 1; --i) kids[i] = kids[i - 1];
