@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include "ivm.h"
+#include "support/example_file.h"
 #include "support/loader_checks.h"
 #include "support/run_command.h"
 #include "support/simple_bvh.h"
@@ -158,6 +159,19 @@ TEST_F(Cli, BvhFormat2IsInspected) {
     EXPECT_NE(d.out.find("node 2 child slots 0-3: cluster 0 triangles 0+1; cluster 0 triangles 1+1; empty; empty"),
               std::string::npos)
         << d.out;
+
+    // inspect only parses: a node linked twice (node 1's leaf turned into a second link to node 2) is
+    // counted but not walked, so that no crafted file can make the walk repeat subtrees without end.
+    std::vector<uint8_t> twice = ivm::test::flatExampleBytes();
+    const size_t root = ivm::test::payloadOf(twice, IVM_SECTION_BVHN) + IVM_BVH_STRIDE;
+    ivm::test::put32(twice, root + IVM_BVH_NODE_CHILD_OFFSET + 4, 2);
+    ivm::test::put32(twice, root + IVM_BVH_NODE_META_OFFSET + 4, IVM_BVH_META_INNER);
+    const std::string bad = dir_ + "/linked_twice.ivm";
+    writeBytes(bad, twice);
+    const auto w = runCommand({ivmBinary(), "inspect", bad});
+    ASSERT_EQ(w.exit_code, 0) << w.err;
+    EXPECT_NE(w.out.find("links not followed (run 'ivm check')"), std::string::npos) << w.out;
+    EXPECT_EQ(runCommand({ivmBinary(), "check", bad}).exit_code, 1);
 }
 
 TEST_F(Cli, CheckNamesFileRuleAndCode) {

@@ -61,8 +61,9 @@ Summary summarize(const ivm_file& f) {
 }
 
 // A format 2 BVHN (format/SPEC.md 6.9.1) in numbers. inspect only parses, so the walk guards every
-// link (a later node inside the section, at most IVM_BVH_MAX_DEPTH levels) and gives up on the first
-// bad one: `walked` false then, and only the element-order counts are meaningful.
+// link (a later node inside the section, at most IVM_BVH_MAX_DEPTH levels, and no more slots than a
+// tree of these nodes has, which a node linked twice would exceed) and gives up on the first bad one:
+// `walked` false then, and only the element-order counts are meaningful.
 struct FlatBvhStats {
     uint64_t nodes = 0, leaves = 0, used_slots = 0, leaf_triangles = 0;
     uint64_t cluster_runs = 0;  // runs of leaves of one cluster along the depth-first walk
@@ -86,12 +87,14 @@ FlatBvhStats flatBvhStats(const ivm_file& f) {
     if (count < 2) return st;
     uint32_t path_node[IVM_BVH_MAX_DEPTH], path_slot[IVM_BVH_MAX_DEPTH];
     uint32_t depth = 0, node = 1, s = 0, last_cluster = 0;
+    uint64_t slots_left = st.used_slots;
     bool any = false;
     for (;;) {
         const ivm_bvh_node& n = f.bvh_elements[node];
         if (s < IVM_BVH_WIDTH && n.child[s] != IVM_BVH_EMPTY) {
             const uint32_t child = n.child[s], meta = n.meta[s];
             ++s;
+            if (slots_left-- == 0) return st;
             if (meta & IVM_BVH_META_LEAF) {
                 const uint32_t c = (meta & ~IVM_BVH_META_LEAF) >> IVM_BVH_LEAF_CLUSTER_SHIFT;
                 st.cluster_runs += !any || c != last_cluster;
