@@ -697,7 +697,7 @@ void convertFarSphere(int subdivisions, SourceMesh* source, LoadedFile* lf) {
 // for the loop only, each checked against the CPU's watertight test of the GPU's triangle (same t, u,
 // v bits, at the CPU's closest t); any other difference, and every same-triangle hit's bits, must agree.
 // `flat`: the BVHN kernel over the tests' simple format 2 BVHN (trace_flat.comp) in place of the file's,
-// on the 5-times sphere; its tree is not the CPU's either, so ties are allowed and checked as the loop's.
+// on the 5-times sphere; the CPU traces that same tree, so its answers must be the CPU's, ties included.
 void watertightFarSphereAgrees(gpu::Traversal traversal, const char* name, bool flat = false) {
     IVM_NEED_VULKAN();
     const double* c = kFarSphereCentre;
@@ -731,11 +731,12 @@ void watertightFarSphereAgrees(gpu::Traversal traversal, const char* name, bool 
     const gpu::VulkanTracer gpu(lf.file, gs);
     ASSERT_TRUE(gpu.watertight());
     ASSERT_EQ(gpu.traversal(), traversal);
-    if (flat) ASSERT_EQ(gpu.bvhFormat(), IVM_BVH_FORMAT_WIDE8_FLAT);
+    if (flat) {
+        ASSERT_EQ(gpu.bvhFormat(), IVM_BVH_FORMAT_WIDE8_FLAT);
+        ASSERT_TRUE(cpu.usesFileBvh());  // the same tree on both sides
+    }
     const Agreement a = compareTracers(cpu, gpu, rays);
-    // Where the GPU's order of visits is not the CPU's (the loop; another tree than the CPU traces),
-    // same-t ties may be broken differently; each is checked below.
-    if (loop || flat) {
+    if (loop) {
         std::printf("[ %s ] %zu rays: %zu identical, %zu same-t ties, %zu bit differences, %zu occlusion differences\n",
                     name, a.rays, a.same, a.ties, a.bit_differences, a.occlusion_differences);
         EXPECT_EQ(a.different_triangle, a.ties);  // every other answer is the CPU's
@@ -803,6 +804,8 @@ TEST(GpuTracer, WatertightClusterLoopAgreesWithCpuAndHasNoMisses) {
 
 // A mesh through the converter (default settings), then both tracers on it through a BVHN (the
 // per-cluster loop is too slow on lavapipe for meshes this size; the generated meshes cover it).
+// Then converted with the other BVHN format (`ivm convert --bvh one-level` or two-level), both
+// tracers on that file's own tree, which they both traverse.
 void convertedAgrees(const std::string& path, const std::string& name, size_t ray_count) {
     IVM_NEED_VULKAN();
     if (!std::ifstream(path)) GTEST_SKIP() << "no " << path;
@@ -811,11 +814,30 @@ void convertedAgrees(const std::string& path, const std::string& name, size_t ra
     ASSERT_TRUE(importMesh(path, &source, &error)) << error;
     PreparedMesh prepared;
     ConvertStats stats;
-    ASSERT_TRUE(prepareMesh(source, ConvertSettings(), &prepared, &stats, &error)) << error;
+    ConvertSettings settings;
+    ASSERT_TRUE(prepareMesh(source, settings, &prepared, &stats, &error)) << error;
     LoadedFile lf;
     ASSERT_TRUE(test::load(prepared, &lf));
-    tracersAgree(name + " (" + std::to_string(lf.file.triangle_count) + " tris)", lf, ray_count, 5,
-                 /*with_clusters=*/false);
+    const std::string label = name + " (" + std::to_string(lf.file.triangle_count) + " tris)";
+    tracersAgree(label, lf, ray_count, 5, /*with_clusters=*/false);
+
+    settings.bvh_format = settings.bvh_format == IVM_BVH_FORMAT_WIDE8 ? IVM_BVH_FORMAT_WIDE8_FLAT : IVM_BVH_FORMAT_WIDE8;
+    PreparedMesh other;
+    ASSERT_TRUE(prepareMesh(source, settings, &other, &stats, &error)) << error;
+    LoadedFile lo;
+    ASSERT_TRUE(test::load(other, &lo));
+    ASSERT_EQ(lo.file.bvh_format, settings.bvh_format);
+    const Tracer cpu(lo.file);
+    ASSERT_TRUE(cpu.usesFileBvh());
+    const gpu::VulkanTracer gpu(lo.file);
+    ASSERT_EQ(gpu.bvhFormat(), settings.bvh_format);
+    double c[3], radius;
+    boundsOf(cpu, c, &radius);
+    const Agreement a = compareTracers(cpu, gpu, raysHalfAtTriangles(lo.file, c, radius, ray_count, 5));
+    expectAgreement((label + ", the file's BVHN of format " + std::to_string(settings.bvh_format)).c_str(), a);
+    // trace_flat.comp computes the CPU's float32 entry distances, so on one tree it visits in the CPU's
+    // order and breaks ties as it does (trace_bvh.comp's float64 top level may order ties otherwise).
+    if (settings.bvh_format == IVM_BVH_FORMAT_WIDE8_FLAT) EXPECT_EQ(a.different_triangle, 0u);
 }
 
 // The benchmark meshes: the sample knot (in the repository, 57 km from the origin), the bunny and
