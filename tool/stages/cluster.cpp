@@ -41,7 +41,6 @@
 #include <tbb/task_arena.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
-#include <tbb/parallel_sort.h>
 
 #include "bvh.h"
 #include "large_buffer.h"
@@ -70,6 +69,54 @@ uint64_t spread3(uint64_t v) {
 struct Range {
     uint32_t begin, end;
 };
+
+// Sorts keys[0, n) into `sorted` (n slots): a count of each chunk's keys by the top kBucketBits of
+// their code, a scatter into buckets (each chunk's keys after the earlier chunks' in every bucket),
+// then every bucket sorted on its own, all three by all threads. Keys are unique (the triangle breaks
+// ties), so the result is the one sorted order, whatever the thread count. tbb::parallel_sort, used
+// before, partitioned the whole array on one thread first (its top levels) and compared 16-byte keys
+// at every level: 0.064 s on one thread for the dragon.
+void sortKeys(const Key* keys, size_t n, Key* sorted) {
+    constexpr int kBucketBits = 16, kShift = 63 - kBucketBits;  // codes have 63 bits
+    constexpr size_t kBuckets = size_t{1} << kBucketBits, kChunk = size_t{1} << 16;
+    if (n < kChunk) {
+        std::copy(keys, keys + n, sorted);
+        std::sort(sorted, sorted + n);
+        return;
+    }
+    const size_t chunks = (n + kChunk - 1) / kChunk;
+    std::vector<uint32_t> at(chunks * kBuckets, 0);  // per chunk and bucket: count, then where to write
+    const auto bucket = [](const Key& k) { return static_cast<size_t>(k.code >> kShift); };
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks, 1), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t c = r.begin(); c < r.end(); ++c) {
+            uint32_t* count = &at[c * kBuckets];
+            for (size_t i = c * kChunk; i < std::min(n, (c + 1) * kChunk); ++i) ++count[bucket(keys[i])];
+        }
+    });
+    std::vector<uint32_t> bucket_first(kBuckets + 1, 0);
+    uint32_t cursor = 0;
+    for (size_t b = 0; b < kBuckets; ++b) {
+        bucket_first[b] = cursor;
+        for (size_t c = 0; c < chunks; ++c) {
+            const uint32_t count = at[c * kBuckets + b];
+            at[c * kBuckets + b] = cursor;
+            cursor += count;
+        }
+    }
+    bucket_first[kBuckets] = cursor;
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks, 1), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t c = r.begin(); c < r.end(); ++c) {
+            uint32_t* next = &at[c * kBuckets];
+            for (size_t i = c * kChunk; i < std::min(n, (c + 1) * kChunk); ++i)
+                new (&sorted[next[bucket(keys[i])]++]) Key(keys[i]);
+        }
+    });
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, kBuckets, 256), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t b = r.begin(); b < r.end(); ++b)
+            if (bucket_first[b + 1] - bucket_first[b] > 1)
+                std::sort(sorted + bucket_first[b], sorted + bucket_first[b + 1]);
+    });
+}
 
 // Splits `root` of sorted keys into leaves of at most max elements, passing each to emit(range,
 // false) in order. A range of more than max but at most `part` elements is not split here but passed
@@ -253,9 +300,11 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
     // The float boxes are kept for steps 2 and 4 (cheaper to read back than to recompute). Both
     // arrays are written once by the parallel loop below, so they are not zero-filled first (that
     // was a serial pass over 35 MB of fresh pages for the dragon).
-    UninitBuffer key_storage, box_storage;
+    UninitBuffer unsorted_storage, key_storage, box_storage;
+    unsorted_storage.reserve(n * sizeof(Key));
     key_storage.reserve(n * sizeof(Key));
     box_storage.reserve(n * sizeof(Box));
+    Key* const unsorted = reinterpret_cast<Key*>(unsorted_storage.data());
     Key* const keys = reinterpret_cast<Key*>(key_storage.data());
     Box* const boxes = reinterpret_cast<Box*>(box_storage.data());
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
@@ -276,10 +325,10 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
                 }
                 code = spread3(q[0]) << 2 | spread3(q[1]) << 1 | spread3(q[2]);
             }
-            new (&keys[t]) Key{code, static_cast<uint32_t>(t)};
+            new (&unsorted[t]) Key{code, static_cast<uint32_t>(t)};
         }
     });
-    tbb::parallel_sort(keys, keys + n);
+    sortKeys(unsorted, n, keys);
 
     // 2. Cells: the Morton ranges split at octree cell boundaries down to at most kCellTriangles
     // (splitRanges() and cellsOf() above). They are compact and small, so the SAH below loses little
