@@ -70,14 +70,15 @@ struct Range {
     uint32_t begin, end;
 };
 
-// Sorts keys[0, n) into `sorted` (n slots): a count of each chunk's keys by the top kBucketBits of
+// Sorts keys[0, n) into `sorted` (n slots): a count of each chunk's keys by the top bits of
 // their code, a scatter into buckets (each chunk's keys after the earlier chunks' in every bucket),
 // then every bucket sorted on its own, all three by all threads. Keys are unique (the triangle breaks
 // ties), so the result is the one sorted order, whatever the thread count. tbb::parallel_sort, used
 // before, partitioned the whole array on one thread first (its top levels) and compared 16-byte keys
-// at every level: 0.064 s on one thread for the dragon.
+// at every level.
 void sortKeys(const Key* keys, size_t n, Key* sorted) {
-    constexpr int kBucketBits = 16, kShift = 63 - kBucketBits;  // codes have 63 bits
+    // 4096 buckets: few enough write streams for the scatter, and per-chunk counts that fit a cache.
+    constexpr int kBucketBits = 12, kShift = 63 - kBucketBits;  // codes have 63 bits
     constexpr size_t kBuckets = size_t{1} << kBucketBits, kChunk = size_t{1} << 16;
     if (n < kChunk) {
         std::copy(keys, keys + n, sorted);
