@@ -242,7 +242,7 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
     const size_t vertex_count = mesh.vertexCount();
 
     // Box of the finite corners of triangle t (false when it has none).
-    const auto cornerBox = [&](size_t t, double* lo, double* hi) {
+    const auto anyCornerBox = [&](size_t t, double* lo, double* hi) {
         bool any = false;
         for (int k = 0; k < 3; ++k) {
             const uint32_t v = idx[3 * t + k];
@@ -256,6 +256,25 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
             any = true;
         }
         return any;
+    };
+    // The same box, first the common case at less cost: three valid indices and nine finite
+    // coordinates (a sum per axis is finite only then, or falls back where finite corners overflow
+    // it), the minima and maxima taken in anyCornerBox's order, so the same values.
+    const auto cornerBox = [&](size_t t, double* lo, double* hi) {
+        const uint32_t a = idx[3 * t], b = idx[3 * t + 1], c = idx[3 * t + 2];
+        if (a < vertex_count && b < vertex_count && c < vertex_count) {
+            const double *p0 = pos + 3ull * a, *p1 = pos + 3ull * b, *p2 = pos + 3ull * c;
+            bool finite = true;
+            for (int j = 0; j < 3; ++j) finite &= std::isfinite(p0[j] + p1[j] + p2[j]);
+            if (finite) {
+                for (int j = 0; j < 3; ++j) {
+                    lo[j] = std::min(std::min(p0[j], p1[j]), p2[j]);
+                    hi[j] = std::max(std::max(p0[j], p1[j]), p2[j]);
+                }
+                return true;
+            }
+        }
+        return anyCornerBox(t, lo, hi);
     };
     struct Bounds {
         double lo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
