@@ -5,15 +5,17 @@
 #   scripts/gpu_bench.sh pack   here, on the build machine: builds ivm, ivm_gpu_tests and bench_gpu
 #                               and puts them, the shared libraries they need that a bare machine may
 #                               lack, the Vulkan loader and the dragon into .gpu_bundle/ (ignored by
-#                               git, about 50 MiB: under the 64 MiB a device call carries).
+#                               git, about 45 MiB with the libraries gzipped: under the 64 MiB a
+#                               device call carries).
 #   scripts/gpu_bench.sh run    on the GPU machine, from the repository root, with .gpu_bundle carried:
 #                               device(run, carry [".gpu_bundle"], command "bash scripts/gpu_bench.sh run",
 #                               timeout_s 540). Results go to $OUT (or .gpu_bundle/results).
 #   scripts/gpu_bench.sh        both in one go, on a machine that has the toolchain and a GPU.
 #
 # Results: device.txt (nvidia-smi, vulkaninfo), gpu_tests.txt (the agreement tests, IVM_REQUIRE_VULKAN
-# set so that nothing skips for want of a device), bench_gpu.json and bench_gpu.md. Copy the table
-# into docs/gpu.md with the card's name.
+# set so that nothing skips for want of a device), bench_gpu.json and bench_gpu.md (the mesh converted
+# with a format 1 BVHN), bench_gpu_one_level.json and .md (format 2). Copy the tables into
+# docs/gpu.md with the card's name.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 bundle="$root/.gpu_bundle"
@@ -39,6 +41,10 @@ pack() {
     done
     cp -L "$(ldconfig -p | awk '/libvulkan.so.1 /{print $NF; exit}')" "$bundle/lib/libvulkan.so.1"
     cp -L /lib64/ld-linux-x86-64.so.2 "$bundle/glibc/"
+    # The libraries gzipped (OpenVDB and Embree alone are about 100 MiB, over what a device call
+    # carries; about 29 MiB packed); run unpacks them.
+    tar -czf "$bundle/lib.tar.gz" -C "$bundle" lib
+    rm -rf "$bundle/lib"
     local dragon="${IVM_GPU_MESH:-$root/../shared/meshes/scan/dragon_vrip.ply}"  # any mesh ivm converts
     if [ -f "$dragon" ]; then cp "$dragon" "$bundle/data/"; else echo "gpu_bench: no $dragon: the run will time generated meshes only" >&2; fi
     # .gitignore lists .gpu_bundle/, so it travels to a device machine only when carried.
@@ -50,6 +56,7 @@ run() {
     cd "$root"
     local out="${OUT:-$bundle/results}"
     mkdir -p "$out"
+    [ -d "$bundle/lib" ] || tar -xzf "$bundle/lib.tar.gz" -C "$bundle"
     export LD_LIBRARY_PATH="$bundle/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
     # The NVIDIA driver's Vulkan manifest where the machine's loader would not look by itself.
     if [ -z "${VK_DRIVER_FILES:-}" ] && [ -f /usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json ] &&
@@ -78,19 +85,25 @@ run() {
     local mesh
     mesh="$(ls "$bundle"/data/*.ply "$bundle"/data/*.obj "$bundle"/data/*.off 2>/dev/null | head -1 || true)"
     if [ -n "$mesh" ]; then
-        echo "== converting $(basename "$mesh")" | tee -a "$out/gpu_tests.txt"
-        "${runner[@]}" "$bundle/bin/ivm" convert "$mesh" -o "$bundle/data/mesh.ivm" --force 2>&1 | tee -a "$out/gpu_tests.txt"
-        echo "== bench_gpu on $(basename "$mesh")"
-        # IVM_GPU_BENCH_ARGS: e.g. "--width 320 --height 240 --rays 65536" for a quick try on lavapipe.
-        # shellcheck disable=SC2086
-        # --simple-bvh: the tests' BVHN where the converter wrote none, so that the BVHN kernel is timed.
-        "${runner[@]}" "$bundle/bin/bench_gpu" --mesh "$bundle/data/mesh.ivm" --simple-bvh --runs "${IVM_GPU_RUNS:-5}" \
-            ${IVM_GPU_BENCH_ARGS:-} >"$out/bench_gpu.txt" 2>&1 ||
-            { cat "$out/bench_gpu.txt"; exit 1; }
-        # The JSON document, then the table.
-        awk '/^$/{exit} {print}' "$out/bench_gpu.txt" >"$out/bench_gpu.json"
-        awk 'f{print} /^$/{f=1}' "$out/bench_gpu.txt" >"$out/bench_gpu.md"
-        cat "$out/bench_gpu.md"
+        # Both BVHN formats, two-level (format 1: trace_bvh.comp, bench_gpu.*) and one-level (format 2:
+        # trace_flat.comp, bench_gpu_one_level.*), each file converted once and timed on the same rays.
+        local bvh suffix
+        for bvh in two-level one-level; do
+            suffix=$([ "$bvh" = two-level ] && echo "" || echo "_one_level")
+            echo "== converting $(basename "$mesh") with --bvh $bvh" | tee -a "$out/gpu_tests.txt"
+            "${runner[@]}" "$bundle/bin/ivm" convert "$mesh" -o "$bundle/data/mesh$suffix.ivm" --bvh "$bvh" --force 2>&1 |
+                tee -a "$out/gpu_tests.txt"
+            echo "== bench_gpu on $(basename "$mesh"), BVHN $bvh"
+            # IVM_GPU_BENCH_ARGS: e.g. "--width 320 --height 240 --rays 65536" for a quick try on lavapipe.
+            # shellcheck disable=SC2086
+            "${runner[@]}" "$bundle/bin/bench_gpu" --mesh "$bundle/data/mesh$suffix.ivm" --runs "${IVM_GPU_RUNS:-5}" \
+                ${IVM_GPU_BENCH_ARGS:-} >"$out/bench_gpu$suffix.txt" 2>&1 ||
+                { cat "$out/bench_gpu$suffix.txt"; exit 1; }
+            # The JSON document, then the table.
+            awk '/^$/{exit} {print}' "$out/bench_gpu$suffix.txt" >"$out/bench_gpu$suffix.json"
+            awk 'f{print} /^$/{f=1}' "$out/bench_gpu$suffix.txt" >"$out/bench_gpu$suffix.md"
+            cat "$out/bench_gpu$suffix.md"
+        done
     fi
 }
 
