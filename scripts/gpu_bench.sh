@@ -41,12 +41,12 @@ pack() {
     done
     cp -L "$(ldconfig -p | awk '/libvulkan.so.1 /{print $NF; exit}')" "$bundle/lib/libvulkan.so.1"
     cp -L /lib64/ld-linux-x86-64.so.2 "$bundle/glibc/"
-    # The libraries gzipped (OpenVDB and Embree alone are about 100 MiB, over what a device call
-    # carries; about 29 MiB packed); run unpacks them.
+    # The libraries gzipped, as the mesh (OpenVDB and Embree alone are about 100 MiB, the dragon 32 MiB,
+    # over what a device call carries; about 29 and 8 MiB packed); run unpacks them.
     tar -czf "$bundle/lib.tar.gz" -C "$bundle" lib
     rm -rf "$bundle/lib"
     local dragon="${IVM_GPU_MESH:-$root/../shared/meshes/scan/dragon_vrip.ply}"  # any mesh ivm converts
-    if [ -f "$dragon" ]; then cp "$dragon" "$bundle/data/"; else echo "gpu_bench: no $dragon: the run will time generated meshes only" >&2; fi
+    if [ -f "$dragon" ]; then gzip -c "$dragon" >"$bundle/data/$(basename "$dragon").gz"; else echo "gpu_bench: no $dragon: the run will time generated meshes only" >&2; fi
     # .gitignore lists .gpu_bundle/, so it travels to a device machine only when carried.
     du -sh "$bundle"
     echo "gpu_bench: packed; on the GPU machine run 'bash scripts/gpu_bench.sh run' with carry [\".gpu_bundle\"]"
@@ -57,6 +57,8 @@ run() {
     local out="${OUT:-$bundle/results}"
     mkdir -p "$out"
     [ -d "$bundle/lib" ] || tar -xzf "$bundle/lib.tar.gz" -C "$bundle"
+    local packed
+    for packed in "$bundle"/data/*.gz; do [ ! -e "$packed" ] || [ -e "${packed%.gz}" ] || gunzip -k "$packed"; done
     export LD_LIBRARY_PATH="$bundle/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
     # The NVIDIA driver's Vulkan manifest where the machine's loader would not look by itself.
     if [ -z "${VK_DRIVER_FILES:-}" ] && [ -f /usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json ] &&
