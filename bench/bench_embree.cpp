@@ -109,7 +109,7 @@ struct Options {
     bool smoke = false;
     double min_agreement = 0.9999;
     uint32_t terrain_cells = 512;  // per side
-    bool one_level = false;        // --bvh one-level: the files get BVHN format 2 (SPEC 6.9.1), else format 1
+    bool one_level = ConvertSettings{}.bvh_format == IVM_BVH_FORMAT_WIDE8_FLAT;  // --bvh: the files' BVHN format
 };
 
 // ---- Meshes ----
@@ -792,7 +792,7 @@ int usage(const char* why) {
                  "bench_embree: %s\n"
                  "usage: bench_embree [--repetitions N (5)] [--rays N (262144)] [--json FILE|-] [--meshes DIR]\n"
                  "                    [--only NAME,...] [--terrain-cells N (512)] [--min-agreement F (0.9999)] [--smoke]\n"
-                 "                    [--bvh two-level|one-level (two-level)]\n"
+                 "                    [--bvh two-level|one-level (one-level)]\n"
                  "  meshes: bunny dragon 2CylinderEngine (from DIR, skipped when absent) terrain (generated)\n"
                  "  --smoke: a 48x48-cell terrain, 3000 rays, 1 repetition, agreement >= 99.9 %% (the CTest smoke test)\n",
                  why);

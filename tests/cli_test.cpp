@@ -87,7 +87,7 @@ TEST_F(Cli, InspectJsonHasTheDocumentedKeys) {
     const auto doc = nlohmann::json::parse(r.out);
     for (const char* key : {"format_version", "triangles", "vertices", "clusters", "sections", "generator"})
         EXPECT_TRUE(doc.contains(key)) << key;
-    EXPECT_EQ(doc["format_version"], "1.1");
+    EXPECT_EQ(doc["format_version"], "1.2");  // the converter's default BVHN is format 2, a 1.2 feature
     EXPECT_EQ(doc["triangles"], 9600);  // 4,800 quads
     EXPECT_GT(doc["clusters"].get<int>(), 1);
     EXPECT_EQ(doc["frame"]["origin_mode"], "local");

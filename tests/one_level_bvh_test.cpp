@@ -294,6 +294,7 @@ TEST(OneLevelBvh, TracerFindsTheSameHitsAsTwoLevelOnGeneratedMeshes) {
         LoadedFile lf;
         ASSERT_TRUE(test::load(test::buildMesh(g.tris, g.opt), &lf));
         Tracer::Settings s1, s2;
+        s1.build_one_level = false;
         s2.build_one_level = true;
         const Tracer two(lf.file, s1), one(lf.file, s2);
         EXPECT_EQ(one.bottomNodeCount(), 0u);
@@ -381,7 +382,9 @@ TEST(OneLevelBvh, TracerFindsTheSameHitsAsTwoLevelOnTheBunny) {
     ASSERT_TRUE(importMesh(path, &source, &error)) << error;
     PreparedMesh m;
     ConvertStats stats;
-    ASSERT_TRUE(prepareMesh(source, ConvertSettings{}, &m, &stats, &error)) << error;
+    ConvertSettings two_level;
+    two_level.bvh_format = IVM_BVH_FORMAT_WIDE8;
+    ASSERT_TRUE(prepareMesh(source, two_level, &m, &stats, &error)) << error;
     LoadedFile lf;
     ASSERT_TRUE(test::load(m, &lf));
     Tracer::Settings s2;

@@ -475,10 +475,10 @@ void convertAndLoad(const std::string& path, uint32_t record_format, LoadedFile*
     ASSERT_TRUE(test::load(prepared, lf));
 }
 
-// Every instruction-set path, on the converter's stored BVH and on the one built at load, gives the
-// same hits bit for bit as the scalar path on the stored BVH (traverse.h explains why they must); on
-// a one-level BVH (format 2, built at load) the same as the scalar path on that one (its triangle
-// may differ from format 1's where two triangles give the same t).
+// Every instruction-set path, on the converter's stored BVH (format 2) and on the one built at load
+// (format 2, and format 1), gives the same hits bit for bit as the scalar path on the stored BVH
+// (traverse.h explains why they must); on format 1 the same as the scalar path on format 1 (its
+// triangle may differ from format 2's where two triangles give the same t).
 void pathsAgree(uint32_t record_format, bool watertight = false) {
     LoadedFile lf;
     convertAndLoad(std::string(IVM_SOURCE_DIR) + "/samples/knot.obj", record_format, &lf);
@@ -500,20 +500,20 @@ void pathsAgree(uint32_t record_format, bool watertight = false) {
     std::vector<Ray> rays = randomRays(c, radius, 20000, 5);
     const std::vector<Ray> aimed = raysAtTriangles(lf.file, c, radius, 20000, 6);
     rays.insert(rays.end(), aimed.begin(), aimed.end());
-    std::vector<Hit> expected(rays.size()), expected_one(rays.size());
+    std::vector<Hit> expected(rays.size()), expected_two(rays.size());
     size_t hits = 0;
     for (size_t i = 0; i < rays.size(); ++i) hits += (expected[i] = ref.intersect(rays[i])).valid();
     EXPECT_GT(hits, rays.size() / 2);  // random rays miss about half the time, aimed ones nearly never
-    Tracer::Settings one_settings = ref_settings;
-    one_settings.use_file_bvh = false;
-    one_settings.build_one_level = true;
-    const Tracer ref_one(lf.file, one_settings);
-    for (size_t i = 0; i < rays.size(); ++i) expected_one[i] = ref_one.intersect(rays[i]);
+    Tracer::Settings two_settings = ref_settings;
+    two_settings.use_file_bvh = false;
+    two_settings.build_one_level = false;
+    const Tracer ref_two(lf.file, two_settings);
+    for (size_t i = 0; i < rays.size(); ++i) expected_two[i] = ref_two.intersect(rays[i]);
     int compared = 0;
     for (TracePath path : {TracePath::kScalar, TracePath::kAvx2, TracePath::kAvx512}) {
         if (!tracePathSupported(path)) continue;
-        for (int variant = 0; variant < 3; ++variant) {  // stored, built two-level, built one-level
-            const bool stored = variant == 0, one_level = variant == 2;
+        for (int variant = 0; variant < 3; ++variant) {  // stored, built one-level, built two-level
+            const bool stored = variant == 0, one_level = variant != 2;
             Tracer::Settings s;
             s.path = path;
             s.use_file_bvh = stored;
@@ -523,11 +523,11 @@ void pathsAgree(uint32_t record_format, bool watertight = false) {
             ASSERT_EQ(t.path(), path);
             ASSERT_EQ(t.usesFileBvh(), stored);
             ++compared;
-            const std::vector<Hit>& expected = one_level ? expected_one : expected;
+            const std::vector<Hit>& expected = one_level ? expected : expected_two;
             for (size_t i = 0; i < rays.size(); ++i) {
                 const Hit h = t.intersect(rays[i]);
                 const std::string where = std::string(tracePathName(path)) +
-                                          (stored ? " stored" : one_level ? " built one-level" : " built") +
+                                          (stored ? " stored" : one_level ? " built one-level" : " built two-level") +
                                           ", ray " + std::to_string(i);
                 ASSERT_EQ(h.triangle, expected[i].triangle) << where;
                 ASSERT_EQ(h.cluster, expected[i].cluster) << where;

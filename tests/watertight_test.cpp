@@ -138,13 +138,13 @@ TEST(WatertightTracer, NoMissesOnTheFarSphereOnEveryPath) {
     ASSERT_EQ(s.vertices.queries.size(), 10242u);
     int paths = 0;
     for (TracePath path : {TracePath::kScalar, TracePath::kAvx2, TracePath::kAvx512})
-    for (bool one_level : {false, true}) {  // the file's format 1 BVHN; format 2 built at load
+    for (bool one_level : {false, true}) {  // format 1 and format 2, both built at load
         if (!tracePathSupported(path)) continue;
         paths += !one_level;
         Tracer::Settings settings;
         settings.path = path;
         settings.watertight = true;
-        settings.use_file_bvh = !one_level;
+        settings.use_file_bvh = false;
         settings.build_one_level = one_level;
         const Tracer tracer(s.file.file, settings);
         ASSERT_TRUE(tracer.watertight());

@@ -35,7 +35,7 @@ struct ConvertOptions {
     std::string record = "ivm12";
     uint32_t cluster_triangles = ConvertSettings{}.cluster_triangles;
     bool no_bvh = false;
-    std::string bvh = "two-level";
+    std::string bvh = "one-level";
 };
 
 struct Job {
@@ -326,7 +326,7 @@ CLI::App* addConvertCommand(CLI::App& app, int* exit_code) {
                   "Store no acceleration structure (BVHN); tracers then build one at load (default: store it)");
     cmd->add_option("--bvh", o->bvh,
                     "two-level: BVHN format 1, a tree over clusters and one per cluster; one-level: format 2, one "
-                    "tree whose leaves name their cluster (default: two-level)")
+                    "tree whose leaves name their cluster (default: one-level)")
         ->check(CLI::IsMember({"two-level", "one-level"}));
     cmd->add_option("--report", o->report_path, "Write a JSON report with per-file results and phase timings");
     cmd->add_option("--origin", o->origin, "local: an origin per cluster; global: one for the mesh (default: local)")

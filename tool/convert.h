@@ -24,7 +24,7 @@ struct ConvertSettings {
     bool bvh = true;                            // write BVHN (and order triangles and clusters for it)
     // Its format: IVM_BVH_FORMAT_WIDE8 (two levels, SPEC 6.9) or IVM_BVH_FORMAT_WIDE8_FLAT (one level,
     // 6.9.1; a mesh of more clusters than a format 2 leaf can name gets format 1).
-    uint32_t bvh_format = IVM_BVH_FORMAT_WIDE8;
+    uint32_t bvh_format = IVM_BVH_FORMAT_WIDE8_FLAT;
 };
 
 // What prepareMesh found and did; also what --report writes for a file.

@@ -89,7 +89,7 @@ public:
         bool use_file_bvh = true;       // trace the file's BVHN when it has one (else build)
         // What to build for a file without a BVHN (or with use_file_bvh false): BVHN format 2, one
         // tree in the mesh frame whose leaves name their cluster (SPEC 6.9.1), or format 1, two levels.
-        bool build_one_level = false;
+        bool build_one_level = true;
         TracePath path = TracePath::kAuto;  // kAuto: IVM_TRACER_PATH if set, else the widest supported
         // No ray passes between triangles that share an edge or a vertex (tracer/watertight_ivm.h): a
         // record whose weights are not all >= 0 is accepted when each is >= minus its derived error

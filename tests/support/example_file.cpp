@@ -70,7 +70,11 @@ PreparedMesh makeExampleMesh() {
 
 PreparedMesh makeExampleFileMesh() {
     PreparedMesh m = makeExampleMesh();
-    buildStoredBvh(ConvertSettings{}, &m);  // the converter's settings: the BVHN of `ivm convert`
+    // The converter's settings but BVHN format 1: the worked example of SPEC section 13 describes
+    // format 1's two levels node by node (`ivm convert --bvh two-level`).
+    ConvertSettings settings;
+    settings.bvh_format = IVM_BVH_FORMAT_WIDE8;
+    buildStoredBvh(settings, &m);
     return m;
 }
 

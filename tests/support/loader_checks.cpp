@@ -21,7 +21,11 @@ std::vector<uint8_t> fullExampleBytes() {
     m.normals = {1, 0, 0, 0, 1, 0, 0, 0, 1, 1, 0, 0, 0.5f, 0.5f, 0, 0, 0, -1};
     m.texcoords = {0, 0, 1, 0, 0, 1, 0.25f, 0.25f, 0.75f, 0.25f, 0.75f, 0.75f};
     m.error_bounds = {0, 0, 1e-7f};
-    buildStoredBvh(ConvertSettings{}, &m);  // BVHN (the example's triangles are already in leaf order)
+    // BVHN format 1, as the worked example (the example's triangles are already in leaf order);
+    // flatExampleBytes() is the format 2 one.
+    ConvertSettings settings;
+    settings.bvh_format = IVM_BVH_FORMAT_WIDE8;
+    buildStoredBvh(settings, &m);
     std::string error;
     std::vector<uint8_t> b = serializeIvm(m, &error);
     if (b.empty()) throw std::runtime_error(error);
