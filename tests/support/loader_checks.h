@@ -33,7 +33,7 @@ private:
 };
 
 // The example file with every optional section the writer knows (VSRC, VNRM, VUV0, TERR, META) and,
-// in fullExampleBytes(), BVHN.
+// in fullExampleBytes(), BVHN of format 1.
 std::vector<uint8_t> exampleBytes();
 std::vector<uint8_t> fullExampleBytes();
 // fullExampleBytes() with its BVHN replaced by a format 2 one (support/simple_bvh.h, leaves of one
