@@ -1037,6 +1037,36 @@ static ivm_result ivm__bvh_bottom(const ivm_file* f, uint32_t root, uint32_t c, 
     return IVM_OK;
 }
 
+/* One node of a breadth-first scan of a tree from element 1 (format 1's top level, format 2's one
+ * tree): counts the levels (level_end is the last node of the current one, next_node the next node a
+ * link may name), checks the depth against the header, the node's slots, and for the root that the
+ * header box holds its slot boxes. Returns the used slots, or -1 with *r and *element (0: the header). */
+static int ivm__bvh_scan_node(const ivm_bvh_header* h, const ivm_bvh_node* n, uint32_t i, uint32_t next_node,
+                              uint32_t* levels, uint32_t* level_end, ivm_result* r, uint64_t* element) {
+    int used, s;
+    uint32_t k;
+    *element = i;
+    if (i > *level_end) {
+        ++*levels;
+        *level_end = next_node - 1;
+    }
+    if (*levels > h->top_depth) {
+        *r = IVM_ERROR_BVH_STRUCTURE;
+        return -1;
+    }
+    used = ivm__bvh_slots(n, r);
+    if (used < 0) return -1;
+    if (i == 1)
+        for (s = 0; s < used; ++s)
+            for (k = 0; k < 3; ++k)
+                if (!(n->bounds_lo[k][s] >= h->bounds_lo[k] && n->bounds_hi[k][s] <= h->bounds_hi[k])) {
+                    *r = IVM_ERROR_BVH_BOUNDS;
+                    *element = 0;
+                    return -1;
+                }
+    return used;
+}
+
 /* The nodes of a format 2 BVHN (format/SPEC.md 6.9.1), whose header ivm__validate_bvh has checked:
  * first the nodes in element order (breadth-first links, slot kinds, leaves inside their cluster,
  * boxes), then the depth-first walk in slot order, which must meet the leaves in ascending triangle
@@ -1052,19 +1082,9 @@ static ivm_result ivm__validate_bvh_flat(const ivm_file* f, ivm_diagnostic* diag
 #define IVM__BVH_FAIL(code, element) return ivm__fail(diag, code, IVM_SECTION_BVHN, IVM_NO_LOCATION, element)
     for (i = 1; i < next_node; ++i) {
         const ivm_bvh_node* n = &nodes[i];
-        int used, s;
-        if (i > level_end) {
-            ++levels;
-            level_end = next_node - 1;
-        }
-        if (levels > h->top_depth) IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, i);
-        used = ivm__bvh_slots(n, &r);
-        if (used < 0) IVM__BVH_FAIL(r, i);
-        if (i == 1)
-            for (s = 0; s < used; ++s)
-                for (k = 0; k < 3; ++k)
-                    if (!(n->bounds_lo[k][s] >= h->bounds_lo[k] && n->bounds_hi[k][s] <= h->bounds_hi[k]))
-                        IVM__BVH_FAIL(IVM_ERROR_BVH_BOUNDS, 0);
+        int s;
+        const int used = ivm__bvh_scan_node(h, n, i, next_node, &levels, &level_end, &r, &where);
+        if (used < 0) IVM__BVH_FAIL(r, where);
         for (s = 0; s < used; ++s) {
             const uint32_t child = n->child[s], meta = n->meta[s];
             if (meta == IVM_BVH_META_INNER) {
@@ -1183,19 +1203,9 @@ static ivm_result ivm__validate_bvh(const ivm_file* f, ivm_diagnostic* diag) {
      * element k + 2, so every node is reached exactly once and only from an earlier one. */
     for (i = 1; i < next_node; ++i) {
         const ivm_bvh_node* n = &nodes[i];
-        int used, s;
-        if (i > level_end) {
-            ++levels;
-            level_end = next_node - 1;
-        }
-        if (levels > h->top_depth) IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, i);
-        used = ivm__bvh_slots(n, &r);
-        if (used < 0) IVM__BVH_FAIL(r, i);
-        if (i == 1)
-            for (s = 0; s < used; ++s)
-                for (k = 0; k < 3; ++k)
-                    if (!(n->bounds_lo[k][s] >= h->bounds_lo[k] && n->bounds_hi[k][s] <= h->bounds_hi[k]))
-                        IVM__BVH_FAIL(IVM_ERROR_BVH_BOUNDS, 0);
+        int s;
+        const int used = ivm__bvh_scan_node(h, n, i, next_node, &levels, &level_end, &r, &where);
+        if (used < 0) IVM__BVH_FAIL(r, where);
         for (s = 0; s < used; ++s) {
             const uint32_t child = n->child[s], meta = n->meta[s];
             if (meta == IVM_BVH_META_INNER) {
