@@ -52,13 +52,16 @@ struct WideTree {
 // whose whole subtree fits in the slots left: by area alone the tree's many small subtrees near the
 // clusters became nodes of two or three slots of their own (bunny: 3873 nodes, 3.98 used slots a
 // node, against 2614 and 5.42 this way, 4.6 bytes a triangle less, node visits a ray about 2 % fewer). Leaves: with `scan_order` (format 1) a leaf's primitives are appended to `order` as the
-// breadth-first scan meets the leaf; without (format 2) `order` is the binary tree's own (its
-// depth-first leaf order, which the left-to-right slots keep) and a leaf links into it as it is.
+// breadth-first scan meets the leaf; without (format 2) `order` stays empty: the binary tree's own
+// order is kept (its depth-first leaf order, which the left-to-right slots keep) and a leaf links
+// into it as it is.
 WideTree collapse(const BvhBuild& bin, bool scan_order = true) {
     WideTree w;
     if (bin.nodes.empty()) return w;
     if (scan_order) w.order.reserve(bin.order.size());
-    else w.order = bin.order;
+    // At most one wide node per inner binary node ((nodes - 1) / 2 of them), and at least one node.
+    const size_t most_nodes = std::max<size_t>(1, bin.nodes.size() / 2);
+    w.nodes.reserve(most_nodes);
     // Format 2: leaves below each binary node, for the choice of the child to open (below).
     std::vector<uint32_t> leaves;
     if (!scan_order) {
@@ -66,7 +69,11 @@ WideTree collapse(const BvhBuild& bin, bool scan_order = true) {
         for (size_t b = bin.nodes.size(); b-- > 0;)
             leaves[b] = bin.nodes[b].isLeaf() ? 1u : leaves[b + 1] + leaves[bin.nodes[b].first_or_second];
     }
-    std::vector<uint32_t> queue{0}, level{1};  // binary node of each wide node, its level
+    std::vector<uint32_t> queue, level;  // binary node of each wide node, its level
+    queue.reserve(most_nodes);
+    level.reserve(most_nodes);
+    queue.push_back(0);
+    level.push_back(1);
     for (size_t qi = 0; qi < queue.size(); ++qi) {
         const uint32_t b = queue[qi];
         uint32_t kids[IVM_BVH_WIDTH];
@@ -260,41 +267,63 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
     top_settings.bins = settings.bins;
     const BvhBuild top = buildBvh(top_boxes, top_settings);
 
-    // The joined binary tree, depth-first as BvhBuild's: a top leaf becomes its cluster's tree.
-    BvhBuild joined;
-    joined.nodes.reserve(top.nodes.size());
-    joined.order.reserve(in.triangle_count);
-    WideBvh out;
-    std::vector<uint32_t> new_index(nc, UINT32_MAX);
-    std::vector<uint32_t> cluster_pos;  // by new cluster index: its first position in joined.order
-    std::vector<std::pair<uint32_t, uint32_t>> todo;  // (top node, joined index of its parent's second link or UINT32_MAX)
-    if (!top.nodes.empty()) todo.push_back({0, UINT32_MAX});
-    while (!todo.empty()) {  // explicit stack: left child first, so nodes come out depth-first
-        const auto [b, link_from] = todo.back();
-        todo.pop_back();
-        if (link_from != UINT32_MAX) joined.nodes[link_from].first_or_second = static_cast<uint32_t>(joined.nodes.size());
+    // The joined binary tree, depth-first as BvhBuild's: a top leaf becomes its cluster's tree. The
+    // top tree's nodes are stored in depth-first order already, so one pass over them in array order
+    // gives where each lands (its own index plus the cluster trees that the leaves before it expand
+    // to); the cluster trees are then copied in parallel, each into its own range. Same nodes as a
+    // depth-first walk appending node by node (the first version), allocated once at their size.
+    const uint32_t top_count = static_cast<uint32_t>(top.nodes.size());
+    std::vector<uint32_t> joined_at(top_count);  // joined index of each top node
+    std::vector<uint32_t> leaf_cluster;           // by new cluster index: its input cluster
+    std::vector<uint32_t> cluster_pos;            // by new cluster index: its first position in joined.order
+    std::vector<uint32_t> cluster_node_at;        // by new cluster index: its root's joined index
+    leaf_cluster.reserve(top_clusters.size());
+    cluster_pos.reserve(top_clusters.size());
+    cluster_node_at.reserve(top_clusters.size());
+    uint64_t node_cursor = 0, prim_cursor = 0;
+    for (uint32_t b = 0; b < top_count; ++b) {
+        joined_at[b] = static_cast<uint32_t>(node_cursor);
         const BvhNode& tn = top.nodes[b];
         if (!tn.isLeaf()) {
-            joined.nodes.push_back(tn);
-            const uint32_t self = static_cast<uint32_t>(joined.nodes.size() - 1);
-            todo.push_back({tn.first_or_second, self});
-            todo.push_back({b + 1, UINT32_MAX});
+            ++node_cursor;
             continue;
         }
         const uint32_t c = top_clusters[top.order[tn.first_or_second]];
-        const BvhBuild& t = trees[c];
-        const uint32_t node_base = static_cast<uint32_t>(joined.nodes.size());
-        const uint32_t prim_base = static_cast<uint32_t>(joined.order.size());
-        new_index[c] = static_cast<uint32_t>(out.cluster_order.size());
-        out.cluster_order.push_back(c);
-        cluster_pos.push_back(prim_base);
-        for (BvhNode n : t.nodes) {
-            n.first_or_second += n.isLeaf() ? prim_base : node_base;
-            joined.nodes.push_back(n);
-        }
-        joined.order.insert(joined.order.end(), t.order.begin(), t.order.end());
+        leaf_cluster.push_back(c);
+        cluster_pos.push_back(static_cast<uint32_t>(prim_cursor));
+        cluster_node_at.push_back(static_cast<uint32_t>(node_cursor));
+        node_cursor += trees[c].nodes.size();
+        prim_cursor += trees[c].order.size();
     }
-    const uint32_t referenced = static_cast<uint32_t>(out.cluster_order.size());
+    const uint32_t referenced = static_cast<uint32_t>(leaf_cluster.size());
+    BvhBuild joined;
+    resizeLarge(&joined.nodes, node_cursor);
+    resizeLarge(&joined.order, prim_cursor);
+    for (uint32_t b = 0; b < top_count; ++b) {
+        const BvhNode& tn = top.nodes[b];
+        if (tn.isLeaf()) continue;
+        BvhNode n = tn;
+        n.first_or_second = joined_at[tn.first_or_second];
+        joined.nodes[joined_at[b]] = n;
+    }
+    arena.execute([&] {
+        tbb::parallel_for(tbb::blocked_range<uint32_t>(0, referenced, 256), [&](const tbb::blocked_range<uint32_t>& r) {
+            for (uint32_t j = r.begin(); j != r.end(); ++j) {
+                const BvhBuild& t = trees[leaf_cluster[j]];
+                const uint32_t node_base = cluster_node_at[j], prim_base = cluster_pos[j];
+                BvhNode* dst = joined.nodes.data() + node_base;
+                for (BvhNode n : t.nodes) {
+                    n.first_or_second += n.isLeaf() ? prim_base : node_base;
+                    *dst++ = n;
+                }
+                std::copy(t.order.begin(), t.order.end(), joined.order.begin() + prim_base);
+            }
+        });
+    });
+    WideBvh out;
+    out.cluster_order = leaf_cluster;
+    std::vector<uint32_t> new_index(nc, UINT32_MAX);
+    for (uint32_t j = 0; j < referenced; ++j) new_index[leaf_cluster[j]] = j;
     for (uint32_t c = 0; c < nc; ++c)
         if (new_index[c] == UINT32_MAX) {
             new_index[c] = static_cast<uint32_t>(out.cluster_order.size());
@@ -302,20 +331,38 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
         }
     // Triangle order: cluster by cluster in the new order, leaf order first, degenerate ones after;
     // slot_of_pos maps a position of joined.order to its new slot, cluster_of_pos to its new cluster.
-    std::vector<uint32_t> slot_of_pos(joined.order.size()), cluster_of_pos(joined.order.size());
-    out.triangle_order.reserve(in.triangle_count);
+    // Each cluster's slots start at the sum of the triangle counts before it: filled in parallel.
+    std::vector<uint32_t> first_slot(nc);
+    uint64_t slot_cursor = 0;
     for (uint32_t j = 0; j < nc; ++j) {
-        const uint32_t c = out.cluster_order[j];
-        const ivm_cluster& cl = in.clusters[c];
-        if (j < referenced)
-            for (uint32_t i = 0; i < trees[c].order.size(); ++i) {
-                slot_of_pos[cluster_pos[j] + i] = static_cast<uint32_t>(out.triangle_order.size());
-                cluster_of_pos[cluster_pos[j] + i] = j;
-                out.triangle_order.push_back(trees[c].order[i]);
-            }
-        for (uint32_t t = cl.first_triangle; t < cl.first_triangle + cl.triangle_count; ++t)
-            if (in.triangle_flags[t] & IVM_TRI_DEGENERATE) out.triangle_order.push_back(t);
+        first_slot[j] = static_cast<uint32_t>(slot_cursor);
+        slot_cursor += in.clusters[out.cluster_order[j]].triangle_count;
     }
+    std::vector<uint32_t> slot_of_pos, cluster_of_pos;
+    resizeLarge(&slot_of_pos, joined.order.size());
+    resizeLarge(&cluster_of_pos, joined.order.size());
+    resizeLarge(&out.triangle_order, slot_cursor);
+    arena.execute([&] {
+        tbb::parallel_for(tbb::blocked_range<uint32_t>(0, nc, 256), [&](const tbb::blocked_range<uint32_t>& r) {
+            for (uint32_t j = r.begin(); j != r.end(); ++j) {
+                const uint32_t c = out.cluster_order[j];
+                const ivm_cluster& cl = in.clusters[c];
+                uint32_t slot = first_slot[j];
+                if (j < referenced)
+                    for (uint32_t i = 0; i < trees[c].order.size(); ++i) {
+                        slot_of_pos[cluster_pos[j] + i] = slot;
+                        cluster_of_pos[cluster_pos[j] + i] = j;
+                        out.triangle_order[slot++] = trees[c].order[i];
+                    }
+                for (uint32_t t = cl.first_triangle; t < cl.first_triangle + cl.triangle_count; ++t)
+                    if (in.triangle_flags[t] & IVM_TRI_DEGENERATE) out.triangle_order[slot++] = t;
+            }
+        });
+        // The per-cluster trees are copied into `joined`: freed by all threads, not one.
+        tbb::parallel_for(tbb::blocked_range<uint32_t>(0, nc, 1024), [&](const tbb::blocked_range<uint32_t>& r) {
+            for (uint32_t c = r.begin(); c != r.end(); ++c) trees[c] = BvhBuild();
+        });
+    });
 
     const WideTree w = collapse(joined, false);
     const uint32_t node_count = static_cast<uint32_t>(w.nodes.size());
