@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <limits>
 
 #include <tbb/blocked_range.h>
@@ -55,13 +56,16 @@ struct WideTree {
 // breadth-first scan meets the leaf; without (format 2) `order` stays empty: the binary tree's own
 // order is kept (its depth-first leaf order, which the left-to-right slots keep) and a leaf links
 // into it as it is.
-WideTree collapse(const BvhBuild& bin, bool scan_order = true) {
+// With `sink` each wide node goes to it as it is made, and the returned tree's `nodes` stay empty
+// (format 2 writes its file nodes straight away: no second array of wide nodes to fill and read).
+WideTree collapse(const BvhBuild& bin, bool scan_order = true,
+                  const std::function<void(const WideNode&)>* sink = nullptr) {
     WideTree w;
     if (bin.nodes.empty()) return w;
     if (scan_order) w.order.reserve(bin.order.size());
     // At most one wide node per inner binary node ((nodes - 1) / 2 of them), and at least one node.
     const size_t most_nodes = std::max<size_t>(1, bin.nodes.size() / 2);
-    w.nodes.reserve(most_nodes);
+    if (!sink) w.nodes.reserve(most_nodes);
     // Format 2: leaves below each binary node, for the choice of the child to open (below).
     std::vector<uint32_t> leaves;
     if (!scan_order) {
@@ -130,7 +134,8 @@ WideTree collapse(const BvhBuild& bin, bool scan_order = true) {
             }
         }
         w.depth = std::max(w.depth, level[qi]);
-        w.nodes.push_back(node);
+        if (sink) (*sink)(node);
+        else w.nodes.push_back(node);
     }
     w.root_box = bin.nodes[0].box;
     return w;
@@ -364,12 +369,12 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
         });
     });
 
-    const WideTree w = collapse(joined, false);
-    const uint32_t node_count = static_cast<uint32_t>(w.nodes.size());
-    resizeLarge(&out.elements, 1 + uint64_t{node_count});  // zeroed: every unused byte stays 0
-    for (uint32_t i = 0; i < node_count; ++i) {
-        ivm_bvh_node& n = out.elements[1 + i];
-        const WideNode& wn = w.nodes[i];
+    // Wide nodes in breadth-first order straight into the elements, each zeroed first so every
+    // unused byte stays 0. At most one wide node per inner binary node: reserved, so no regrowth.
+    out.elements.reserve(1 + std::max<size_t>(1, joined.nodes.size() / 2));
+    out.elements.emplace_back();  // the header, written below
+    const std::function<void(const WideNode&)> emit = [&](const WideNode& wn) {
+        ivm_bvh_node& n = out.elements.emplace_back();
         for (uint32_t s = 0; s < IVM_BVH_WIDTH; ++s) {
             if (s >= wn.used) {
                 setEmpty(n, s);
@@ -388,7 +393,9 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
                 n.meta[s] = IVM_BVH_META_LEAF | cluster_of_pos[sl.link] << IVM_BVH_LEAF_CLUSTER_SHIFT | (sl.count - 1);
             }
         }
-    }
+    };
+    const WideTree w = collapse(joined, false, &emit);
+    const uint32_t node_count = static_cast<uint32_t>(out.elements.size() - 1);
 
     ivm_bvh_header h;
     std::memset(&h, 0, sizeof h);
