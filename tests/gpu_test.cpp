@@ -473,12 +473,7 @@ void expectAgreement(const char* name, const Agreement& a) {
 void boundsOf(const Tracer& t, double c[3], double* radius) {
     double lo[3], hi[3];
     ASSERT_TRUE(t.worldBounds(lo, hi));
-    *radius = 0;
-    for (int k = 0; k < 3; ++k) {
-        c[k] = 0.5 * (lo[k] + hi[k]);
-        *radius += (hi[k] - lo[k]) * (hi[k] - lo[k]);
-    }
-    *radius = 0.5 * std::sqrt(*radius);
+    test::boxSphere(lo, hi, c, radius);
 }
 
 // The file with a BVHN section added (tests/support/simple_bvh.h) of format 1 (two levels) or, with

@@ -300,11 +300,8 @@ TEST(OneLevelBvh, TracerFindsTheSameHitsAsTwoLevelOnGeneratedMeshes) {
         EXPECT_EQ(one.bottomNodeCount(), 0u);
         double lo[3], hi[3], c[3], radius = 0;
         ASSERT_TRUE(two.worldBounds(lo, hi));
-        for (int k = 0; k < 3; ++k) {
-            c[k] = 0.5 * (lo[k] + hi[k]);
-            radius += (hi[k] - lo[k]) * (hi[k] - lo[k]);
-        }
-        radius = std::max(0.5 * std::sqrt(radius), 1e-3);
+        test::boxSphere(lo, hi, c, &radius);
+        radius = std::max(radius, 1e-3);
         std::vector<Ray> rays = test::randomRays(c, radius, 5000, 11);
         const std::vector<Ray> aimed = test::raysAtTriangles(lf.file, c, radius, 5000, 12);
         rays.insert(rays.end(), aimed.begin(), aimed.end());
@@ -338,11 +335,7 @@ void storedFormatsAgree(const std::string& path, size_t ray_count) {
     EXPECT_EQ(one.bottomNodeCount(), 0u);
     double lo[3], hi[3], c[3], radius = 0;
     ASSERT_TRUE(two.worldBounds(lo, hi));
-    for (int k = 0; k < 3; ++k) {
-        c[k] = 0.5 * (lo[k] + hi[k]);
-        radius += (hi[k] - lo[k]) * (hi[k] - lo[k]);
-    }
-    radius = 0.5 * std::sqrt(radius);
+    test::boxSphere(lo, hi, c, &radius);
     std::vector<Ray> rays = test::randomRays(c, radius, ray_count, 41);
     const std::vector<Ray> aimed = test::raysAtTriangles(files[0].file, c, radius, ray_count, 42);
     rays.insert(rays.end(), aimed.begin(), aimed.end());
@@ -394,11 +387,7 @@ TEST(OneLevelBvh, TracerFindsTheSameHitsAsTwoLevelOnTheBunny) {
     ASSERT_TRUE(two.usesFileBvh());
     double lo[3], hi[3], c[3], radius = 0;
     ASSERT_TRUE(two.worldBounds(lo, hi));
-    for (int k = 0; k < 3; ++k) {
-        c[k] = 0.5 * (lo[k] + hi[k]);
-        radius += (hi[k] - lo[k]) * (hi[k] - lo[k]);
-    }
-    radius = 0.5 * std::sqrt(radius);
+    test::boxSphere(lo, hi, c, &radius);
     std::vector<Ray> rays = test::randomRays(c, radius, 10000, 21);
     const std::vector<Ray> aimed = test::raysAtTriangles(lf.file, c, radius, 10000, 22);
     rays.insert(rays.end(), aimed.begin(), aimed.end());

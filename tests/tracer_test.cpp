@@ -492,11 +492,7 @@ void pathsAgree(uint32_t record_format, bool watertight = false) {
     ASSERT_EQ(ref.path(), TracePath::kScalar);
     double lo[3], hi[3], c[3], radius = 0;
     ASSERT_TRUE(ref.worldBounds(lo, hi));
-    for (int k = 0; k < 3; ++k) {
-        c[k] = 0.5 * (lo[k] + hi[k]);
-        radius += (hi[k] - lo[k]) * (hi[k] - lo[k]);
-    }
-    radius = 0.5 * std::sqrt(radius);
+    test::boxSphere(lo, hi, c, &radius);
     std::vector<Ray> rays = randomRays(c, radius, 20000, 5);
     const std::vector<Ray> aimed = raysAtTriangles(lf.file, c, radius, 20000, 6);
     rays.insert(rays.end(), aimed.begin(), aimed.end());
@@ -870,11 +866,7 @@ void convertedMatchesBruteForce(const std::string& relative, uint32_t record_for
     EXPECT_TRUE(tracer.usesFileBvh());  // the converter stored one: nothing is built on load
     double lo[3], hi[3], c[3], radius = 0;
     ASSERT_TRUE(tracer.worldBounds(lo, hi));
-    for (int k = 0; k < 3; ++k) {
-        c[k] = 0.5 * (lo[k] + hi[k]);
-        radius += (hi[k] - lo[k]) * (hi[k] - lo[k]);
-    }
-    radius = 0.5 * std::sqrt(radius);
+    test::boxSphere(lo, hi, c, &radius);
     const Agreement a = compare(tracer, lf.file, raysAtTriangles(lf.file, c, radius, ray_count, 31));
     const std::string name = relative + (record_format == IVM_RECORD_IVM9 ? " ivm9" : " ivm12") + " (" +
                              std::to_string(lf.file.triangle_count) + " tris)";

@@ -59,6 +59,15 @@ void TriangleTargets::randomPoint(std::mt19937_64& rng, double out[3]) const {
     for (int k = 0; k < 3; ++k) out[k] = (1 - a - b) * p[0][k] + a * p[1][k] + b * p[2][k];
 }
 
+void boxSphere(const double lo[3], const double hi[3], double center[3], double* radius) {
+    double r2 = 0;
+    for (int k = 0; k < 3; ++k) {
+        center[k] = 0.5 * (lo[k] + hi[k]);
+        r2 += (hi[k] - lo[k]) * (hi[k] - lo[k]);
+    }
+    *radius = 0.5 * std::sqrt(r2);
+}
+
 std::vector<Ray> randomRays(const double center[3], double radius, size_t count, uint32_t seed, double spread) {
     std::mt19937_64 rng(seed);
     std::vector<Ray> rays(count);

@@ -36,6 +36,10 @@ class TriangleTargets {
     std::vector<uint32_t> slots_, clusters_;  // triangle slot and its cluster
 };
 
+// The sphere the test rays of a mesh are drawn around: the centre of the box lo..hi and half its
+// diagonal, (sum of the squared extents, then 0.5 sqrt).
+void boxSphere(const double lo[3], const double hi[3], double center[3], double* radius);
+
 // Rays from a sphere of radius `spread` x `radius` around `center` towards random points of a box
 // 1.3 x `radius` around it, so that about half of them miss.
 std::vector<Ray> randomRays(const double center[3], double radius, size_t count, uint32_t seed, double spread = 3.0);
