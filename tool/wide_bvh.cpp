@@ -198,6 +198,30 @@ void setEmpty(ivm_bvh_node& n, uint32_t s) {
     n.meta[s] = 0;
 }
 
+// One wide node into its file element: empty slots zeroed, boxes copied, inner links offset by
+// `inner_base` (the element of the tree's node 0); `leaf(slot, &child, &meta)` encodes every other
+// slot, which is what differs between format 1's levels and format 2.
+template <class LeafLink>
+void writeNode(const WideNode& w, uint32_t inner_base, const LeafLink& leaf, ivm_bvh_node& n) {
+    for (uint32_t s = 0; s < IVM_BVH_WIDTH; ++s) {
+        if (s >= w.used) {
+            setEmpty(n, s);
+            continue;
+        }
+        const Slot& sl = w.slots[s];
+        for (int k = 0; k < 3; ++k) {
+            n.bounds_lo[k][s] = sl.box.lo[k];
+            n.bounds_hi[k][s] = sl.box.hi[k];
+        }
+        if (sl.kind == Slot::kInner) {
+            n.child[s] = inner_base + sl.link;
+            n.meta[s] = IVM_BVH_META_INNER;
+        } else {
+            leaf(sl, &n.child[s], &n.meta[s]);
+        }
+    }
+}
+
 }  // namespace
 
 ivm_bvh_header WideBvh::header() const {
@@ -374,25 +398,10 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
     out.elements.reserve(1 + std::max<size_t>(1, joined.nodes.size() / 2));
     out.elements.emplace_back();  // the header, written below
     const std::function<void(const WideNode&)> emit = [&](const WideNode& wn) {
-        ivm_bvh_node& n = out.elements.emplace_back();
-        for (uint32_t s = 0; s < IVM_BVH_WIDTH; ++s) {
-            if (s >= wn.used) {
-                setEmpty(n, s);
-                continue;
-            }
-            const Slot& sl = wn.slots[s];
-            for (int k = 0; k < 3; ++k) {
-                n.bounds_lo[k][s] = sl.box.lo[k];
-                n.bounds_hi[k][s] = sl.box.hi[k];
-            }
-            if (sl.kind == Slot::kInner) {
-                n.child[s] = 1 + sl.link;
-                n.meta[s] = IVM_BVH_META_INNER;
-            } else {
-                n.child[s] = slot_of_pos[sl.link];
-                n.meta[s] = IVM_BVH_META_LEAF | cluster_of_pos[sl.link] << IVM_BVH_LEAF_CLUSTER_SHIFT | (sl.count - 1);
-            }
-        }
+        writeNode(wn, 1, [&](const Slot& sl, uint32_t* child, uint32_t* meta) {
+            *child = slot_of_pos[sl.link];
+            *meta = IVM_BVH_META_LEAF | cluster_of_pos[sl.link] << IVM_BVH_LEAF_CLUSTER_SHIFT | (sl.count - 1);
+        }, out.elements.emplace_back());
     };
     const WideTree w = collapse(joined, false, &emit);
     const uint32_t node_count = static_cast<uint32_t>(out.elements.size() - 1);
@@ -505,30 +514,16 @@ WideBvh buildWideBvh(const BvhInput& in, const WideBvhSettings& settings) {
 
     auto emit = [&](const WideTree& t, uint32_t base, bool top_level, uint32_t cluster_new) {
         for (uint32_t i = 0; i < t.nodes.size(); ++i) {
-            ivm_bvh_node& n = out.elements[base + i];
-            const WideNode& w = t.nodes[i];
-            for (uint32_t s = 0; s < IVM_BVH_WIDTH; ++s) {
-                if (s >= w.used) {
-                    setEmpty(n, s);
-                    continue;
-                }
-                const Slot& sl = w.slots[s];
-                for (int k = 0; k < 3; ++k) {
-                    n.bounds_lo[k][s] = sl.box.lo[k];
-                    n.bounds_hi[k][s] = sl.box.hi[k];
-                }
-                if (sl.kind == Slot::kInner) {
-                    n.child[s] = base + sl.link;
-                    n.meta[s] = IVM_BVH_META_INNER;
-                } else if (top_level) {
+            writeNode(t.nodes[i], base, [&](const Slot& sl, uint32_t* child, uint32_t* meta) {
+                if (top_level) {
                     const uint32_t j = sl.link;  // position in top.order = new cluster index
-                    n.child[s] = tree_base[j];
-                    n.meta[s] = IVM_BVH_META_CLUSTER | j;
+                    *child = tree_base[j];
+                    *meta = IVM_BVH_META_CLUSTER | j;
                 } else {
-                    n.child[s] = new_first[cluster_new] + sl.link;
-                    n.meta[s] = sl.count;
+                    *child = new_first[cluster_new] + sl.link;
+                    *meta = sl.count;
                 }
-            }
+            }, out.elements[base + i]);
         }
     };
     if (top_count) {
