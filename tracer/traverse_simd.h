@@ -131,9 +131,14 @@ struct SimdKernel {
     static bool makeTraceRay(const TraceData& D, const Ray& ray, TraceRay* r) {
         static_assert(sizeof(Ray) == 8 * sizeof(double) && offsetof(Ray, dir) == 3 * sizeof(double) &&
                           offsetof(Ray, tnear) == 6 * sizeof(double), "Ray is 8 doubles: o, d, tnear, tfar");
-        const double* rd = reinterpret_cast<const double*>(&ray);
-        const __m256d lo = _mm256_loadu_pd(rd);      // o0 o1 o2 d0
-        const __m256d hi = _mm256_loadu_pd(rd + 4);  // d1 d2 tnear tfar
+        // The eight doubles in two registers from eight 8-byte loads, not two 32-byte ones: the caller
+        // has typically just stored the Ray (intersectBatch: in four 16-byte stores), and a load
+        // spanning several fresh stores cannot take its data from them; it waits until they reach
+        // the cache (a third of this function's samples on bunny primary rays, perf record -F 10000).
+        // An 8-byte load inside one store can. (volatile: else the compiler merges them again.)
+        const volatile double* rd = reinterpret_cast<const volatile double*>(&ray);
+        const __m256d lo = _mm256_setr_pd(rd[0], rd[1], rd[2], rd[3]);  // o0 o1 o2 d0
+        const __m256d hi = _mm256_setr_pd(rd[4], rd[5], rd[6], rd[7]);  // d1 d2 tnear tfar
         const __m256d abs_mask = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7FFFFFFFFFFFFFFF));
         const __m256d inf = _mm256_set1_pd(INFINITY);
         // toMeshFrame's checks: every o and d component finite (|x| < inf fails for inf and NaN), and
