@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <functional>
 #include <limits>
 
 #include <tbb/blocked_range.h>
@@ -46,69 +45,64 @@ struct WideTree {
     Box root_box;
 };
 
-// Collapses a binary tree: each wide node takes its binary node's two children and keeps opening
-// the inner child with the largest surface (the first such one on ties) until it has eight. The
-// opened child's two children take its place, so the slots keep the binary tree's left-to-right
-// order. Format 2 (one tree over every cluster) first opens, largest first, the inner children
-// whose whole subtree fits in the slots left: by area alone the tree's many small subtrees near the
-// clusters became nodes of two or three slots of their own (bunny: 3873 nodes, 3.98 used slots a
-// node, against 2614 and 5.42 this way, 4.6 bytes a triangle less, node visits a ray about 2 % fewer). Leaves: with `scan_order` (format 1) a leaf's primitives are appended to `order` as the
-// breadth-first scan meets the leaf; without (format 2) `order` stays empty: the binary tree's own
-// order is kept (its depth-first leaf order, which the left-to-right slots keep) and a leaf links
-// into it as it is.
-// With `sink` each wide node goes to it as it is made, and the returned tree's `nodes` stay empty
-// (format 2 writes its file nodes straight away: no second array of wide nodes to fill and read).
-WideTree collapse(const BvhBuild& bin, bool scan_order = true,
-                  const std::function<void(const WideNode&)>* sink = nullptr) {
+// The slots of the wide node over binary node b (format/SPEC.md 6.9): b's two children, then,
+// while there is room, the inner child with the largest surface (the first such one on ties) opened.
+// The opened child's two children take its place, so the slots keep the binary tree's left-to-right
+// order. With `leaves` (format 2: leaves below each binary node) the inner children whose whole
+// subtree fits in the slots left are opened first, largest first: by area alone the tree's many
+// small subtrees near the clusters became nodes of two or three slots of their own (bunny: 3873
+// nodes, 3.98 used slots a node, against 2614 and 5.42 this way, 4.6 bytes a triangle less, node
+// visits a ray about 2 % fewer). Depends on b's subtree only, so any wide node can be chosen on its
+// own. Returns the slots used; only a root can be a leaf (a node with one leaf slot).
+uint32_t chooseSlots(const BvhBuild& bin, const uint32_t* leaves, uint32_t b, uint32_t kids[IVM_BVH_WIDTH]) {
+    uint32_t n = 0;
+    if (bin.nodes[b].isLeaf()) {
+        kids[n++] = b;
+        return n;
+    }
+    kids[n++] = b + 1;
+    kids[n++] = bin.nodes[b].first_or_second;
+    while (n < IVM_BVH_WIDTH) {
+        int best = -1;
+        double best_area = -1;
+        bool best_fits = false;
+        for (uint32_t i = 0; i < n; ++i) {
+            if (bin.nodes[kids[i]].isLeaf()) continue;
+            const bool fits = leaves && leaves[kids[i]] <= IVM_BVH_WIDTH - n + 1;  // all of it fits
+            const double area = halfArea(bin.nodes[kids[i]].box);
+            if ((fits && !best_fits) || (fits == best_fits && area > best_area)) {
+                best_area = area;
+                best_fits = fits;
+                best = static_cast<int>(i);
+            }
+        }
+        if (best < 0) break;
+        const uint32_t opened = kids[best];
+        for (uint32_t i = n; i > static_cast<uint32_t>(best) + 1; --i) kids[i] = kids[i - 1];
+        kids[best] = opened + 1;
+        kids[best + 1] = bin.nodes[opened].first_or_second;
+        ++n;
+    }
+    return n;
+}
+
+// Format 1's collapse of a binary tree (chooseSlots without `leaves`), one wide node after another
+// in breadth-first order; a leaf's primitives are appended to `order` as the scan meets the leaf.
+WideTree collapse(const BvhBuild& bin) {
     WideTree w;
     if (bin.nodes.empty()) return w;
-    if (scan_order) w.order.reserve(bin.order.size());
+    w.order.reserve(bin.order.size());
     // At most one wide node per inner binary node ((nodes - 1) / 2 of them), and at least one node.
     const size_t most_nodes = std::max<size_t>(1, bin.nodes.size() / 2);
-    if (!sink) w.nodes.reserve(most_nodes);
-    // Format 2: leaves below each binary node, for the choice of the child to open (below).
-    std::vector<uint32_t> leaves;
-    if (!scan_order) {
-        leaves.resize(bin.nodes.size());
-        for (size_t b = bin.nodes.size(); b-- > 0;)
-            leaves[b] = bin.nodes[b].isLeaf() ? 1u : leaves[b + 1] + leaves[bin.nodes[b].first_or_second];
-    }
+    w.nodes.reserve(most_nodes);
     std::vector<uint32_t> queue, level;  // binary node of each wide node, its level
     queue.reserve(most_nodes);
     level.reserve(most_nodes);
     queue.push_back(0);
     level.push_back(1);
     for (size_t qi = 0; qi < queue.size(); ++qi) {
-        const uint32_t b = queue[qi];
         uint32_t kids[IVM_BVH_WIDTH];
-        uint32_t n = 0;
-        if (bin.nodes[b].isLeaf()) {
-            kids[n++] = b;  // only a root can be a leaf: a node with one leaf slot
-        } else {
-            kids[n++] = b + 1;
-            kids[n++] = bin.nodes[b].first_or_second;
-        }
-        while (n < IVM_BVH_WIDTH) {
-            int best = -1;
-            double best_area = -1;
-            bool best_fits = false;
-            for (uint32_t i = 0; i < n; ++i) {
-                if (bin.nodes[kids[i]].isLeaf()) continue;
-                const bool fits = !leaves.empty() && leaves[kids[i]] <= IVM_BVH_WIDTH - n + 1;  // all of it fits
-                const double area = halfArea(bin.nodes[kids[i]].box);
-                if ((fits && !best_fits) || (fits == best_fits && area > best_area)) {
-                    best_area = area;
-                    best_fits = fits;
-                    best = static_cast<int>(i);
-                }
-            }
-            if (best < 0) break;
-            const uint32_t opened = kids[best];
-            for (uint32_t i = n; i > static_cast<uint32_t>(best) + 1; --i) kids[i] = kids[i - 1];
-            kids[best] = opened + 1;
-            kids[best + 1] = bin.nodes[opened].first_or_second;
-            ++n;
-        }
+        const uint32_t n = chooseSlots(bin, nullptr, queue[qi], kids);
         WideNode node;
         node.used = n;
         for (uint32_t i = 0; i < n; ++i) {
@@ -118,13 +112,9 @@ WideTree collapse(const BvhBuild& bin, bool scan_order = true,
             if (k.isLeaf()) {
                 s.kind = Slot::kLeaf;
                 s.count = k.count;
-                if (scan_order) {
-                    s.link = static_cast<uint32_t>(w.order.size());
-                    w.order.insert(w.order.end(), bin.order.begin() + k.first_or_second,
-                                   bin.order.begin() + k.first_or_second + k.count);
-                } else {
-                    s.link = k.first_or_second;
-                }
+                s.link = static_cast<uint32_t>(w.order.size());
+                w.order.insert(w.order.end(), bin.order.begin() + k.first_or_second,
+                               bin.order.begin() + k.first_or_second + k.count);
                 w.max_leaf = std::max(w.max_leaf, k.count);
             } else {
                 s.kind = Slot::kInner;
@@ -134,11 +124,67 @@ WideTree collapse(const BvhBuild& bin, bool scan_order = true,
             }
         }
         w.depth = std::max(w.depth, level[qi]);
-        if (sink) (*sink)(node);
-        else w.nodes.push_back(node);
+        w.nodes.push_back(node);
     }
     w.root_box = bin.nodes[0].box;
     return w;
+}
+
+// One wide node of format 2's collapse: its slots' binary nodes, and the breadth-first index of
+// the wide node of its first inner slot (the others follow it: a breadth-first scan numbers a
+// node's inner children consecutively).
+struct WideChoice {
+    uint32_t kids[IVM_BVH_WIDTH];
+    uint32_t used = 0;
+    uint32_t inner = 0;        // inner slots
+    uint32_t first_child = 0;  // wide index of the first inner slot's node
+};
+
+// Format 2's collapse (chooseSlots with `leaves`) of the joined tree, one level at a time: a
+// breadth-first scan meets the wide nodes level by level, each level's in the order of their
+// parents and slots, so the nodes of a level are chosen in parallel, the next level's numbered by a
+// prefix sum over the inner slots, and the result is the serial scan's, node for node. Returns the
+// choices in breadth-first order and the number of levels.
+std::vector<WideChoice> collapseByLevel(const BvhBuild& bin, const std::vector<uint32_t>& leaves, uint32_t* depth,
+                                        tbb::task_arena& arena) {
+    std::vector<WideChoice> wide;
+    *depth = 0;
+    if (bin.nodes.empty()) return wide;
+    wide.reserve(std::max<size_t>(1, bin.nodes.size() / 2));  // at most one per inner binary node
+    std::vector<uint32_t> frontier{0}, next;  // binary nodes of this level's wide nodes
+    constexpr size_t kGrain = 1024;
+    while (!frontier.empty()) {
+        ++*depth;
+        const size_t begin = wide.size(), m = frontier.size();
+        wide.resize(begin + m);
+        arena.execute([&] {
+            tbb::parallel_for(tbb::blocked_range<size_t>(0, m, kGrain), [&](const tbb::blocked_range<size_t>& r) {
+                for (size_t i = r.begin(); i != r.end(); ++i) {
+                    WideChoice& c = wide[begin + i];
+                    c.used = chooseSlots(bin, leaves.data(), frontier[i], c.kids);
+                    for (uint32_t s = 0; s < c.used; ++s) c.inner += !bin.nodes[c.kids[s]].isLeaf();
+                }
+            });
+        });
+        uint64_t cursor = begin + m;  // the next level starts after this one
+        for (size_t i = 0; i < m; ++i) {
+            wide[begin + i].first_child = static_cast<uint32_t>(cursor);
+            cursor += wide[begin + i].inner;
+        }
+        next.resize(cursor - (begin + m));
+        arena.execute([&] {
+            tbb::parallel_for(tbb::blocked_range<size_t>(0, m, kGrain), [&](const tbb::blocked_range<size_t>& r) {
+                for (size_t i = r.begin(); i != r.end(); ++i) {
+                    const WideChoice& c = wide[begin + i];
+                    uint32_t at = c.first_child - static_cast<uint32_t>(begin + m);
+                    for (uint32_t s = 0; s < c.used; ++s)
+                        if (!bin.nodes[c.kids[s]].isLeaf()) next[at++] = c.kids[s];
+                }
+            });
+        });
+        frontier.swap(next);
+    }
+    return wide;
 }
 
 Box triangleBox(const BvhInput& in, uint32_t t) {
@@ -328,6 +374,9 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
     BvhBuild joined;
     resizeLarge(&joined.nodes, node_cursor);
     resizeLarge(&joined.order, prim_cursor);
+    std::vector<uint32_t> leaves_below;                  // by joined node: binary leaves in its subtree
+    resizeLarge(&leaves_below, node_cursor);
+    std::vector<uint32_t> cluster_max_leaf(referenced);  // by new cluster index: its largest leaf
     for (uint32_t b = 0; b < top_count; ++b) {
         const BvhNode& tn = top.nodes[b];
         if (tn.isLeaf()) continue;
@@ -346,6 +395,14 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
                     *dst++ = n;
                 }
                 std::copy(t.order.begin(), t.order.end(), joined.order.begin() + prim_base);
+                uint32_t* const below = leaves_below.data() + node_base;
+                uint32_t most = 0;
+                for (size_t b = t.nodes.size(); b-- > 0;) {
+                    const BvhNode& n = t.nodes[b];
+                    below[b] = n.isLeaf() ? 1u : below[b + 1] + below[n.first_or_second];
+                    if (n.isLeaf()) most = std::max(most, n.count);
+                }
+                cluster_max_leaf[j] = most;
             }
         });
     });
@@ -393,29 +450,60 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
         });
     });
 
-    // Wide nodes in breadth-first order straight into the elements, each zeroed first so every
-    // unused byte stays 0. At most one wide node per inner binary node: reserved, so no regrowth.
-    out.elements.reserve(1 + std::max<size_t>(1, joined.nodes.size() / 2));
-    out.elements.emplace_back();  // the header, written below
-    const std::function<void(const WideNode&)> emit = [&](const WideNode& wn) {
-        writeNode(wn, 1, [&](const Slot& sl, uint32_t* child, uint32_t* meta) {
-            *child = slot_of_pos[sl.link];
-            *meta = IVM_BVH_META_LEAF | cluster_of_pos[sl.link] << IVM_BVH_LEAF_CLUSTER_SHIFT | (sl.count - 1);
-        }, out.elements.emplace_back());
-    };
-    const WideTree w = collapse(joined, false, &emit);
-    const uint32_t node_count = static_cast<uint32_t>(out.elements.size() - 1);
+    // The joined tree's leaves below each node (chooseSlots): each cluster's part was counted with
+    // its copy; the top tree's inner nodes from the back, children after parents as in `joined`.
+    for (uint32_t b = top_count; b-- > 0;) {
+        const BvhNode& tn = top.nodes[b];
+        if (tn.isLeaf()) continue;
+        leaves_below[joined_at[b]] = leaves_below[joined_at[b] + 1] + leaves_below[joined_at[tn.first_or_second]];
+    }
+    uint32_t depth = 0;
+    const std::vector<WideChoice> wide = collapseByLevel(joined, leaves_below, &depth, arena);
+
+    // Wide nodes in breadth-first order into the elements, written in parallel, each by one task
+    // (writeNode writes every byte of an element). Element 0 is the header, written below.
+    const uint32_t node_count = static_cast<uint32_t>(wide.size());
+    resizeLarge(&out.elements, 1 + size_t{node_count});
+    arena.execute([&] {
+        tbb::parallel_for(tbb::blocked_range<uint32_t>(0, node_count, 1024), [&](const tbb::blocked_range<uint32_t>& r) {
+            for (uint32_t i = r.begin(); i != r.end(); ++i) {
+                const WideChoice& c = wide[i];
+                WideNode wn;
+                wn.used = c.used;
+                uint32_t next_inner = c.first_child;
+                for (uint32_t s = 0; s < c.used; ++s) {
+                    const BvhNode& k = joined.nodes[c.kids[s]];
+                    Slot& sl = wn.slots[s];
+                    sl.box = k.box;
+                    if (k.isLeaf()) {
+                        sl.kind = Slot::kLeaf;
+                        sl.count = k.count;
+                        sl.link = k.first_or_second;
+                    } else {
+                        sl.kind = Slot::kInner;
+                        sl.link = next_inner++;
+                    }
+                }
+                writeNode(wn, 1, [&](const Slot& sl, uint32_t* child, uint32_t* meta) {
+                    *child = slot_of_pos[sl.link];
+                    *meta = IVM_BVH_META_LEAF | cluster_of_pos[sl.link] << IVM_BVH_LEAF_CLUSTER_SHIFT | (sl.count - 1);
+                }, out.elements[1 + size_t{i}]);
+            }
+        });
+    });
+    uint32_t max_leaf = 0;
+    for (const uint32_t m : cluster_max_leaf) max_leaf = std::max(max_leaf, m);
 
     ivm_bvh_header h;
     std::memset(&h, 0, sizeof h);
     h.width = IVM_BVH_WIDTH;
     h.top_node_count = node_count;
-    h.max_leaf_triangles = w.max_leaf;
-    h.top_depth = w.depth;
+    h.max_leaf_triangles = max_leaf;
+    h.top_depth = depth;
     if (node_count)
         for (int k = 0; k < 3; ++k) {
-            h.bounds_lo[k] = w.root_box.lo[k];
-            h.bounds_hi[k] = w.root_box.hi[k];
+            h.bounds_lo[k] = joined.nodes[0].box.lo[k];
+            h.bounds_hi[k] = joined.nodes[0].box.hi[k];
         }
     std::memcpy(out.elements.data(), &h, sizeof h);
     return out;
