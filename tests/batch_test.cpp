@@ -91,6 +91,28 @@ TEST_F(Batch, ClosestHitsAreTheTracersAndTheReferences) {
     EXPECT_LE(max_t_rel, 4.1e-6);
 }
 
+// What intersectBatch calls: intersect's hit, field for field, but for the normal, which stays zero.
+TEST_F(Batch, IntersectWithoutNormalIsIntersectLessTheNormal) {
+    const std::vector<RayRecord> in = rays(5000, 43);
+    uint64_t hits = 0;
+    for (const RayRecord& rec : in) {
+        TraceCounters with, without;
+        const Hit h = tracer_->intersect(toRay(rec), &with);
+        const Hit w = tracer_->intersectWithoutNormal(toRay(rec), &without);
+        hits += h.valid();
+        EXPECT_EQ(std::memcmp(&h.t, &w.t, sizeof h.t), 0);
+        EXPECT_EQ(h.u, w.u);
+        EXPECT_EQ(h.v, w.v);
+        EXPECT_EQ(h.triangle, w.triangle);
+        EXPECT_EQ(h.source_triangle, w.source_triangle);
+        EXPECT_EQ(h.cluster, w.cluster);
+        for (int k = 0; k < 3; ++k) EXPECT_EQ(w.normal[k], 0.0f);
+        EXPECT_EQ(with.node_visits, without.node_visits);
+        EXPECT_EQ(with.triangle_tests, without.triangle_tests);
+    }
+    EXPECT_GT(hits, in.size() / 4);  // the rays are aimed so that roughly half hit
+}
+
 TEST_F(Batch, SameBytesForAnyThreadCount) {
     const std::vector<RayRecord> in = rays(30000, 42);
     std::vector<HitRecord> one(in.size()), two(in.size()), all(in.size());

@@ -26,8 +26,8 @@ void forEachRay(const RayRecord* rays, size_t count, const BatchSettings& settin
         tbb::parallel_for(tbb::blocked_range<size_t>(0, count, kGrain), [&](const tbb::blocked_range<size_t>& r) {
             uint64_t h = 0, bad = 0;
             for (size_t i = r.begin(); i != r.end(); ++i) {
-                if (!isValidRay(rays[i])) ++bad;
-                h += per_ray(i) ? 1 : 0;
+                if (per_ray(i)) ++h;
+                else if (!isValidRay(rays[i])) ++bad;  // (an invalid ray is always a miss)
             }
             hits += h;
             invalid += bad;
@@ -93,7 +93,7 @@ HitRecord toOcclusionRecord(bool occluded) { return {occluded ? -kInf : kInf, 0,
 void intersectBatch(const Tracer& tracer, const RayRecord* rays, size_t count, HitRecord* hits,
                     const BatchSettings& settings, BatchStats* stats) {
     forEachRay(rays, count, settings, stats, [&](size_t i) {
-        const Hit hit = tracer.intersect(toRay(rays[i]));
+        const Hit hit = tracer.intersectWithoutNormal(toRay(rays[i]));  // HitRecord has no normal
         hits[i] = toHitRecord(hit);
         return hit.valid();
     });

@@ -273,11 +273,16 @@ bool Tracer::trace(const Ray& ray, Hit* hit, TraceCounters* counters) const {
     return true;
 }
 
-Hit Tracer::intersect(const Ray& ray, TraceCounters* counters) const {
+Hit Tracer::intersectWithoutNormal(const Ray& ray, TraceCounters* counters) const {
     Hit hit;
     if (!trace<false>(ray, &hit, counters)) return Hit();
     hit.source_triangle = file_.source_triangles[hit.triangle];
-    geometricNormal(file_, hit.triangle, hit.normal);
+    return hit;
+}
+
+Hit Tracer::intersect(const Ray& ray, TraceCounters* counters) const {
+    Hit hit = intersectWithoutNormal(ray, counters);
+    if (hit.valid()) geometricNormal(file_, hit.triangle, hit.normal);
     return hit;
 }
 

@@ -104,6 +104,10 @@ public:
     // Closest hit with tnear < t < tfar; an invalid Hit when there is none, or when the ray has a
     // non-finite origin or direction component (a zero direction hits nothing).
     Hit intersect(const Ray& ray, TraceCounters* counters = nullptr) const;
+    // The same hit without its normal (Hit::normal stays zero), for callers that need only t, u, v
+    // and the triangle (intersectBatch's HitRecord): the normal is a float64 determinant and square
+    // root per hit, ~3 % of a batch of bunny primary rays (perf record).
+    Hit intersectWithoutNormal(const Ray& ray, TraceCounters* counters = nullptr) const;
     // Whether any hit with tnear < t < tfar exists (stops at the first one found).
     bool occluded(const Ray& ray, TraceCounters* counters = nullptr) const;
 
