@@ -168,6 +168,10 @@ struct TraceData {
     const double* translation = nullptr;
     float top_pad[2] = {0, 0};
     double wt_top_pad = 0;
+    // The table a hit's slot is looked up in after the traversal (the file's TSRC, or slot_of for a
+    // BVH built at load), prefetched at each closer hit (testLeaf) so that the lookup does not wait
+    // for memory after the last node: for incoherent rays that one load was 4 % of the samples.
+    const uint32_t* hit_lookup = nullptr;
 };
 
 struct RawHit {

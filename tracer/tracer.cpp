@@ -204,6 +204,7 @@ Tracer::Tracer(const ivm_file& file, const Settings& settings) : file_(file) {
             for (int k = 0; k < 3; ++k) st.origins[3 * j + k] = file.clusters[st.cluster_of[j]].origin[k];
     }
     d.origins = st.origins.data();
+    d.hit_lookup = st.slot_of.empty() ? file.source_triangles : st.slot_of.data();
     // The box padding of each cluster (trace_data.h): its records' largest kappa and vertex reach.
     const std::vector<uint32_t>& cluster_of = st.cluster_of;
     const uint32_t bvh_clusters = static_cast<uint32_t>(st.origins.size() / 3);

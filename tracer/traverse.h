@@ -293,6 +293,7 @@ inline bool testLeaf(const TraceData& D, const TraceRay& R, ClusterRay* c, const
         }
     }
     if (closest < 0) return false;
+    if (!kAnyHit) __builtin_prefetch(D.hit_lookup + first + static_cast<uint32_t>(closest));  // (TraceData::hit_lookup)
     best->found = true;
     best->tfar_w = closest_t;
     best->tfar = roundUp(closest_t);
