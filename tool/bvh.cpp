@@ -243,21 +243,26 @@ struct Builder {
             const Bin* ab = bins.data() + axis * nb;
             Lanes4 lo = plus_inf, hi = minus_inf;
             uint64_t cnt = 0;
+            // A split is tried only right after a bin that has primitives: after an empty bin b - 1
+            // the split at b has the same two sides as the one at b - 1 (same boxes, counts and
+            // cost, bit for bit), which was tried first and wins the tie (strict <). So the areas
+            // are computed only there: most bins of a small set are empty.
             for (uint32_t b = nb - 1; b >= 1; --b) {
                 lo = minLanes(lo, ab[b].lo);
                 hi = maxLanes(hi, ab[b].hi);
                 cnt += ab[b].count;
-                right_area[b] = halfArea(boxOf(lo, hi));
+                if (ab[b - 1].count) right_area[b] = halfArea(boxOf(lo, hi));
                 right_count[b] = cnt;
             }
             lo = plus_inf;
             hi = minus_inf;
             cnt = 0;
             for (uint32_t b = 1; b < nb; ++b) {
+                if (ab[b - 1].count == 0) continue;  // the same split as at b - 1 (above)
                 lo = minLanes(lo, ab[b - 1].lo);
                 hi = maxLanes(hi, ab[b - 1].hi);
                 cnt += ab[b - 1].count;
-                if (cnt == 0 || right_count[b] == 0) continue;
+                if (right_count[b] == 0) continue;
                 const double cost = settings.traversal_cost +
                                     (parent_area > 0 ? (halfArea(boxOf(lo, hi)) * double(cnt) + right_area[b] * double(right_count[b])) / parent_area
                                                      : double(weight));
