@@ -2,6 +2,7 @@
 #include "tracer.h"
 
 #include <algorithm>
+#include <cfloat>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -617,6 +618,43 @@ TEST(TracerPaths, TheRaySetUpIsTheSameOnEveryPath) {
     // Both outcomes are exercised (about 1 ray in 3 has a non-finite component or an empty interval).
     EXPECT_GT(traced, 50000u);
     EXPECT_GT(refused, 20000u);
+}
+
+// The order in which each path pushes a node's hit slots (K::push: the scalar pushHits' insertion
+// sort, the SIMD paths' branch-free ranks) against a sort written here from the rule: the nearest on
+// top, so from the deepest up by decreasing entry, the later slot of two equal entries deeper, -0
+// and +0 equal. Every mask of eight slots, with entries drawn from a few values so that ties of two
+// to eight slots are common, both zeros, the infinities (a hit's entry is a max ending in tnear, so
+// it may be -inf but is never NaN), and anything, NaN included, in the missed slots.
+TEST(TracerPaths, EveryPathPushesTheHitSlotsInTheSameOrder) {
+    const auto probes = pathProbes();
+    std::mt19937_64 rng(5);
+    const float pool[] = {0.0f, -0.0f, 1.0f, 1.0f, 2.0f, -1.0f, 0x1p-149f, FLT_MAX, INFINITY, -INFINITY};
+    size_t compared = 0;
+    for (int round = 0; round < 400; ++round) {
+        for (uint32_t mask = 0; mask < 256; ++mask) {
+            float entry[8];
+            for (uint32_t s = 0; s < 8; ++s) {
+                if (mask >> s & 1u) entry[s] = round % 2 ? pool[rng() % 10] : pool[rng() % 3];
+                else entry[s] = rng() % 2 ? NAN : pool[rng() % 10];
+            }
+            std::vector<uint32_t> expected;
+            for (uint32_t s = 0; s < 8; ++s)
+                if (mask >> s & 1u) expected.push_back(s);
+            std::sort(expected.begin(), expected.end(), [&](uint32_t a, uint32_t b) {
+                return entry[a] > entry[b] || (entry[a] == entry[b] && a > b);  // a deeper than b
+            });
+            for (const auto& [name, probe] : probes) {
+                uint32_t slots[8];
+                std::fill(slots, slots + 8, 99u);
+                probe.push_order(entry, mask, slots);
+                ASSERT_EQ(std::vector<uint32_t>(slots, slots + expected.size()), expected)
+                    << name << ", mask " << mask << ", round " << round;
+                ++compared;
+            }
+        }
+    }
+    std::printf("[ paths ] %zu pushes compared\n", compared);
 }
 
 // The same for a cluster entry (traverse.h enterClusterRay: each path's K::enter, the float64 move

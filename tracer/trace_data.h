@@ -200,6 +200,9 @@ struct PathProbe {
     void (*round_lanes)(const double* x, size_t n, float* up, float* down);  // the kernel's (SIMD: 4 lanes)
     // The entry into `cluster` of a ray set up by make_trace_ray, with tfar_w the closest hit so far.
     void (*enter_cluster)(const TraceData&, const TraceRay&, uint32_t cluster, double tfar_w, ClusterRay*);
+    // The order in which the path's K::push stacks the hit slots (bits of mask) of a node whose slots
+    // have these entries: slots[0 .. popcount(mask) - 1], the deepest first.
+    void (*push_order)(const float* entry, uint32_t mask, uint32_t* slots);
 };
 PathProbe pathProbeScalar();
 PathProbe pathProbeAvx2();

@@ -75,6 +75,39 @@ inline float safeInverse(float d) {
     return 1.0f / d;
 }
 
+struct StackItem {
+    uint32_t child, meta;
+    float entry;
+};
+
+// Pushes the hit slots of a node, farthest first, so the nearest is popped first; ties in order of
+// slot. This is the definition of the order every path's K::push gives (the SIMD one computes each
+// slot's place without branches, traverse_simd.h), so every path visits the same nodes in the same
+// order. An insertion sort straight into the stack: each slot (in increasing order) goes below every
+// pushed item it is not nearer than, so the stack holds the slots by decreasing entry, the later slot
+// of a tie deeper (-0 and +0 tie). No hit lane has a NaN entry (en is a maxps chain ending in tnear,
+// which returns tnear when a slab distance is NaN).
+inline void pushHits(const ivm_bvh_node* n, uint32_t mask, const float* entry, StackItem* stack, int* sp) {
+    const int base = *sp;
+    int top = base;
+    while (mask) {
+        const uint32_t s = static_cast<uint32_t>(__builtin_ctz(mask));
+        mask &= mask - 1;
+        const float e = entry[s];
+        int i = top++;
+        while (i > base && stack[i - 1].entry <= e) {
+            stack[i] = stack[i - 1];
+            --i;
+        }
+        stack[i] = {n->child[s], n->meta[s], e};
+    }
+    *sp = top;
+}
+
+// What K::push may write above the new stack top: the SIMD push stores every missed slot at base + 7,
+// and base may be the stack's last entry plus one when no slot is hit.
+constexpr int kPushSlack = IVM_BVH_WIDTH;
+
 // The reference kernel: the definition of every operation the SIMD kernels perform per lane.
 struct ScalarKernel {
     static void roundLanes(const double* x, size_t n, float* up, float* down) {
@@ -175,6 +208,11 @@ struct ScalarKernel {
         return mask;
     }
 
+    // The hit slots of a node onto the stack: pushHits, the definition.
+    static void push(const ivm_bvh_node* n, uint32_t mask, const float* entry, StackItem* stack, int* sp) {
+        pushHits(n, mask, entry, stack, sp);
+    }
+
     // Lanes i < n: records recs + i * floats, each tested by intersectRecord (record_intersect.h, the
     // one definition the GLSL twin follows too). Bit i of the result: a hit with tnear < t < tfar.
     // (The SIMD kernels skip its q'.d == 0 early-out: t is then infinite or NaN and fails tnear < t < tfar.)
@@ -194,31 +232,47 @@ struct ScalarKernel {
     }
 };
 
-struct StackItem {
-    uint32_t child, meta;
-    float entry;
-};
-
-// Pushes the hit slots of a node, farthest first, so the nearest is popped first; ties in order of
-// slot. The same on every path because entry[] is. An insertion sort straight into the stack: each
-// slot (in increasing order) goes below every pushed item it is not nearer than, so the stack holds
-// the slots by decreasing entry, the later slot of a tie deeper. No hit lane has a NaN entry (en is
-// a maxps chain ending in tnear, which returns tnear when a slab distance is NaN).
-inline void pushHits(const ivm_bvh_node* n, uint32_t mask, const float* entry, StackItem* stack, int* sp) {
-    const int base = *sp;
-    int top = base;
-    while (mask) {
-        const uint32_t s = static_cast<uint32_t>(__builtin_ctz(mask));
-        mask &= mask - 1;
-        const float e = entry[s];
-        int i = top++;
-        while (i > base && stack[i - 1].entry <= e) {
-            stack[i] = stack[i - 1];
-            --i;
-        }
-        stack[i] = {n->child[s], n->meta[s], e};
+// A node's hit slots (mask) taken as pushHits would push them and the traversal pop the top: the
+// nearest becomes `top`, to be visited next, and the others go onto the stack in pushHits' order.
+// The same visits in the same order, without a stack round trip for the nearest. One hit: descend
+// into it (the commonest case). Two: the one pushHits puts deeper (the later slot when e0 <= e1) is
+// pushed, chosen by a select instead of the insertion sort's compare-and-branch. More: K::push, then
+// its top. False when no slot is hit.
+//
+// An any-hit query (kAnyHit) needs no order: its answer is whether some record is hit, and until the
+// first hit ends it the interval never shrinks, so no pushed entry is culled either. It takes the
+// first hit slot and pushes the others in slot order (so visits the rest from the last slot down),
+// the same on every path, without comparing entries at all.
+template <class K, bool kAnyHit>
+inline bool takeHits(const ivm_bvh_node* n, uint32_t mask, const float* entry, StackItem* stack, int* sp,
+                     StackItem* top) {
+    if (!mask) return false;
+    const uint32_t s0 = static_cast<uint32_t>(__builtin_ctz(mask));
+    uint32_t rest = mask & (mask - 1);
+    if (!rest) {
+        *top = {n->child[s0], n->meta[s0], entry[s0]};
+        return true;
     }
-    *sp = top;
+    if (kAnyHit) {
+        *top = {n->child[s0], n->meta[s0], entry[s0]};
+        do {
+            const uint32_t s = static_cast<uint32_t>(__builtin_ctz(rest));
+            rest &= rest - 1;
+            stack[(*sp)++] = {n->child[s], n->meta[s], entry[s]};
+        } while (rest);
+        return true;
+    }
+    if (!(rest & (rest - 1))) {
+        const uint32_t s1 = static_cast<uint32_t>(__builtin_ctz(rest));
+        const uint32_t deeper = entry[s0] <= entry[s1] ? s1 : s0;
+        const uint32_t nearer = s0 ^ s1 ^ deeper;
+        stack[(*sp)++] = {n->child[deeper], n->meta[deeper], entry[deeper]};
+        *top = {n->child[nearer], n->meta[nearer], entry[nearer]};
+        return true;
+    }
+    K::push(n, mask, entry, stack, sp);
+    *top = stack[--*sp];
+    return true;
 }
 
 // A cluster's entry: into the cluster's frame (K::enter, the closest approach), the interval in
@@ -317,7 +371,7 @@ inline bool testLeaf(const TraceData& D, const TraceRay& R, ClusterRay* c, const
 template <class K, bool kAnyHit>
 bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounters* counters) {
     // 7 (depth - 1) + 1 entries per level suffice (SPEC.md 6.9); both levels share the array.
-    StackItem stack[2 * (7 * IVM_BVH_MAX_DEPTH + 1)];
+    StackItem stack[2 * (7 * IVM_BVH_MAX_DEPTH + 1) + kPushSlack];
     int sp = 0;
     ClosestSoFar best = {R.tfar, R.tfar, false};
     float entry[IVM_BVH_WIDTH];
@@ -325,9 +379,8 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
     uint32_t entered = UINT32_MAX;
     ClusterRay c;
     WatertightRay wr{};
-    // A node with one hit slot descends into it directly (`descend`) instead of pushing it and
-    // popping it again at once: the same visits in the same order, without the stack round trip for
-    // what is the commonest case (about 7 % of a ray's instructions).
+    // After a node with hit slots the traversal goes on with the nearest (takeHits, `descend`)
+    // instead of pushing it and popping it again at once.
     StackItem top = {1, IVM_BVH_META_INNER, R.tnear};
     bool descend = true;
     while (descend || sp > 0) {
@@ -338,13 +391,7 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
             const ivm_bvh_node* n = D.nodes + top.child;
             if (counters) ++counters->node_visits;
             const uint32_t mask = K::node(n, R.top, R.tnear, best.tfar, entry);
-            if (mask && !(mask & (mask - 1))) {
-                const uint32_t s = static_cast<uint32_t>(__builtin_ctz(mask));
-                top = {n->child[s], n->meta[s], entry[s]};
-                descend = true;
-                continue;
-            }
-            pushHits(n, mask, entry, stack, &sp);
+            descend = takeHits<K, kAnyHit>(n, mask, entry, stack, &sp, &top);
             continue;
         }
         if (D.one_level) {
@@ -375,13 +422,7 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
                 const ivm_bvh_node* n = D.nodes + b.child;
                 if (counters) ++counters->node_visits;
                 const uint32_t mask = K::node(n, c.br, c.tnear_l, c.tfar_l, entry);
-                if (mask && !(mask & (mask - 1))) {
-                    const uint32_t s = static_cast<uint32_t>(__builtin_ctz(mask));
-                    b = {n->child[s], n->meta[s], entry[s]};
-                    descend_b = true;
-                    continue;
-                }
-                pushHits(n, mask, entry, stack, &sp);
+                descend_b = takeHits<K, kAnyHit>(n, mask, entry, stack, &sp, &b);
                 continue;
             }
             if (testLeaf<K, kAnyHit>(D, R, &c, wr, b.child, b.meta, cluster, &best, hit, counters) && kAnyHit)
@@ -414,6 +455,16 @@ PathProbe pathProbe() {
     p.enter_cluster = [](const TraceData& D, const TraceRay& R, uint32_t cluster, double tfar_w, ClusterRay* c) {
         WatertightRay wr;
         enterClusterRay<K>(D, R, cluster, tfar_w, c, &wr);
+    };
+    p.push_order = [](const float* entry, uint32_t mask, uint32_t* slots) {
+        ivm_bvh_node n{};
+        for (uint32_t s = 0; s < IVM_BVH_WIDTH; ++s) n.child[s] = n.meta[s] = s;
+        StackItem stack[1 + IVM_BVH_WIDTH + kPushSlack];
+        stack[0] = {UINT32_MAX, UINT32_MAX, 0};  // below the pushed items: must stay
+        int sp = 1;
+        K::push(&n, mask, entry, stack, &sp);
+        for (int i = 1; i < sp; ++i) slots[i - 1] = stack[i].child;
+        if (stack[0].child != UINT32_MAX) slots[0] = UINT32_MAX;  // wrote below its base: never a slot's order
     };
     return p;
 }

@@ -199,6 +199,39 @@ struct SimdKernel {
         return lessEqual(en, ex) & usedSlots(n);
     }
 
+    // pushHits' order without its data-dependent branches. A hit slot s goes to base + rank[s], where
+    // rank[s] counts the hit slots pushHits puts deeper: those with a greater entry, and those with an
+    // equal one and a later slot. Lane s meets slot j = (s + r) mod 8 in the rotation by r; j > s is
+    // s < 8 - r, a constant lane set per r, where j counts when e_j >= e_s, elsewhere when e_j > e_s
+    // (ordered compares: -0 and +0 equal; missed lanes set to NaN never count). Distinct (entry, slot)
+    // keys give the hit slots distinct ranks 0 .. n - 1, so the eight stores, one per slot in a fixed
+    // order, fill base .. base + n - 1 exactly; a missed slot stores to base + 7, above the new top
+    // (kPushSlack): base + 7 is a hit slot's place only when all eight are hit.
+    static void push(const ivm_bvh_node* n, uint32_t mask, const float* entry, StackItem* stack, int* sp) {
+        const __m256i bit = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+        const __m256i hit = _mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(static_cast<int>(mask)), bit), bit);
+        const __m256 e = _mm256_blendv_ps(_mm256_set1_ps(NAN), _mm256_loadu_ps(entry), _mm256_castsi256_ps(hit));
+        const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        __m256i rank = _mm256_setzero_si256();
+#define IVM_PUSH_ROTATION(r)                                                                                   \
+        {                                                                                                      \
+            const __m256 ej = _mm256_permutevar8x32_ps(e, _mm256_and_si256(_mm256_add_epi32(lane, _mm256_set1_epi32(r)), _mm256_set1_epi32(7))); \
+            const __m256 deeper = _mm256_blend_ps(_mm256_cmp_ps(ej, e, _CMP_GT_OQ), _mm256_cmp_ps(ej, e, _CMP_GE_OQ), (1 << (8 - r)) - 1); \
+            rank = _mm256_sub_epi32(rank, _mm256_castps_si256(deeper));                                       \
+        }
+        IVM_PUSH_ROTATION(1) IVM_PUSH_ROTATION(2) IVM_PUSH_ROTATION(3) IVM_PUSH_ROTATION(4)
+        IVM_PUSH_ROTATION(5) IVM_PUSH_ROTATION(6) IVM_PUSH_ROTATION(7)
+#undef IVM_PUSH_ROTATION
+        const int base = *sp;
+        rank = _mm256_add_epi32(_mm256_blendv_epi8(_mm256_set1_epi32(7), rank, hit), _mm256_set1_epi32(base));
+        alignas(32) int32_t at[8];
+        alignas(32) float en[8];
+        _mm256_store_si256(reinterpret_cast<__m256i*>(at), rank);
+        _mm256_store_ps(en, e);
+        for (int s = 0; s < 8; ++s) stack[at[s]] = {n->child[s], n->meta[s], en[s]};
+        *sp = base + __builtin_popcount(mask);
+    }
+
     // IVM12 records, n <= 8 (the builder's leaves; longer ones go eight at a time).
     static uint32_t leaf(const float* recs, uint32_t n, bool, const LeafRay& r, float tnear, float tfar, float* t_out,
                          float* u_out, float* v_out) {
