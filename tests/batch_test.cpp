@@ -113,6 +113,36 @@ TEST_F(Batch, IntersectWithoutNormalIsIntersectLessTheNormal) {
     EXPECT_GT(hits, in.size() / 4);  // the rays are aimed so that roughly half hit
 }
 
+// intersectBatch's path (Tracer::intersectRecords: a run of records set up from their floats) gives
+// the per-ray answer's record, byte for byte, on every path this CPU has, bad rays included, for a
+// count that is not a multiple of the run.
+TEST_F(Batch, IntersectRecordsIsTheRayByRayAnswerOnEveryPath) {
+    std::vector<RayRecord> in = rays(3001, 47);
+    in[5].origin[1] = std::numeric_limits<float>::quiet_NaN();
+    in[70].dir[2] = kInf;
+    in[71].tmin = in[71].tmax = 0.5f;
+    in[72].tmax = std::numeric_limits<float>::quiet_NaN();
+    for (TracePath path : {TracePath::kScalar, TracePath::kAvx2, TracePath::kAvx512}) {
+        if (!tracePathSupported(path)) continue;
+        Tracer::Settings s;
+        s.path = path;
+        const Tracer tracer(file_->file, s);
+        std::vector<HitRecord> out(in.size());
+        const uint64_t hits = tracer.intersectRecords(in.data(), in.size(), out.data());
+        uint64_t expected_hits = 0, same = 0;
+        for (size_t i = 0; i < in.size(); ++i) {
+            const Hit h = tracer.intersectWithoutNormal(toRay(in[i]));
+            expected_hits += h.valid();
+            const HitRecord r = toHitRecord(h);
+            same += std::memcmp(&r, &out[i], sizeof r) == 0;
+        }
+        EXPECT_EQ(same, in.size()) << tracePathName(path);
+        EXPECT_EQ(hits, expected_hits) << tracePathName(path);
+        EXPECT_GT(hits, in.size() / 4);  // the rays are aimed so that roughly half hit
+        for (size_t i : {5, 70, 71, 72}) EXPECT_EQ(out[i].prim, kNoHit) << i;
+    }
+}
+
 TEST_F(Batch, SameBytesForAnyThreadCount) {
     const std::vector<RayRecord> in = rays(30000, 42);
     std::vector<HitRecord> one(in.size()), two(in.size()), all(in.size());

@@ -17,18 +17,19 @@ constexpr float kInf = std::numeric_limits<float>::infinity();
 // two threads share a few thousand rays evenly.
 constexpr size_t kGrain = 256;
 
-template <typename PerRay>
-void forEachRay(const RayRecord* rays, size_t count, const BatchSettings& settings, BatchStats* stats,
-                PerRay&& per_ray) {
+// per_range(begin, end) answers rays [begin, end) and returns how many hit; hit(i) says whether ray
+// i did (an invalid ray is always a miss, so only misses are checked for validity).
+template <typename PerRange, typename IsHit>
+void forEachRange(const RayRecord* rays, size_t count, const BatchSettings& settings, BatchStats* stats,
+                  PerRange&& per_range, IsHit&& hit) {
     std::atomic<uint64_t> hits{0}, invalid{0};
     tbb::task_arena arena(settings.threads ? static_cast<int>(settings.threads) : tbb::task_arena::automatic);
     arena.execute([&] {
         tbb::parallel_for(tbb::blocked_range<size_t>(0, count, kGrain), [&](const tbb::blocked_range<size_t>& r) {
-            uint64_t h = 0, bad = 0;
-            for (size_t i = r.begin(); i != r.end(); ++i) {
-                if (per_ray(i)) ++h;
-                else if (!isValidRay(rays[i])) ++bad;  // (an invalid ray is always a miss)
-            }
+            const uint64_t h = per_range(r.begin(), r.end());
+            uint64_t bad = 0;
+            for (size_t i = r.begin(); i != r.end(); ++i)
+                if (!hit(i) && !isValidRay(rays[i])) ++bad;
             hits += h;
             invalid += bad;
         });
@@ -92,20 +93,26 @@ HitRecord toOcclusionRecord(bool occluded) { return {occluded ? -kInf : kInf, 0,
 
 void intersectBatch(const Tracer& tracer, const RayRecord* rays, size_t count, HitRecord* hits,
                     const BatchSettings& settings, BatchStats* stats) {
-    forEachRay(rays, count, settings, stats, [&](size_t i) {
-        const Hit hit = tracer.intersectWithoutNormal(toRay(rays[i]));  // HitRecord has no normal
-        hits[i] = toHitRecord(hit);
-        return hit.valid();
-    });
+    forEachRange(
+        rays, count, settings, stats,
+        [&](size_t begin, size_t end) { return tracer.intersectRecords(rays + begin, end - begin, hits + begin); },
+        [&](size_t i) { return hits[i].prim != kNoHit; });
 }
 
 void occludedBatch(const Tracer& tracer, const RayRecord* rays, size_t count, HitRecord* hits,
                    const BatchSettings& settings, BatchStats* stats) {
-    forEachRay(rays, count, settings, stats, [&](size_t i) {
-        const bool occluded = tracer.occluded(toRay(rays[i]));
-        hits[i] = toOcclusionRecord(occluded);
-        return occluded;
-    });
+    forEachRange(
+        rays, count, settings, stats,
+        [&](size_t begin, size_t end) {
+            uint64_t h = 0;
+            for (size_t i = begin; i != end; ++i) {
+                const bool occluded = tracer.occluded(toRay(rays[i]));
+                hits[i] = toOcclusionRecord(occluded);
+                h += occluded;
+            }
+            return h;
+        },
+        [&](size_t i) { return hits[i].t == -kInf; });
 }
 
 std::unique_ptr<RayQueryBackend> makeCpuBackend(const ivm_file& file, const BackendOptions& options) {

@@ -6,6 +6,7 @@
 #include <cstring>
 #include <string>
 
+#include "batch.h"
 #include "trace_data.h"
 #include "watertight_ivm.h"
 #include "wide_bvh.h"
@@ -155,14 +156,17 @@ Tracer::Tracer(const ivm_file& file, const Settings& settings) : file_(file) {
     case TracePath::kAvx512:
         closest_ = traceClosestAvx512;
         any_ = traceAnyAvx512;
+        closest_records_ = traceClosestRecordsAvx512;
         break;
     case TracePath::kAvx2:
         closest_ = traceClosestAvx2;
         any_ = traceAnyAvx2;
+        closest_records_ = traceClosestRecordsAvx2;
         break;
     default:
         closest_ = traceClosestScalar;
         any_ = traceAnyScalar;
+        closest_records_ = traceClosestRecordsScalar;
         break;
     }
     const uint32_t floats = file.record_floats;
@@ -285,6 +289,37 @@ Hit Tracer::intersect(const Ray& ray, TraceCounters* counters) const {
     Hit hit = intersectWithoutNormal(ray, counters);
     if (hit.valid()) geometricNormal(file_, hit.triangle, hit.normal);
     return hit;
+}
+
+uint64_t Tracer::intersectRecords(const RayRecord* rays, size_t n, HitRecord* hits) const {
+    static_assert(sizeof(RayRecord) == 8 * sizeof(float), "a RayRecord is 8 floats");
+    if (!top_node_count_) {
+        for (size_t i = 0; i < n; ++i) hits[i] = toHitRecord(Hit());
+        return 0;
+    }
+    const TracerState& st = *state_;
+    constexpr size_t kRun = 64;  // rays per call of the path; their RawHits stay in cache
+    RawHit raw[kRun];
+    uint64_t found = 0;
+    for (size_t first = 0; first < n; first += kRun) {
+        const size_t m = std::min(kRun, n - first);
+        closest_records_(st.data, reinterpret_cast<const float*>(rays + first), m, raw);
+        for (size_t i = 0; i < m; ++i) {
+            if (raw[i].slot == UINT32_MAX) {
+                hits[first + i] = toHitRecord(Hit());
+                continue;
+            }
+            Hit hit;  // as trace and intersectWithoutNormal fill it
+            hit.t = raw[i].t;
+            hit.u = raw[i].u;
+            hit.v = raw[i].v;
+            hit.triangle = st.slot_of.empty() ? raw[i].slot : st.slot_of[raw[i].slot];
+            hit.source_triangle = file_.source_triangles[hit.triangle];
+            hits[first + i] = toHitRecord(hit);
+            ++found;
+        }
+    }
+    return found;
 }
 
 bool Tracer::occluded(const Ray& ray, TraceCounters* counters) const {

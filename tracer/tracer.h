@@ -73,6 +73,8 @@ struct TraceCounters {
 struct TraceData;
 struct RawHit;
 struct TracerState;
+struct RayRecord;  // batch.h
+struct HitRecord;
 
 // The instruction-set paths of the traversal.
 enum class TracePath { kAuto, kScalar, kAvx2, kAvx512 };
@@ -108,6 +110,10 @@ public:
     // and the triangle (intersectBatch's HitRecord): the normal is a float64 determinant and square
     // root per hit, ~3 % of a batch of bunny primary rays (perf record).
     Hit intersectWithoutNormal(const Ray& ray, TraceCounters* counters = nullptr) const;
+    // intersectBatch's work on the calling thread: hits[i] = toHitRecord(intersectWithoutNormal(
+    // toRay(rays[i]))) for i < n (batch.h); returns the number of hits. The path traces a run of
+    // records in one call, each set up straight from its float32 record.
+    uint64_t intersectRecords(const RayRecord* rays, size_t n, HitRecord* hits) const;
     // Whether any hit with tnear < t < tfar exists (stops at the first one found).
     bool occluded(const Ray& ray, TraceCounters* counters = nullptr) const;
 
@@ -143,6 +149,7 @@ private:
     std::shared_ptr<const TracerState> state_;
     bool (*closest_)(const TraceData&, const Ray&, RawHit*, TraceCounters*) = nullptr;
     bool (*any_)(const TraceData&, const Ray&, RawHit*, TraceCounters*) = nullptr;
+    void (*closest_records_)(const TraceData&, const float*, size_t, RawHit*) = nullptr;
 };
 
 }  // namespace ivm

@@ -9,6 +9,9 @@ bool traceClosestAvx2(const TraceData& d, const Ray& r, RawHit* h, TraceCounters
 bool traceAnyAvx2(const TraceData& d, const Ray& r, RawHit* h, TraceCounters* c) {
     return traceRay<SimdKernel, true>(d, r, h, c);
 }
+void traceClosestRecordsAvx2(const TraceData& d, const float* rays, size_t n, RawHit* h) {
+    traceClosestRecords<SimdKernel>(d, rays, n, h);
+}
 PathProbe pathProbeAvx2() { return pathProbe<SimdKernel>(); }
 
 }  // namespace ivm

@@ -12,6 +12,9 @@ bool traceClosestAvx512(const TraceData& d, const Ray& r, RawHit* h, TraceCounte
 bool traceAnyAvx512(const TraceData& d, const Ray& r, RawHit* h, TraceCounters* c) {
     return traceRay<SimdKernel, true>(d, r, h, c);
 }
+void traceClosestRecordsAvx512(const TraceData& d, const float* rays, size_t n, RawHit* h) {
+    traceClosestRecords<SimdKernel>(d, rays, n, h);
+}
 PathProbe pathProbeAvx512() { return pathProbe<SimdKernel>(); }
 
 }  // namespace ivm

@@ -9,6 +9,9 @@ bool traceClosestScalar(const TraceData& d, const Ray& r, RawHit* h, TraceCounte
 bool traceAnyScalar(const TraceData& d, const Ray& r, RawHit* h, TraceCounters* c) {
     return traceRay<ScalarKernel, true>(d, r, h, c);
 }
+void traceClosestRecordsScalar(const TraceData& d, const float* rays, size_t n, RawHit* h) {
+    traceClosestRecords<ScalarKernel>(d, rays, n, h);
+}
 PathProbe pathProbeScalar() { return pathProbe<ScalarKernel>(); }
 
 }  // namespace ivm

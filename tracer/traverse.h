@@ -187,6 +187,18 @@ struct ScalarKernel {
         return true;
     }
 
+    // The same for a ray record of 8 float32 (batch.h RayRecord): the Ray it widens to exactly (toRay).
+    static bool makeTraceRay(const TraceData& D, const float* rec, TraceRay* r) {
+        Ray ray;
+        for (int k = 0; k < 3; ++k) {
+            ray.origin[k] = rec[k];
+            ray.dir[k] = rec[3 + k];
+        }
+        ray.tnear = rec[6];
+        ray.tfar = rec[7];
+        return makeTraceRay(D, ray, r);
+    }
+
     static uint32_t node(const ivm_bvh_node* n, const NodeRay& r, float tnear, float tfar, float* entry) {
         const float* f = reinterpret_cast<const float*>(n);
         uint32_t mask = 0;
@@ -438,6 +450,18 @@ bool traceRay(const TraceData& D, const Ray& ray, RawHit* hit, TraceCounters* co
     TraceRay r;
     if (!K::makeTraceRay(D, ray, &r)) return false;
     return traverseBvh<K, kAnyHit>(D, r, hit, counters);
+}
+
+// Closest hits of n ray records (8 float32 each: batch.h RayRecord) into hits[0..n): per record what
+// traceRay gives for the Ray it widens to (toRay), a miss with slot UINT32_MAX. One call per run of
+// rays (Tracer::intersectRecords): no call through a pointer, no Ray written and read back per ray.
+template <class K>
+void traceClosestRecords(const TraceData& D, const float* rays, size_t n, RawHit* hits) {
+    for (size_t i = 0; i < n; ++i) {
+        TraceRay r;
+        if (!K::makeTraceRay(D, rays + 8 * i, &r) || !traverseBvh<K, false>(D, r, hits + i, nullptr))
+            hits[i].slot = UINT32_MAX;
+    }
 }
 
 // The probe of a path (trace_data.h PathProbe): K's set-up and this copy's directed roundings.

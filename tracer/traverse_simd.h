@@ -139,6 +139,20 @@ struct SimdKernel {
         const volatile double* rd = reinterpret_cast<const volatile double*>(&ray);
         const __m256d lo = _mm256_setr_pd(rd[0], rd[1], rd[2], rd[3]);  // o0 o1 o2 d0
         const __m256d hi = _mm256_setr_pd(rd[4], rd[5], rd[6], rd[7]);  // d1 d2 tnear tfar
+        return setUpRay(D, lo, hi, r);
+    }
+
+    // The same for a ray record of 8 float32 (batch.h RayRecord), widened exactly to float64 as toRay
+    // does, straight from the record (a 32-byte load of memory that was not just written).
+    static bool makeTraceRay(const TraceData& D, const float* rec, TraceRay* r) {
+        const __m256 f = _mm256_loadu_ps(rec);
+        return setUpRay(D, _mm256_cvtps_pd(_mm256_castps256_ps128(f)), _mm256_cvtps_pd(_mm256_extractf128_ps(f, 1)), r);
+    }
+
+    // makeTraceRay from the ray's doubles: lo = (o0 o1 o2 d0), hi = (d1 d2 tnear tfar).
+    static bool setUpRay(const TraceData& D, __m256d lo, __m256d hi, TraceRay* r) {
+        const __m128d bounds = _mm256_extractf128_pd(hi, 1);
+        const double tnear = _mm_cvtsd_f64(bounds), tfar = _mm_cvtsd_f64(_mm_unpackhi_pd(bounds, bounds));
         const __m256d abs_mask = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7FFFFFFFFFFFFFFF));
         const __m256d inf = _mm256_set1_pd(INFINITY);
         // toMeshFrame's checks: every o and d component finite (|x| < inf fails for inf and NaN), and
@@ -146,7 +160,7 @@ struct SimdKernel {
         const int finite_lo = _mm256_movemask_pd(_mm256_cmp_pd(_mm256_and_pd(lo, abs_mask), inf, _CMP_LT_OQ));
         const int finite_hi = _mm256_movemask_pd(_mm256_cmp_pd(_mm256_and_pd(hi, abs_mask), inf, _CMP_LT_OQ));
         if (((finite_lo | finite_hi << 4) & 0x3F) != 0x3F) return false;  // lanes o0 o1 o2 d0 d1 d2
-        if (!(ray.tnear < ray.tfar)) return false;
+        if (!(tnear < tfar)) return false;
         const __m256d t = _mm256_maskload_pd(D.translation, _mm256_setr_epi64x(-1, -1, -1, 0));
         const __m256d om = _mm256_blend_pd(_mm256_sub_pd(lo, t), _mm256_setzero_pd(), 0x8);  // lane 3: 0
         // d = (d0 d1 d2 tnear) from (d1 d2 tnear d0), rounded to float32, lane 3 zeroed.
@@ -176,8 +190,8 @@ struct SimdKernel {
         _mm_storeu_ps(reinterpret_cast<float*>(r->top.near_off), _mm_blendv_ps(hi_off, lo_off, near_lo));
         _mm_storeu_ps(reinterpret_cast<float*>(r->top.far_off), _mm_blendv_ps(lo_off, hi_off, near_lo));
         r->dd = directionDot(r->d);
-        r->tnear = static_cast<float>(ray.tnear);
-        r->tfar = roundDown(ray.tfar);
+        r->tnear = static_cast<float>(tnear);
+        r->tfar = roundDown(tfar);
         return true;
     }
 
