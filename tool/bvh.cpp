@@ -50,7 +50,9 @@ struct Bin {
 // (TBB runs other tasks while parallel_invoke waits): a node uses it only between its first loop
 // and its recursion, never after, and no task switch happens in between.
 struct SplitScratch {
-    std::vector<Bin> bins;
+    std::vector<Bin> bins;           // valid only where `occupied` says so: never cleared
+    std::vector<uint64_t> occupied;  // bit b of axis a's words: bin b of axis a has primitives
+    std::vector<uint32_t> filled;    // by axis (a * nb ..): its occupied bins, ascending
     std::vector<uint64_t> right_count;
     std::vector<double> right_area;
     // The partition's right side, never zero-filled (a vector<Prim> of the root's size was a serial
@@ -199,7 +201,18 @@ struct Builder {
         std::vector<uint64_t>& right_count = sc.right_count;
         std::vector<double>& right_area = sc.right_area;
         UninitBuffer& partition_scratch = sc.partition;
+        // The sweeps and child bounds run over the occupied bins alone (merging an empty bin
+        // changes nothing). A small set (`lazy`) fills few of the 3 * nb bins, and clearing and
+        // sweeping all of them was most of the cost of such a node (the top tree over clusters has
+        // one per cluster): its bins are not cleared, each is set from its first primitive (the
+        // same values as merging it into an empty bin) and its bit raised, and only those are read.
+        // A larger set clears its bins and merges into them, without the bit test per primitive.
+        const bool lazy = n <= 2 * nb;
+        const uint32_t words = (nb + 63) / 64;
         bins.resize(3 * nb);
+        sc.filled.resize(3 * nb);
+        const uint32_t* const filled_bins = sc.filled.data();
+        if (lazy) sc.occupied.assign(3 * words, 0);
         right_area.resize(nb);
         right_count.resize(nb);
         const float inf = std::numeric_limits<float>::infinity();
@@ -211,7 +224,8 @@ struct Builder {
             if (!(extent > 0)) continue;
             binned[axis] = true;
             scale[axis] = float(nb) / extent;
-            for (uint32_t b = 0; b < nb; ++b) bins[axis * nb + b] = Bin{plus_inf, minus_inf, plus_inf, minus_inf, 0};
+            if (!lazy)
+                for (uint32_t b = 0; b < nb; ++b) bins[axis * nb + b] = Bin{plus_inf, minus_inf, plus_inf, minus_inf, 0};
         }
         if (binned[0] || binned[1] || binned[2]) {
             const Lanes4 half = {0.5f, 0.5f, 0.5f, 0.5f};
@@ -229,7 +243,17 @@ struct Builder {
                 const Ints4 slot = binsOf(c, origin4, scale4, last4);  // lane k: binOf(axis k)
                 for (int axis = 0; axis < 3; ++axis) {
                     if (!binned[axis]) continue;
-                    Bin& bin = bins[axis * nb + static_cast<uint32_t>(slot[axis])];
+                    const uint32_t b = static_cast<uint32_t>(slot[axis]);
+                    Bin& bin = bins[axis * nb + b];
+                    if (lazy) {
+                        uint64_t& word = sc.occupied[axis * words + b / 64];
+                        const uint64_t bit = uint64_t{1} << (b % 64);
+                        if (!(word & bit)) {
+                            word |= bit;
+                            bin = Bin{lo, hi, c, c, p.weight};
+                            continue;
+                        }
+                    }
                     bin.lo = minLanes(bin.lo, lo);
                     bin.hi = maxLanes(bin.hi, hi);
                     bin.clo = minLanes(bin.clo, c);
@@ -238,38 +262,51 @@ struct Builder {
                 }
             }
         }
+        uint32_t filled_count[3] = {0, 0, 0};
         for (int axis = 0; axis < 3; ++axis) {
             if (!binned[axis]) continue;
             const Bin* ab = bins.data() + axis * nb;
+            uint32_t* const filled = sc.filled.data() + axis * nb;
+            uint32_t k = 0;
+            if (lazy) {
+                for (uint32_t w = 0; w < words; ++w)
+                    for (uint64_t m = sc.occupied[axis * words + w]; m; m &= m - 1)
+                        filled[k++] = 64 * w + static_cast<uint32_t>(__builtin_ctzll(m));
+            } else {
+                for (uint32_t b = 0; b < nb; ++b)
+                    if (ab[b].count) filled[k++] = b;
+            }
+            filled_count[axis] = k;
+            // The split after occupied bin filled[i] (at filled[i] + 1): its left side is bins
+            // filled[0 .. i], its right side filled[i + 1 .. k). Splits between two empty bins are
+            // the same split as the one after the occupied bin before them (same boxes, counts and
+            // cost, bit for bit), which comes first and wins the tie (strict <); a split with an
+            // empty side is no split. So these are all the binned splits, in the order of bins.
             Lanes4 lo = plus_inf, hi = minus_inf;
             uint64_t cnt = 0;
-            // A split is tried only right after a bin that has primitives: after an empty bin b - 1
-            // the split at b has the same two sides as the one at b - 1 (same boxes, counts and
-            // cost, bit for bit), which was tried first and wins the tie (strict <). So the areas
-            // are computed only there: most bins of a small set are empty.
-            for (uint32_t b = nb - 1; b >= 1; --b) {
-                lo = minLanes(lo, ab[b].lo);
-                hi = maxLanes(hi, ab[b].hi);
-                cnt += ab[b].count;
-                if (ab[b - 1].count) right_area[b] = halfArea(boxOf(lo, hi));
-                right_count[b] = cnt;
+            for (uint32_t i = k; i-- > 1;) {  // right sides, from the last bin down
+                const Bin& bin = ab[filled[i]];
+                lo = minLanes(lo, bin.lo);
+                hi = maxLanes(hi, bin.hi);
+                cnt += bin.count;
+                right_area[i] = halfArea(boxOf(lo, hi));
+                right_count[i] = cnt;
             }
             lo = plus_inf;
             hi = minus_inf;
             cnt = 0;
-            for (uint32_t b = 1; b < nb; ++b) {
-                if (ab[b - 1].count == 0) continue;  // the same split as at b - 1 (above)
-                lo = minLanes(lo, ab[b - 1].lo);
-                hi = maxLanes(hi, ab[b - 1].hi);
-                cnt += ab[b - 1].count;
-                if (right_count[b] == 0) continue;
+            for (uint32_t i = 0; i + 1 < k; ++i) {
+                const Bin& bin = ab[filled[i]];
+                lo = minLanes(lo, bin.lo);
+                hi = maxLanes(hi, bin.hi);
+                cnt += bin.count;
                 const double cost = settings.traversal_cost +
-                                    (parent_area > 0 ? (halfArea(boxOf(lo, hi)) * double(cnt) + right_area[b] * double(right_count[b])) / parent_area
+                                    (parent_area > 0 ? (halfArea(boxOf(lo, hi)) * double(cnt) + right_area[i + 1] * double(right_count[i + 1])) / parent_area
                                                      : double(weight));
                 if (cost < best_cost) {
                     best_cost = cost;
                     best_axis = axis;
-                    best_bin = b;
+                    best_bin = filled[i] + 1;
                 }
             }
         }
@@ -302,15 +339,18 @@ struct Builder {
             std::copy(right_side, right_side + right, prims + left);
             mid = left;
             const Bin* ab = bins.data() + best_axis * nb;
+            const uint32_t* const filled = filled_bins + best_axis * nb;
             for (int side = 0; side < 2; ++side) {
                 Lanes4 blo = plus_inf, bhi = minus_inf, clo = plus_inf, chi = minus_inf;
-                for (uint32_t b = side ? best_bin : 0; b < (side ? nb : best_bin); ++b) {
-                    blo = minLanes(blo, ab[b].lo);
-                    bhi = maxLanes(bhi, ab[b].hi);
-                    clo = minLanes(clo, ab[b].clo);
-                    chi = maxLanes(chi, ab[b].chi);
+                for (uint32_t i = 0; i < filled_count[best_axis]; ++i) {
+                    if ((filled[i] >= best_bin) != (side == 1)) continue;
+                    const Bin& bin = ab[filled[i]];
+                    blo = minLanes(blo, bin.lo);
+                    bhi = maxLanes(bhi, bin.hi);
+                    clo = minLanes(clo, bin.clo);
+                    chi = maxLanes(chi, bin.chi);
+                    child_weight[side] += bin.count;
                 }
-                for (uint32_t b = side ? best_bin : 0; b < (side ? nb : best_bin); ++b) child_weight[side] += ab[b].count;
                 child_bounds[side][0] = boxOf(blo, bhi);
                 child_bounds[side][1] = boxOf(clo, chi);
             }
