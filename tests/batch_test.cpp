@@ -113,10 +113,10 @@ TEST_F(Batch, IntersectWithoutNormalIsIntersectLessTheNormal) {
     EXPECT_GT(hits, in.size() / 4);  // the rays are aimed so that roughly half hit
 }
 
-// intersectBatch's path (Tracer::intersectRecords: a run of records set up from their floats) gives
-// the per-ray answer's record, byte for byte, on every path this CPU has, bad rays included, for a
-// count that is not a multiple of the run.
-TEST_F(Batch, IntersectRecordsIsTheRayByRayAnswerOnEveryPath) {
+// The batches' path (Tracer::intersectRecords, occludedRecords: a run of records set up from their
+// floats) gives the per-ray answer's record, byte for byte, on every path this CPU has, bad rays
+// included, for a count that is not a multiple of the run.
+TEST_F(Batch, RecordRunsGiveTheRayByRayRecordsOnEveryPath) {
     std::vector<RayRecord> in = rays(3001, 47);
     in[5].origin[1] = std::numeric_limits<float>::quiet_NaN();
     in[70].dir[2] = kInf;
@@ -140,6 +140,20 @@ TEST_F(Batch, IntersectRecordsIsTheRayByRayAnswerOnEveryPath) {
         EXPECT_EQ(hits, expected_hits) << tracePathName(path);
         EXPECT_GT(hits, in.size() / 4);  // the rays are aimed so that roughly half hit
         for (size_t i : {5, 70, 71, 72}) EXPECT_EQ(out[i].prim, kNoHit) << i;
+        // The same for occlusion: occludedRecords against occluded ray by ray.
+        const uint64_t occluded = tracer.occludedRecords(in.data(), in.size(), out.data());
+        uint64_t expected_occluded = 0;
+        same = 0;
+        for (size_t i = 0; i < in.size(); ++i) {
+            const bool o = tracer.occluded(toRay(in[i]));
+            expected_occluded += o;
+            const HitRecord r = toOcclusionRecord(o);
+            same += std::memcmp(&r, &out[i], sizeof r) == 0;
+        }
+        EXPECT_EQ(same, in.size()) << tracePathName(path);
+        EXPECT_EQ(occluded, expected_occluded) << tracePathName(path);
+        EXPECT_EQ(occluded, hits);  // the closest hit exists iff some hit does
+        for (size_t i : {5, 70, 71, 72}) EXPECT_EQ(out[i].t, kInf) << i;
     }
 }
 

@@ -103,15 +103,7 @@ void occludedBatch(const Tracer& tracer, const RayRecord* rays, size_t count, Hi
                    const BatchSettings& settings, BatchStats* stats) {
     forEachRange(
         rays, count, settings, stats,
-        [&](size_t begin, size_t end) {
-            uint64_t h = 0;
-            for (size_t i = begin; i != end; ++i) {
-                const bool occluded = tracer.occluded(toRay(rays[i]));
-                hits[i] = toOcclusionRecord(occluded);
-                h += occluded;
-            }
-            return h;
-        },
+        [&](size_t begin, size_t end) { return tracer.occludedRecords(rays + begin, end - begin, hits + begin); },
         [&](size_t i) { return hits[i].t == -kInf; });
 }
 

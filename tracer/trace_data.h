@@ -190,11 +190,14 @@ bool traceClosestAvx2(const TraceData&, const Ray&, RawHit*, TraceCounters*);
 bool traceAnyAvx2(const TraceData&, const Ray&, RawHit*, TraceCounters*);
 bool traceClosestAvx512(const TraceData&, const Ray&, RawHit*, TraceCounters*);
 bool traceAnyAvx512(const TraceData&, const Ray&, RawHit*, TraceCounters*);
-// traverse.h traceClosestRecords, per path: n ray records of 8 float32, a miss with slot UINT32_MAX.
+// traverse.h traceRecords, per path: n ray records of 8 float32, a miss with slot UINT32_MAX.
 using TraceRecordsFn = void (*)(const TraceData&, const float* rays, size_t n, RawHit* hits);
 void traceClosestRecordsScalar(const TraceData&, const float* rays, size_t n, RawHit* hits);
+void traceAnyRecordsScalar(const TraceData&, const float* rays, size_t n, RawHit* hits);
 void traceClosestRecordsAvx2(const TraceData&, const float* rays, size_t n, RawHit* hits);
+void traceAnyRecordsAvx2(const TraceData&, const float* rays, size_t n, RawHit* hits);
 void traceClosestRecordsAvx512(const TraceData&, const float* rays, size_t n, RawHit* hits);
+void traceAnyRecordsAvx512(const TraceData&, const float* rays, size_t n, RawHit* hits);
 
 // Each path's own copy of what must agree bit for bit between the paths, for the tests
 // (TracerPaths.*): the per-ray set-up (false: a ray that hits nothing by definition) and the

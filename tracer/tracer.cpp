@@ -157,16 +157,19 @@ Tracer::Tracer(const ivm_file& file, const Settings& settings) : file_(file) {
         closest_ = traceClosestAvx512;
         any_ = traceAnyAvx512;
         closest_records_ = traceClosestRecordsAvx512;
+        any_records_ = traceAnyRecordsAvx512;
         break;
     case TracePath::kAvx2:
         closest_ = traceClosestAvx2;
         any_ = traceAnyAvx2;
         closest_records_ = traceClosestRecordsAvx2;
+        any_records_ = traceAnyRecordsAvx2;
         break;
     default:
         closest_ = traceClosestScalar;
         any_ = traceAnyScalar;
         closest_records_ = traceClosestRecordsScalar;
+        any_records_ = traceAnyRecordsScalar;
         break;
     }
     const uint32_t floats = file.record_floats;
@@ -317,6 +320,26 @@ uint64_t Tracer::intersectRecords(const RayRecord* rays, size_t n, HitRecord* hi
             hit.source_triangle = file_.source_triangles[hit.triangle];
             hits[first + i] = toHitRecord(hit);
             ++found;
+        }
+    }
+    return found;
+}
+
+uint64_t Tracer::occludedRecords(const RayRecord* rays, size_t n, HitRecord* hits) const {
+    if (!top_node_count_) {
+        for (size_t i = 0; i < n; ++i) hits[i] = toOcclusionRecord(false);
+        return 0;
+    }
+    constexpr size_t kRun = 64;  // as intersectRecords
+    RawHit raw[kRun];
+    uint64_t found = 0;
+    for (size_t first = 0; first < n; first += kRun) {
+        const size_t m = std::min(kRun, n - first);
+        any_records_(state_->data, reinterpret_cast<const float*>(rays + first), m, raw);
+        for (size_t i = 0; i < m; ++i) {
+            const bool occluded = raw[i].slot != UINT32_MAX;
+            hits[first + i] = toOcclusionRecord(occluded);
+            found += occluded;
         }
     }
     return found;

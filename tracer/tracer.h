@@ -114,6 +114,9 @@ public:
     // toRay(rays[i]))) for i < n (batch.h); returns the number of hits. The path traces a run of
     // records in one call, each set up straight from its float32 record.
     uint64_t intersectRecords(const RayRecord* rays, size_t n, HitRecord* hits) const;
+    // occludedBatch's work likewise: hits[i] = toOcclusionRecord(occluded(toRay(rays[i]))); returns
+    // the number occluded.
+    uint64_t occludedRecords(const RayRecord* rays, size_t n, HitRecord* hits) const;
     // Whether any hit with tnear < t < tfar exists (stops at the first one found).
     bool occluded(const Ray& ray, TraceCounters* counters = nullptr) const;
 
@@ -150,6 +153,7 @@ private:
     bool (*closest_)(const TraceData&, const Ray&, RawHit*, TraceCounters*) = nullptr;
     bool (*any_)(const TraceData&, const Ray&, RawHit*, TraceCounters*) = nullptr;
     void (*closest_records_)(const TraceData&, const float*, size_t, RawHit*) = nullptr;
+    void (*any_records_)(const TraceData&, const float*, size_t, RawHit*) = nullptr;
 };
 
 }  // namespace ivm

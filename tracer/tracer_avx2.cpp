@@ -10,7 +10,10 @@ bool traceAnyAvx2(const TraceData& d, const Ray& r, RawHit* h, TraceCounters* c)
     return traceRay<SimdKernel, true>(d, r, h, c);
 }
 void traceClosestRecordsAvx2(const TraceData& d, const float* rays, size_t n, RawHit* h) {
-    traceClosestRecords<SimdKernel>(d, rays, n, h);
+    traceRecords<SimdKernel, false>(d, rays, n, h);
+}
+void traceAnyRecordsAvx2(const TraceData& d, const float* rays, size_t n, RawHit* h) {
+    traceRecords<SimdKernel, true>(d, rays, n, h);
 }
 PathProbe pathProbeAvx2() { return pathProbe<SimdKernel>(); }
 

@@ -13,7 +13,10 @@ bool traceAnyAvx512(const TraceData& d, const Ray& r, RawHit* h, TraceCounters* 
     return traceRay<SimdKernel, true>(d, r, h, c);
 }
 void traceClosestRecordsAvx512(const TraceData& d, const float* rays, size_t n, RawHit* h) {
-    traceClosestRecords<SimdKernel>(d, rays, n, h);
+    traceRecords<SimdKernel, false>(d, rays, n, h);
+}
+void traceAnyRecordsAvx512(const TraceData& d, const float* rays, size_t n, RawHit* h) {
+    traceRecords<SimdKernel, true>(d, rays, n, h);
 }
 PathProbe pathProbeAvx512() { return pathProbe<SimdKernel>(); }
 

@@ -10,7 +10,10 @@ bool traceAnyScalar(const TraceData& d, const Ray& r, RawHit* h, TraceCounters* 
     return traceRay<ScalarKernel, true>(d, r, h, c);
 }
 void traceClosestRecordsScalar(const TraceData& d, const float* rays, size_t n, RawHit* h) {
-    traceClosestRecords<ScalarKernel>(d, rays, n, h);
+    traceRecords<ScalarKernel, false>(d, rays, n, h);
+}
+void traceAnyRecordsScalar(const TraceData& d, const float* rays, size_t n, RawHit* h) {
+    traceRecords<ScalarKernel, true>(d, rays, n, h);
 }
 PathProbe pathProbeScalar() { return pathProbe<ScalarKernel>(); }
 

@@ -452,14 +452,15 @@ bool traceRay(const TraceData& D, const Ray& ray, RawHit* hit, TraceCounters* co
     return traverseBvh<K, kAnyHit>(D, r, hit, counters);
 }
 
-// Closest hits of n ray records (8 float32 each: batch.h RayRecord) into hits[0..n): per record what
-// traceRay gives for the Ray it widens to (toRay), a miss with slot UINT32_MAX. One call per run of
-// rays (Tracer::intersectRecords): no call through a pointer, no Ray written and read back per ray.
-template <class K>
-void traceClosestRecords(const TraceData& D, const float* rays, size_t n, RawHit* hits) {
+// Closest (or, kAnyHit, any) hits of n ray records (8 float32 each: batch.h RayRecord) into
+// hits[0..n): per record what traceRay gives for the Ray it widens to (toRay), a miss with slot
+// UINT32_MAX. One call per run of rays (Tracer::intersectRecords, occludedRecords): no call through
+// a pointer, no Ray written and read back per ray.
+template <class K, bool kAnyHit>
+void traceRecords(const TraceData& D, const float* rays, size_t n, RawHit* hits) {
     for (size_t i = 0; i < n; ++i) {
         TraceRay r;
-        if (!K::makeTraceRay(D, rays + 8 * i, &r) || !traverseBvh<K, false>(D, r, hits + i, nullptr))
+        if (!K::makeTraceRay(D, rays + 8 * i, &r) || !traverseBvh<K, kAnyHit>(D, r, hits + i, nullptr))
             hits[i].slot = UINT32_MAX;
     }
 }
