@@ -427,21 +427,33 @@ BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings, co
     }
     // The records written once each, by all threads, into storage that is not zero-filled first (a
     // vector<Prim> was a serial fill of fresh pages the size of the input, before the serial copy).
+    // A set under one grain (a cluster's tree: tens of thousands of them) is one loop on this
+    // thread: two parallel_for calls per tree were 4 % of the BVH stage's instructions.
     UninitBuffer prim_storage;
     prim_storage.reserve(boxes.size() * sizeof(Prim));
     Prim* const prims = reinterpret_cast<Prim*>(prim_storage.data());
     constexpr size_t kGrain = 16384;
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, boxes.size(), kGrain), [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t i = r.begin(); i < r.end(); ++i)
+    const auto fill = [&](size_t begin, size_t end) {
+        for (size_t i = begin; i < end; ++i)
             new (&prims[i]) Prim{boxes[i], static_cast<uint32_t>(i), weights ? (*weights)[i] : 1u};
-    });
+    };
+    if (boxes.size() <= kGrain)
+        fill(0, boxes.size());
+    else
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, boxes.size(), kGrain),
+                          [&](const tbb::blocked_range<size_t>& r) { fill(r.begin(), r.end()); });
     Builder b(settings, prims);
     b.nodes.reserve(2 * boxes.size());
     b.build(0, static_cast<uint32_t>(boxes.size()), 0);
     resizeLarge(&out.order, boxes.size());
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, boxes.size(), kGrain), [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t i = r.begin(); i < r.end(); ++i) out.order[i] = prims[i].index;
-    });
+    const auto gather = [&](size_t begin, size_t end) {
+        for (size_t i = begin; i < end; ++i) out.order[i] = prims[i].index;
+    };
+    if (boxes.size() <= kGrain)
+        gather(0, boxes.size());
+    else
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, boxes.size(), kGrain),
+                          [&](const tbb::blocked_range<size_t>& r) { gather(r.begin(), r.end()); });
     out.nodes = std::move(b.nodes);
     return out;
 }
