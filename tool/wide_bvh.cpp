@@ -203,19 +203,36 @@ Box triangleBox(const BvhInput& in, uint32_t t) {
     return b;
 }
 
+// std::nextafter(f, -inf) and std::nextafter(f, +inf) for a non-NaN f, inline: one step of the
+// bit pattern (the float order is the order of the magnitude bits, sign apart), and from either
+// zero to the smallest denormal of the direction; inf steps down to FLT_MAX, FLT_MAX up to inf, and
+// an infinity in its own direction stays, as nextafter does (checked against it on 2e7 random
+// floats and the edge values). The libm call was 4 % of the BVH stage's instructions (2.6 M calls
+// on the dragon).
+float nextDown(float f) {
+    if (f == 0) return -std::numeric_limits<float>::denorm_min();
+    if (f == -kInf) return f;
+    uint32_t bits;
+    std::memcpy(&bits, &f, 4);
+    bits = f > 0 ? bits - 1 : bits + 1;
+    std::memcpy(&f, &bits, 4);
+    return f;
+}
+float nextUp(float f) { return -nextDown(-f); }
+
 // Rounds a float64 coordinate to float32 towards -inf (lo) or +inf (hi), plus one more ulp so that
 // a float64 sum that produced it may itself have been rounded.
-float roundDown(double v) { return std::nextafter(static_cast<float>(v), -kInf); }
-float roundUp(double v) { return std::nextafter(static_cast<float>(v), kInf); }
+float roundDown(double v) { return nextDown(static_cast<float>(v)); }
+float roundUp(double v) { return nextUp(static_cast<float>(v)); }
 
 // The float32 nearest below (floorFloat) or above (ceilFloat) a float64: the IEEE directed roundings.
 float floorFloat(double v) {
     const float f = static_cast<float>(v);
-    return double(f) > v ? std::nextafter(f, -kInf) : f;
+    return double(f) > v ? nextDown(f) : f;
 }
 float ceilFloat(double v) {
     const float f = static_cast<float>(v);
-    return double(f) < v ? std::nextafter(f, kInf) : f;
+    return double(f) < v ? nextUp(f) : f;
 }
 
 // A triangle's box in the mesh frame (format 2's leaf boxes): per axis origin + VPOS in float64
