@@ -221,15 +221,24 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) double refineOrigin
         return worst;
     };
     double local_best = worstAt(o);
+    // The point the search last moved away from: a move that lands on it again, bit for bit (the
+    // step back after a move, when (x - s) + s rounds to x), is not evaluated. Every point evaluated
+    // so far scores at least local_best (each one that scored less became it), so that move would
+    // not be taken: the search takes the same moves and returns the same point and value.
+    double left[3];
+    bool moved = false;
     for (int iteration = 0; iteration < kRefineSteps; ++iteration) {
         bool improved = false;
         for (int a = 0; a < 3; ++a)
             for (int sgn = -1; sgn <= 1; sgn += 2) {
                 double m[3] = {o[0], o[1], o[2]};
                 m[a] += sgn * step;
+                if (moved && std::memcmp(m, left, sizeof m) == 0) continue;
                 const double k = worstAt(m);
                 if (k < local_best) {
                     local_best = k;
+                    std::copy(o, o + 3, left);
+                    moved = true;
                     std::copy(m, m + 3, o);
                     improved = true;
                 }
