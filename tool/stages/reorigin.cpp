@@ -343,8 +343,9 @@ struct ClusterTriangles {
     std::vector<std::pair<double, size_t>> order;  // scratch for picking the worst
 };
 
-// Best origin for the triangles [gb, ge) of `t` (non-empty); returns its worst kappa.
-double chooseOrigin(ClusterTriangles* t, size_t gb, size_t ge, double* origin) {
+// Best origin for the triangles [gb, ge) of `t` (non-empty); returns its worst kappa and, in
+// *worst_near, the index (from gb) of a triangle that is likely the worst one.
+double chooseOrigin(ClusterTriangles* t, size_t gb, size_t ge, double* origin, size_t* worst_near) {
     const TriangleGeometry* first = t->geo.data() + gb;
     const size_t count = ge - gb;
     const CornerLanes& lanes = t->lanes;
@@ -449,6 +450,9 @@ double chooseOrigin(ClusterTriangles* t, size_t gb, size_t ge, double* origin) {
             std::copy(o, o + 3, origin);
         }
     }
+    // The first triangle of the block of four that set the last scan's maximum: the worst one's
+    // neighbour, or the worst itself, in most clusters (only an ordering hint for placeRange).
+    *worst_near = std::min(4 * hint, count - 1);
     return best;
 }
 
@@ -520,8 +524,15 @@ struct Piece {
 // Origins for the file range [begin, end), cutting it in halves while that helps (header comment).
 // `t` holds the cluster's gathered triangles (a sub-range's are the slice of them in its file range:
 // gathering again would give the same ones in the same order). Appends the resulting pieces, in order.
+//
+// `cutoff`: the caller keeps this range's pieces only if *worst_out < cutoff (its own cut must lower
+// its worst by a tenth). Whenever the full search would return a value below it, the result is that
+// value and those pieces exactly; otherwise some value >= cutoff comes back, which the caller rejects
+// as it would have rejected the true one. That lets a cut stop as soon as one half cannot beat the
+// bound: the other half's search could not change the outcome. The half holding the range's worst
+// triangle is tried first. At the top, cutoff = HUGE_VAL: the same pieces.
 void placeRange(const SourceMesh& mesh, const PreparedMesh& out, uint32_t begin, uint32_t end, int depth,
-                ClusterTriangles* t, std::vector<Piece>* pieces, double* worst_out) {
+                double cutoff, ClusterTriangles* t, std::vector<Piece>* pieces, double* worst_out) {
     const double* T = out.frame.translation;
     const size_t gb = std::lower_bound(t->file_index.begin(), t->file_index.end(), begin) - t->file_index.begin();
     const size_t ge = std::lower_bound(t->file_index.begin(), t->file_index.end(), end) - t->file_index.begin();
@@ -532,20 +543,29 @@ void placeRange(const SourceMesh& mesh, const PreparedMesh& out, uint32_t begin,
         *worst_out = 0;
         return;
     }
-    const double worst = chooseOrigin(t, gb, ge, piece.origin);
+    size_t worst_near = 0;
+    const double worst = chooseOrigin(t, gb, ge, piece.origin, &worst_near);
     if (worst <= kKappaTarget || depth >= kMaxSplitDepth || end - begin < 2) {
         pieces->push_back(piece);
         *worst_out = worst;
         return;
     }
     const uint32_t mid = begin + (end - begin) / 2;
-    std::vector<Piece> halves;
-    double left = 0, right = 0;
-    placeRange(mesh, out, begin, mid, depth + 1, t, &halves, &left);
-    placeRange(mesh, out, mid, end, depth + 1, t, &halves, &right);
-    if (std::max(left, right) < 0.9 * worst) {
-        pieces->insert(pieces->end(), halves.begin(), halves.end());
-        *worst_out = std::max(left, right);
+    // The halves must both come in under keep_below for the cut to be kept and to matter above.
+    const double keep_below = std::min(0.9 * worst, cutoff);
+    // The half that holds (likely) the worst triangle is the likeliest to fail: it goes first.
+    const bool low_first = t->file_index[gb + worst_near] < mid;
+    std::vector<Piece> low, high;
+    double first = 0, second = HUGE_VAL;
+    placeRange(mesh, out, low_first ? begin : mid, low_first ? mid : end, depth + 1, keep_below, t,
+               low_first ? &low : &high, &first);
+    if (first < keep_below)
+        placeRange(mesh, out, low_first ? mid : begin, low_first ? end : mid, depth + 1, keep_below, t,
+                   low_first ? &high : &low, &second);
+    if (first < keep_below && second < keep_below) {
+        pieces->insert(pieces->end(), low.begin(), low.end());
+        pieces->insert(pieces->end(), high.begin(), high.end());
+        *worst_out = std::max(first, second);
     } else {
         pieces->push_back(piece);
         *worst_out = worst;
@@ -660,7 +680,7 @@ void chooseOrigins(const SourceMesh& mesh, const ConvertSettings& settings, Prep
             gatherRange(mesh, *out, cl.first_triangle, end, out->frame.translation, &t.geo, &t.file_index);
             t.lanes.assign(t.geo);
             double worst;
-            placeRange(mesh, *out, cl.first_triangle, end, 0, &t, &pieces[c], &worst);
+            placeRange(mesh, *out, cl.first_triangle, end, 0, HUGE_VAL, &t, &pieces[c], &worst);
         }
     });
     // Where each cluster's pieces land (a prefix sum), then the pieces written there by all threads:
