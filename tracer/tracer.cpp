@@ -265,19 +265,43 @@ bool Tracer::worldBounds(double lo[3], double hi[3]) const {
     return true;
 }
 
+namespace {
+
+// A path's hit as the file names it: a BVH built at load numbers slots and clusters its own way,
+// slot_of and cluster_of map them back (empty: the file's BVHN, whose numbers are the file's).
+void toFileHit(const TracerState& st, const RawHit& raw, Hit* hit) {
+    hit->t = raw.t;
+    hit->u = raw.u;
+    hit->v = raw.v;
+    hit->triangle = st.slot_of.empty() ? raw.slot : st.slot_of[raw.slot];
+    hit->cluster = st.cluster_of.empty() ? raw.cluster : st.cluster_of[raw.cluster];
+}
+
+// Records [0, n) through a path's records function (traverse.h traceRecords) in runs of 64, whose
+// RawHits stay in cache; per_hit(i, raw) takes ray i's and says whether it hit. Returns the hits.
+template <class PerHit>
+uint64_t traceRuns(TraceRecordsFn path, const TraceData& d, const RayRecord* rays, size_t n, PerHit&& per_hit) {
+    static_assert(sizeof(RayRecord) == 8 * sizeof(float), "a RayRecord is 8 floats");
+    constexpr size_t kRun = 64;
+    RawHit raw[kRun];
+    uint64_t found = 0;
+    for (size_t first = 0; first < n; first += kRun) {
+        const size_t m = std::min(kRun, n - first);
+        path(d, reinterpret_cast<const float*>(rays + first), m, raw);
+        for (size_t i = 0; i < m; ++i) found += per_hit(first + i, raw[i]) ? 1 : 0;
+    }
+    return found;
+}
+
+}  // namespace
+
 template <bool kAnyHit>
 bool Tracer::trace(const Ray& ray, Hit* hit, TraceCounters* counters) const {
     if (!top_node_count_) return false;
     const TracerState& st = *state_;
     RawHit raw;  // the ray's set-up and the traversal are the path's (traverse.h traceRay)
     if (!(kAnyHit ? any_ : closest_)(st.data, ray, &raw, counters)) return false;
-    if (hit) {
-        hit->t = raw.t;
-        hit->u = raw.u;
-        hit->v = raw.v;
-        hit->triangle = st.slot_of.empty() ? raw.slot : st.slot_of[raw.slot];
-        hit->cluster = st.cluster_of.empty() ? raw.cluster : st.cluster_of[raw.cluster];
-    }
+    if (hit) toFileHit(st, raw, hit);
     return true;
 }
 
@@ -295,34 +319,22 @@ Hit Tracer::intersect(const Ray& ray, TraceCounters* counters) const {
 }
 
 uint64_t Tracer::intersectRecords(const RayRecord* rays, size_t n, HitRecord* hits) const {
-    static_assert(sizeof(RayRecord) == 8 * sizeof(float), "a RayRecord is 8 floats");
     if (!top_node_count_) {
         for (size_t i = 0; i < n; ++i) hits[i] = toHitRecord(Hit());
         return 0;
     }
     const TracerState& st = *state_;
-    constexpr size_t kRun = 64;  // rays per call of the path; their RawHits stay in cache
-    RawHit raw[kRun];
-    uint64_t found = 0;
-    for (size_t first = 0; first < n; first += kRun) {
-        const size_t m = std::min(kRun, n - first);
-        closest_records_(st.data, reinterpret_cast<const float*>(rays + first), m, raw);
-        for (size_t i = 0; i < m; ++i) {
-            if (raw[i].slot == UINT32_MAX) {
-                hits[first + i] = toHitRecord(Hit());
-                continue;
-            }
-            Hit hit;  // as trace and intersectWithoutNormal fill it
-            hit.t = raw[i].t;
-            hit.u = raw[i].u;
-            hit.v = raw[i].v;
-            hit.triangle = st.slot_of.empty() ? raw[i].slot : st.slot_of[raw[i].slot];
-            hit.source_triangle = file_.source_triangles[hit.triangle];
-            hits[first + i] = toHitRecord(hit);
-            ++found;
+    return traceRuns(closest_records_, st.data, rays, n, [&](size_t i, const RawHit& raw) {
+        if (raw.slot == UINT32_MAX) {
+            hits[i] = toHitRecord(Hit());
+            return false;
         }
-    }
-    return found;
+        Hit hit;  // as intersectWithoutNormal fills it
+        toFileHit(st, raw, &hit);
+        hit.source_triangle = file_.source_triangles[hit.triangle];
+        hits[i] = toHitRecord(hit);
+        return true;
+    });
 }
 
 uint64_t Tracer::occludedRecords(const RayRecord* rays, size_t n, HitRecord* hits) const {
@@ -330,19 +342,11 @@ uint64_t Tracer::occludedRecords(const RayRecord* rays, size_t n, HitRecord* hit
         for (size_t i = 0; i < n; ++i) hits[i] = toOcclusionRecord(false);
         return 0;
     }
-    constexpr size_t kRun = 64;  // as intersectRecords
-    RawHit raw[kRun];
-    uint64_t found = 0;
-    for (size_t first = 0; first < n; first += kRun) {
-        const size_t m = std::min(kRun, n - first);
-        any_records_(state_->data, reinterpret_cast<const float*>(rays + first), m, raw);
-        for (size_t i = 0; i < m; ++i) {
-            const bool occluded = raw[i].slot != UINT32_MAX;
-            hits[first + i] = toOcclusionRecord(occluded);
-            found += occluded;
-        }
-    }
-    return found;
+    return traceRuns(any_records_, state_->data, rays, n, [&](size_t i, const RawHit& raw) {
+        const bool occluded = raw.slot != UINT32_MAX;
+        hits[i] = toOcclusionRecord(occluded);
+        return occluded;
+    });
 }
 
 bool Tracer::occluded(const Ray& ray, TraceCounters* counters) const {

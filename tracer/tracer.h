@@ -152,7 +152,7 @@ private:
     std::shared_ptr<const TracerState> state_;
     bool (*closest_)(const TraceData&, const Ray&, RawHit*, TraceCounters*) = nullptr;
     bool (*any_)(const TraceData&, const Ray&, RawHit*, TraceCounters*) = nullptr;
-    void (*closest_records_)(const TraceData&, const float*, size_t, RawHit*) = nullptr;
+    void (*closest_records_)(const TraceData&, const float*, size_t, RawHit*) = nullptr;  // TraceRecordsFn
     void (*any_records_)(const TraceData&, const float*, size_t, RawHit*) = nullptr;
 };
 
