@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <new>
 
 #include <tbb/blocked_range.h>
@@ -93,6 +94,9 @@ struct Builder {
     const BvhSettings& settings;
     Prim* prims;  // the build's primitive order, shared: a builder owns [begin, end) of it
     std::vector<BvhNode> nodes;  // depth-first; inner links index this vector
+    // A large set's halves (the node in `nodes` is their parent), and their subtrees' node counts.
+    std::unique_ptr<Builder> halves[2];
+    size_t left_size = 0, right_size = 0;
 
     Builder(const BvhSettings& s, Prim* p) : settings(s), prims(p) {}
 
@@ -371,24 +375,48 @@ struct Builder {
             return;
         }
         // A large set: the two halves are built at once, each by its own builder over its own part
-        // of `prims`, and their nodes appended in the sequential order (left subtree, then right),
-        // links shifted by where they land: the same nodes as the sequential build, node for node.
-        Builder left(settings, prims), right(settings, prims);
-        left.nodes.reserve(2 * size_t{mid - begin});
-        right.nodes.reserve(2 * size_t{end - mid});
+        // of `prims`, and kept there; place() later copies every builder's nodes once into the final
+        // array, in the sequential order (this node, the left subtree, the right subtree). Appending
+        // the halves here instead copied the top nodes once per level above them, into fresh
+        // vectors: a third of the time of the top tree over the dragon's 90k clusters, most of it
+        // page faults. Only a builder's first call gets here (the sequential branch above recurses
+        // into sets under kParallelPrimitives alone, which never split this way), so this builder
+        // holds just this node: its root.
+        halves[0] = std::make_unique<Builder>(settings, prims);
+        halves[1] = std::make_unique<Builder>(settings, prims);
+        Builder& left = *halves[0];
+        Builder& right = *halves[1];
+        left.reserveFor(mid - begin);
+        right.reserveFor(end - mid);
         tbb::parallel_invoke([&] { left.build(begin, mid, depth + 1, left_known, child_weight[0]); },
                              [&] { right.build(mid, end, depth + 1, right_known, child_weight[1]); });
-        append(left.nodes);
-        nodes[self].first_or_second = static_cast<uint32_t>(nodes.size());
-        append(right.nodes);
+        left_size = left.size();
+        right_size = right.size();
     }
 
-    void append(const std::vector<BvhNode>& sub) {
-        const uint32_t base = static_cast<uint32_t>(nodes.size());
-        for (BvhNode node : sub) {
-            if (!node.isLeaf()) node.first_or_second += base;
-            nodes.push_back(node);
+    // Room for the nodes of a build over n primitives: at most 2n - 1, or the one node of a split.
+    void reserveFor(uint32_t n) { nodes.reserve(n < kParallelPrimitives ? 2 * size_t{n} : 1); }
+
+    // Nodes of the subtree this builder built, its halves' included.
+    size_t size() const { return halves[0] ? 1 + left_size + right_size : nodes.size(); }
+
+    // Writes the subtree at out[at ..] with links as the sequential build has them: inner links
+    // shifted by `at`, a split node's second child after its whole left half. The halves are
+    // placed in parallel (disjoint ranges of out).
+    void place(BvhNode* out, size_t at) const {
+        if (!halves[0]) {
+            for (size_t i = 0; i < nodes.size(); ++i) {
+                BvhNode node = nodes[i];
+                if (!node.isLeaf()) node.first_or_second += static_cast<uint32_t>(at);
+                out[at + i] = node;
+            }
+            return;
         }
+        BvhNode node = nodes[0];
+        node.first_or_second = static_cast<uint32_t>(at + 1 + left_size);
+        out[at] = node;
+        tbb::parallel_invoke([&] { halves[0]->place(out, at + 1); },
+                             [&] { halves[1]->place(out, at + 1 + left_size); });
     }
 
     // The bin of centroid coordinate c: (c - lo) * scale clamped to [0, nb - 1] in float (NaN to 0),
@@ -443,7 +471,7 @@ BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings, co
         tbb::parallel_for(tbb::blocked_range<size_t>(0, boxes.size(), kGrain),
                           [&](const tbb::blocked_range<size_t>& r) { fill(r.begin(), r.end()); });
     Builder b(settings, prims);
-    b.nodes.reserve(2 * boxes.size());
+    b.reserveFor(static_cast<uint32_t>(boxes.size()));
     b.build(0, static_cast<uint32_t>(boxes.size()), 0);
     resizeLarge(&out.order, boxes.size());
     const auto gather = [&](size_t begin, size_t end) {
@@ -454,7 +482,12 @@ BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings, co
     else
         tbb::parallel_for(tbb::blocked_range<size_t>(0, boxes.size(), kGrain),
                           [&](const tbb::blocked_range<size_t>& r) { gather(r.begin(), r.end()); });
-    out.nodes = std::move(b.nodes);
+    if (b.halves[0]) {
+        resizeLarge(&out.nodes, b.size());
+        b.place(out.nodes.data(), 0);
+    } else {
+        out.nodes = std::move(b.nodes);
+    }
     return out;
 }
 
