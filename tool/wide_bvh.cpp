@@ -526,11 +526,9 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
     return out;
 }
 
-}  // namespace
-
-WideBvh buildWideBvh(const BvhInput& in, const WideBvhSettings& settings) {
+// buildWideBvh, its parallel loops run in `arena`.
+WideBvh buildInArena(const BvhInput& in, const WideBvhSettings& settings, tbb::task_arena& arena) {
     const uint32_t nc = in.cluster_count;
-    tbb::task_arena arena(settings.threads ? static_cast<int>(settings.threads) : tbb::task_arena::automatic);
     if (settings.layout == BvhLayout::kOneLevel && oneLevelFits(nc)) return buildOneLevel(in, settings, arena);
     std::vector<WideTree> trees(nc);
     const BvhSettings bottom = clusterTreeSettings(settings);
@@ -658,6 +656,20 @@ WideBvh buildWideBvh(const BvhInput& in, const WideBvhSettings& settings) {
         }
     std::memcpy(out.elements.data(), &h, sizeof h);
     return out;
+}
+
+}  // namespace
+
+WideBvh buildWideBvh(const BvhInput& in, const WideBvhSettings& settings) {
+    if (settings.threads) {
+        tbb::task_arena arena(static_cast<int>(settings.threads));
+        return buildInArena(in, settings, arena);
+    }
+    // threads 0: the caller's arena, so a caller that limits its threads (the converter's -j jobs,
+    // bench_convert_stages' one-thread column) limits this build too; an arena of its own with
+    // automatic concurrency took every core whatever the caller's arena allowed.
+    tbb::task_arena arena(tbb::task_arena::attach{});
+    return buildInArena(in, settings, arena);
 }
 
 }  // namespace ivm

@@ -41,7 +41,7 @@ struct WideBvhSettings {
     BvhLayout layout = BvhLayout::kTwoLevel;
     uint32_t max_leaf_triangles = 8;  // 1 .. IVM_BVH_MAX_LEAF_TRIANGLES
     uint32_t bins = 16;               // SAH bins per axis
-    uint32_t threads = 0;             // per-cluster builds in parallel; 0: all cores. Same result for any.
+    uint32_t threads = 0;             // threads of the build; 0: the caller's arena's. Same result for any.
 };
 
 struct WideBvh {
