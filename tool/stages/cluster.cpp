@@ -33,6 +33,7 @@
 // cluster's origin), sorted by source vertex index; a vertex used by two clusters is stored twice.
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <new>
 
@@ -199,29 +200,56 @@ constexpr double kBoxLimit = 1e30;
 // Most triangles in one cell, the unit the SAH build groups (step 2 of orderTriangles).
 constexpr uint32_t kCellTriangles = 8;
 
-// A triangle of a cluster being put in median-split order: its centroid and source index.
+// A float's bits as an unsigned integer of the same order (negative zero as zero): a positive
+// float's bits with the sign bit raised, a negative one's bits inverted. Centroids are finite.
+inline uint32_t orderedBits(float f) {
+    if (f == 0) f = 0;  // -0 == +0 as floats: one integer for both
+    uint32_t u;
+    std::memcpy(&u, &f, sizeof u);
+    return u & 0x80000000u ? ~u : u | 0x80000000u;
+}
+
+// The float of orderedBits(), zero as +0.
+inline float fromOrderedBits(uint32_t o) {
+    const uint32_t u = o & 0x80000000u ? o & 0x7fffffffu : ~o;
+    float f;
+    std::memcpy(&f, &u, sizeof f);
+    return f;
+}
+
+// A triangle of a cluster being put in median-split order: per axis, its centroid coordinate
+// (orderedBits, high half) and source index (low half) as one integer, so that integer order is
+// the order (coordinate, then index) of the median splits: one compare where the float compare and
+// its tie test were two branches, and the same result of every comparison, so std::nth_element
+// leaves the same arrangement.
 struct Placed {
-    float c[3];
-    uint32_t triangle;
+    uint64_t key[3];
+
+    uint32_t triangle() const { return static_cast<uint32_t>(key[0]); }
 };
 
 // Puts [first, last) in median-split order (header comment).
 void medianOrder(Placed* first, Placed* last) {
     while (last - first > 2) {
-        float lo[3], hi[3];
-        for (int j = 0; j < 3; ++j) lo[j] = hi[j] = first->c[j];
-        for (const Placed* p = first; p != last; ++p)
+        // The centroid box: min and max of the keys have the min and max coordinates' bits above
+        // the index (negative zero among them reads as zero, which changes no extent's order).
+        uint64_t lo[3], hi[3];
+        for (int j = 0; j < 3; ++j) lo[j] = hi[j] = first->key[j];
+        for (const Placed* p = first + 1; p != last; ++p)
             for (int j = 0; j < 3; ++j) {
-                lo[j] = std::min(lo[j], p->c[j]);
-                hi[j] = std::max(hi[j], p->c[j]);
+                lo[j] = std::min(lo[j], p->key[j]);
+                hi[j] = std::max(hi[j], p->key[j]);
             }
+        float extent[3];
+        for (int j = 0; j < 3; ++j)
+            extent[j] = fromOrderedBits(static_cast<uint32_t>(hi[j] >> 32)) -
+                        fromOrderedBits(static_cast<uint32_t>(lo[j] >> 32));
         int axis = 0;
         for (int j = 1; j < 3; ++j)
-            if (hi[j] - lo[j] > hi[axis] - lo[axis]) axis = j;
+            if (extent[j] > extent[axis]) axis = j;
         Placed* mid = first + (last - first) / 2;
-        std::nth_element(first, mid, last, [axis](const Placed& a, const Placed& b) {
-            return a.c[axis] < b.c[axis] || (a.c[axis] == b.c[axis] && a.triangle < b.triangle);
-        });
+        std::nth_element(first, mid, last,
+                         [axis](const Placed& a, const Placed& b) { return a.key[axis] < b.key[axis]; });
         medianOrder(first, mid);
         first = mid;
     }
@@ -408,16 +436,16 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
                 for (uint32_t k = cell.begin; k < cell.end; ++k) {
                     const Box& b = boxes[keys[k].triangle];
                     Placed p;
-                    for (int j = 0; j < 3; ++j) p.c[j] = 0.5f * b.lo[j] + 0.5f * b.hi[j];
-                    p.triangle = keys[k].triangle;
+                    for (int j = 0; j < 3; ++j)
+                        p.key[j] = uint64_t{orderedBits(0.5f * b.lo[j] + 0.5f * b.hi[j])} << 32 | keys[k].triangle;
                     placed.push_back(p);
                 }
             }
             medianOrder(placed.data(), placed.data() + placed.size());
             const uint32_t first = first_of_leaf[l];
             for (size_t i = 0; i < placed.size(); ++i) {
-                out->source_triangles[first + i] = placed[i].triangle;
-                out->triangle_flags[first + i] = source_flags[placed[i].triangle];
+                out->source_triangles[first + i] = placed[i].triangle();
+                out->triangle_flags[first + i] = source_flags[placed[i].triangle()];
             }
         }
     });
@@ -431,31 +459,56 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
     return true;
 }
 
+// An entry of buildClusterVertices' map that holds no cluster (cluster ids are below 2^32 / 3).
+constexpr uint32_t kNoCluster = std::numeric_limits<uint32_t>::max();
+
 bool buildClusterVertices(const SourceMesh& mesh, PreparedMesh* out, std::string* error) {
     const size_t n = out->source_triangles.size();
     const size_t cluster_count = out->clusters.size();
     const uint32_t* idx = mesh.indices.data();
     const size_t vertex_count = mesh.vertexCount();
     const uint32_t* order = out->source_triangles.data();
-    // Per cluster: its distinct source vertices, sorted. Pass 1 sorts each cluster's corner list in
-    // place (in a buffer laid out like the triangles) and counts; pass 2 writes VSRC and TRIS.
-    std::vector<uint32_t> corners;
-    assignLarge(&corners, 3 * n, 0u);
+    // Per thread, a map with one entry per source vertex (4 bytes each), where its memory stays below
+    // half of what the source positions take (plus 64 MiB); otherwise binary searches and sorts of
+    // every corner do the same work (both ways give the same lists and indices).
+    const uint64_t map_bytes = uint64_t{4} * std::max<size_t>(vertex_count, 1) * tbb::this_task_arena::max_concurrency();
+    const bool direct_map = map_bytes <= mesh.positions.size() * sizeof(double) / 2 + (uint64_t{64} << 20);
+    tbb::enumerable_thread_specific<std::vector<uint32_t>> vertex_maps;
+    const auto threadMap = [&]() -> std::vector<uint32_t>& {
+        std::vector<uint32_t>& map = vertex_maps.local();
+        if (map.size() < std::max<size_t>(vertex_count, 1)) map.assign(std::max<size_t>(vertex_count, 1), kNoCluster);
+        return map;
+    };
+    // Per cluster: its distinct source vertices, sorted. Pass 1 lists them in place (in a buffer laid
+    // out like the triangles) and counts; pass 2 writes VSRC and TRIS. With the map, pass 1 keeps a
+    // corner only when the map does not yet hold this cluster for its vertex (a cluster's id is
+    // never stale: every cluster has its own), then sorts the distinct ones, about a quarter of the
+    // corners of a closed mesh, where sorting all corners and dropping repeats was most of the pass.
+    // Never zero-filled: each cluster's part is read only as far as pass 1 wrote it.
+    UninitBuffer corner_storage;
+    corner_storage.reserve(3 * n * sizeof(uint32_t));
+    uint32_t* const corners = reinterpret_cast<uint32_t*>(corner_storage.data());
     std::vector<uint32_t> distinct(cluster_count);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, cluster_count, 16), [&](const tbb::blocked_range<size_t>& r) {
+        uint32_t* const seen_in = direct_map ? threadMap().data() : nullptr;
         for (size_t c = r.begin(); c < r.end(); ++c) {
             const uint32_t begin = out->clusters[c].first_triangle;
             const uint32_t end = begin + out->clusters[c].triangle_count;
-            uint32_t* b = corners.data() + 3ull * begin;
-            uint32_t* e = corners.data() + 3ull * end;
+            uint32_t* const b = corners + 3ull * begin;
+            uint32_t* e = b;
             for (uint32_t i = begin; i < end; ++i)
                 for (int k = 0; k < 3; ++k) {
-                    const uint32_t v = idx[3ull * order[i] + k];
+                    uint32_t v = idx[3ull * order[i] + k];
                     // An out-of-range index (hand-built mesh; the triangle is flagged) maps to vertex 0.
-                    b[3ull * (i - begin) + k] = v < vertex_count ? v : 0;
+                    if (v >= vertex_count) v = 0;
+                    if (seen_in) {
+                        if (seen_in[v] == c) continue;
+                        seen_in[v] = static_cast<uint32_t>(c);
+                    }
+                    *e++ = v;
                 }
             std::sort(b, e);
-            distinct[c] = static_cast<uint32_t>(std::unique(b, e) - b);
+            distinct[c] = static_cast<uint32_t>((seen_in ? e : std::unique(b, e)) - b);
         }
     });
     uint64_t total = 0;
@@ -475,21 +528,14 @@ bool buildClusterVertices(const SourceMesh& mesh, PreparedMesh* out, std::string
     const bool texcoords = mesh.texcoords.size() == 2 * vertex_count && vertex_count;
     assignLarge(&out->normals, normals ? 3 * total : 0, 0.f);
     assignLarge(&out->texcoords, texcoords ? 2 * total : 0, 0.f);
-    // Per thread, the position of each source vertex in the current cluster's sorted list: written
-    // for the cluster's vertices just before its corners read it, so stale entries are never read.
-    // It replaces a binary search per corner, where its memory (4 bytes per source vertex and thread)
-    // stays below half of what the source positions take (plus 64 MiB); otherwise the search stays.
-    // Both give the same index.
-    const uint64_t map_bytes = uint64_t{4} * std::max<size_t>(vertex_count, 1) * tbb::this_task_arena::max_concurrency();
-    const bool direct_map = map_bytes <= mesh.positions.size() * sizeof(double) / 2 + (uint64_t{64} << 20);
-    tbb::enumerable_thread_specific<std::vector<uint32_t>> local_of_source;
+    // The map now gives, per thread, the position of each source vertex in the current cluster's
+    // sorted list: written for the cluster's vertices just before its corners read it, so stale
+    // entries are never read. It replaces a binary search per corner.
     tbb::parallel_for(tbb::blocked_range<size_t>(0, cluster_count, 16), [&](const tbb::blocked_range<size_t>& r) {
-        std::vector<uint32_t>& local_of = local_of_source.local();
-        if (direct_map && local_of.size() < std::max<size_t>(vertex_count, 1))
-            local_of.resize(std::max<size_t>(vertex_count, 1));
+        uint32_t* const local_of = direct_map ? threadMap().data() : nullptr;
         for (size_t c = r.begin(); c < r.end(); ++c) {
             const ivm_cluster& cl = out->clusters[c];
-            const uint32_t* list = corners.data() + 3ull * cl.first_triangle;
+            const uint32_t* list = corners + 3ull * cl.first_triangle;
             for (uint32_t v = 0; v < cl.vertex_count; ++v) {
                 const uint32_t s = list[v], d = cl.first_vertex + v;
                 if (direct_map) local_of[s] = v;
