@@ -79,7 +79,7 @@ struct Range {
 // at every level.
 void sortKeys(const Key* keys, size_t n, Key* sorted) {
     // 4096 buckets: few enough write streams for the scatter, and per-chunk counts that fit a cache.
-    constexpr int kBucketBits = 12, kShift = 63 - kBucketBits;  // codes have 63 bits
+    static constexpr int kBucketBits = 12, kShift = 63 - kBucketBits;  // codes have 63 bits
     constexpr size_t kBuckets = size_t{1} << kBucketBits, kChunk = size_t{1} << 16;
     if (n < kChunk) {
         std::copy(keys, keys + n, sorted);
@@ -113,10 +113,34 @@ void sortKeys(const Key* keys, size_t n, Key* sorted) {
                 new (&sorted[next[bucket(keys[i])]++]) Key(keys[i]);
         }
     });
+    // A large bucket is split once more by the next 8 bits of the code (a count and a scatter through
+    // scratch), and only the small parts are sorted: a comparison sort of the whole bucket was most
+    // of this function, one unpredictable branch per comparison. Keys are unique, so any correct
+    // sort of the parts gives the one order.
+    static constexpr int kSubBits = 8, kSubShift = kShift - kSubBits;
+    static constexpr size_t kSubBuckets = size_t{1} << kSubBits, kSmallBucket = 32;
     tbb::parallel_for(tbb::blocked_range<size_t>(0, kBuckets, 256), [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t b = r.begin(); b < r.end(); ++b)
-            if (bucket_first[b + 1] - bucket_first[b] > 1)
-                std::sort(sorted + bucket_first[b], sorted + bucket_first[b + 1]);
+        std::vector<Key> scratch;
+        uint32_t sub_first[kSubBuckets + 1];
+        for (size_t b = r.begin(); b < r.end(); ++b) {
+            Key* const first = sorted + bucket_first[b];
+            const uint32_t size = bucket_first[b + 1] - bucket_first[b];
+            if (size <= kSmallBucket) {
+                if (size > 1) std::sort(first, first + size);
+                continue;
+            }
+            const auto sub = [](const Key& k) { return static_cast<size_t>(k.code >> kSubShift) & (kSubBuckets - 1); };
+            std::fill(sub_first, sub_first + kSubBuckets + 1, 0u);
+            for (uint32_t i = 0; i < size; ++i) ++sub_first[sub(first[i]) + 1];
+            for (size_t s = 0; s < kSubBuckets; ++s) sub_first[s + 1] += sub_first[s];
+            scratch.resize(size);
+            uint32_t next[kSubBuckets];
+            std::copy(sub_first, sub_first + kSubBuckets, next);
+            for (uint32_t i = 0; i < size; ++i) scratch[next[sub(first[i])]++] = first[i];
+            std::copy(scratch.begin(), scratch.end(), first);
+            for (size_t s = 0; s < kSubBuckets; ++s)
+                if (sub_first[s + 1] - sub_first[s] > 1) std::sort(first + sub_first[s], first + sub_first[s + 1]);
+        }
     });
 }
 
