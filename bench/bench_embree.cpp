@@ -18,6 +18,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
+#include <time.h>
 
 #include <algorithm>
 #include <atomic>
@@ -110,6 +111,10 @@ struct Options {
     double min_agreement = 0.9999;
     uint32_t terrain_cells = 512;  // per side
     bool one_level = ConvertSettings{}.bvh_format == IVM_BVH_FORMAT_WIDE8_FLAT;  // --bvh: the files' BVHN format
+    // --cpu-time: one-thread runs timed in the calling thread's CPU seconds, not wall seconds (a
+    // one-slot task_arena runs its work in the calling thread), so that time another process takes
+    // from this one's core is not counted: for A/B runs on a shared, loaded machine.
+    bool cpu_time = false;
 };
 
 // ---- Meshes ----
@@ -609,12 +614,19 @@ struct MeshResult {
     double embreeBytesPerTriangle() const { return double(embree_bytes) / triangles; }
 };
 
-// Mrays/s of one run of `fn` over n rays.
+double threadCpuSeconds() {
+    timespec ts{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+}
+
+// Mrays/s of one run of `fn` over n rays: wall time, or with `cpu` this thread's CPU time.
 template <typename Fn>
-double mrays(size_t n, Fn&& fn) {
+double mrays(size_t n, bool cpu, Fn&& fn) {
     const auto t = Clock::now();
+    const double c = cpu ? threadCpuSeconds() : 0;
     fn();
-    const double s = secondsSince(t);
+    const double s = cpu ? threadCpuSeconds() - c : secondsSince(t);
     return s > 0 ? n / s * 1e-6 : 0;
 }
 
@@ -727,10 +739,11 @@ bool runMesh(const MeshSource& src, const Options& opt, RTCDevice device, MeshRe
             };
             runOurs(), runE1(), runE16();  // warm-up
             std::vector<double> a, b, c;
+            const bool cpu = opt.cpu_time && threads == 1;
             for (int rep = 0; rep < opt.repetitions; ++rep) {
-                a.push_back(mrays(n, runOurs));
-                b.push_back(mrays(n, runE1));
-                c.push_back(mrays(n, runE16));
+                a.push_back(mrays(n, cpu, runOurs));
+                b.push_back(mrays(n, cpu, runE1));
+                c.push_back(mrays(n, cpu, runE16));
             }
             Timing& tm = threads == 1 ? sr.t1 : sr.t2;
             tm = {median(a), median(b), median(c)};
@@ -792,9 +805,11 @@ int usage(const char* why) {
                  "bench_embree: %s\n"
                  "usage: bench_embree [--repetitions N (5)] [--rays N (262144)] [--json FILE|-] [--meshes DIR]\n"
                  "                    [--only NAME,...] [--terrain-cells N (512)] [--min-agreement F (0.9999)] [--smoke]\n"
-                 "                    [--bvh two-level|one-level (one-level)]\n"
+                 "                    [--bvh two-level|one-level (one-level)] [--cpu-time]\n"
                  "  meshes: bunny dragon 2CylinderEngine (from DIR, skipped when absent) terrain (generated)\n"
-                 "  --smoke: a 48x48-cell terrain, 3000 rays, 1 repetition, agreement >= 99.9 %% (the CTest smoke test)\n",
+                 "  --smoke: a 48x48-cell terrain, 3000 rays, 1 repetition, agreement >= 99.9 %% (the CTest smoke test)\n"
+                 "  --cpu-time: time the one-thread runs in the thread's CPU seconds, not wall seconds (A/B runs on\n"
+                 "              a loaded machine: time taken by other processes is not counted)\n",
                  why);
     return 2;
 }
@@ -821,6 +836,8 @@ int run(int argc, char** argv) {
             opt.min_agreement = std::atof(v);
         } else if (a == "--bvh" && (v = value()) && (std::string(v) == "two-level" || std::string(v) == "one-level")) {
             opt.one_level = std::string(v) == "one-level";
+        } else if (a == "--cpu-time") {
+            opt.cpu_time = true;
         } else if (a == "--only" && (v = value())) {
             std::string s = v;
             for (size_t p = 0; p != std::string::npos;) {
@@ -896,8 +913,8 @@ int run(int argc, char** argv) {
     std::fprintf(md, "- our tracer: %s (IVM_TRACER_PATH=scalar|avx2|avx512 forces one); Embree %s, rtcIntersect1 / rtcOccluded1, "
                  "RTC_BUILD_QUALITY_HIGH, default scene flags\n",
                  paths.c_str(), RTC_VERSION_STRING);
-    std::fprintf(md, "- %d timed runs after one warm-up, medians; runs of ours, Embree x1 and x16 interleaved; %zu rays a set\n\n",
-                opt.repetitions, opt.rays);
+    std::fprintf(md, "- %d timed runs after one warm-up, medians; runs of ours, Embree x1 and x16 interleaved; %zu rays a set%s\n\n",
+                opt.repetitions, opt.rays, opt.cpu_time ? "; 1-thread runs timed in thread CPU seconds (--cpu-time)" : "");
 
     std::fprintf(md, "| mesh | triangles | ours: load + build ms | Embree commit ms | ratio | ours B/tri | Embree B/tri | ratio |\n");
     std::fprintf(md, "|---|---:|---:|---:|---:|---:|---:|---:|\n");
@@ -956,6 +973,7 @@ int run(int argc, char** argv) {
                                 {"load_average_before", load_before},
                                 {"load_average_after", load_after}}},
                               {"repetitions", opt.repetitions},
+                              {"one_thread_timing", opt.cpu_time ? "thread_cpu_seconds" : "wall_seconds"},
                               {"rays_per_set", opt.rays},
                               {"bvh", opt.one_level ? "one-level" : "two-level"},
                               {"skipped", skipped},
