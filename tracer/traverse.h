@@ -290,8 +290,9 @@ inline bool takeHits(const ivm_bvh_node* n, uint32_t mask, const float* entry, S
 // A cluster's entry: into the cluster's frame (K::enter, the closest approach), the interval in
 // t_local and, watertight, the error terms of the move (wr); with `box_ray` (format 1, whose bottom
 // tree is traversed in the cluster's frame) also the bottom level's node ray (K::boxRay). Format 1
-// makes it once per cluster reference, format 2 once per run of leaves of one cluster.
-template <class K>
+// makes it once per cluster reference, format 2 once per run of leaves of one cluster. kPlain: the
+// caller knows D is not watertight (traverseBvh's kPlain).
+template <class K, bool kPlain = false>
 inline void enterClusterRay(const TraceData& D, const TraceRay& R, uint32_t cluster, double tfar_w, ClusterRay* c,
                             WatertightRay* wr, bool box_ray = true) {
     const double* origin = D.origins + 3ull * cluster;
@@ -301,7 +302,7 @@ inline void enterClusterRay(const TraceData& D, const TraceRay& R, uint32_t clus
     c->tnear_l = roundDown(double(R.tnear) - c->t0);
     c->tfar_l = roundUp(tfar_w - c->t0);
     double extra = 0;
-    if (D.vertex_err) {
+    if (!kPlain && D.vertex_err) {
         // Watertight: the exact ray (o_world + t d) meets the exact triangle within o_err + vertex_err
         // of where the rounded ray meets the stored one; the boxes are of the stored corners.
         *wr = watertightClusterRay(R.o_mesh, R.d, origin, c->t0, c->lr.o, D.vertex_err[cluster]);
@@ -321,16 +322,16 @@ struct ClosestSoFar {
 
 // A leaf: records first .. first + n - 1 of the cluster the ray was moved into (c), tested from its
 // frame. A closer hit updates `best` (and c's interval end) and is written to `hit`. True when the
-// leaf gave the closest hit so far.
-template <class K, bool kAnyHit>
+// leaf gave the closest hit so far. kPlain: D has IVM12 records and is not watertight (traverseBvh).
+template <class K, bool kAnyHit, bool kPlain>
 inline bool testLeaf(const TraceData& D, const TraceRay& R, ClusterRay* c, const WatertightRay& wr, uint32_t first,
                      uint32_t n, uint32_t cluster, ClosestSoFar* best, RawHit* hit, TraceCounters* counters) {
     float t[IVM_BVH_MAX_LEAF_TRIANGLES], u[IVM_BVH_MAX_LEAF_TRIANGLES], v[IVM_BVH_MAX_LEAF_TRIANGLES];
     if (counters) counters->triangle_tests += n;
-    const float* recs = D.records + static_cast<uint64_t>(first) * D.record_floats;
-    uint32_t mask = D.ivm12 ? K::leaf(recs, n, true, c->lr, c->tnear_l, c->tfar_l, t, u, v)
-                            : ScalarKernel::leaf(recs, n, false, c->lr, c->tnear_l, c->tfar_l, t, u, v);
-    if (D.vertex_err) {
+    const float* recs = D.records + static_cast<uint64_t>(first) * (kPlain ? 12u : D.record_floats);
+    uint32_t mask = kPlain || D.ivm12 ? K::leaf(recs, n, true, c->lr, c->tnear_l, c->tfar_l, t, u, v)
+                                      : ScalarKernel::leaf(recs, n, false, c->lr, c->tnear_l, c->tfar_l, t, u, v);
+    if (!kPlain && D.vertex_err) {
         // Watertight: the records the plain test rejected, again with the error bound (its
         // fast path is the plain test, so the plain hits stand as they are). Scalar on every path.
         const uint32_t floats = D.ivm12 ? 12u : 9u;
@@ -380,7 +381,11 @@ inline bool testLeaf(const TraceData& D, const TraceRay& R, ClusterRay* c, const
 // topBoxPad growth covers every cluster's hits); a leaf names its cluster, and the ray is moved
 // into that cluster's frame when it is not the one the last leaf was tested in, so once per run of
 // leaves of one cluster.
-template <class K, bool kAnyHit>
+//
+// kPlain: D has IVM12 records and is not watertight (what `ivm convert` writes, traced with the
+// default settings), so each leaf and cluster entry skips the record format's and watertight mode's
+// branches and loads (traceRay and traceRecords choose it once per ray or per run of rays).
+template <class K, bool kAnyHit, bool kPlain>
 bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounters* counters) {
     // 7 (depth - 1) + 1 entries per level suffice (SPEC.md 6.9); both levels share the array.
     StackItem stack[2 * (7 * IVM_BVH_MAX_DEPTH + 1) + kPushSlack];
@@ -410,18 +415,18 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
             // A format 2 leaf: its cluster, then its records from that cluster's frame.
             const uint32_t cluster = (top.meta & ~IVM_BVH_META_LEAF) >> IVM_BVH_LEAF_CLUSTER_SHIFT;
             if (cluster != entered) {
-                enterClusterRay<K>(D, R, cluster, best.tfar_w, &c, &wr, false);
+                enterClusterRay<K, kPlain>(D, R, cluster, best.tfar_w, &c, &wr, false);
                 entered = cluster;
                 if (counters) ++counters->cluster_visits;
             }
             const uint32_t count = (top.meta & IVM_BVH_LEAF_COUNT_MASK) + 1;
-            if (testLeaf<K, kAnyHit>(D, R, &c, wr, top.child, count, cluster, &best, hit, counters) && kAnyHit)
+            if (testLeaf<K, kAnyHit, kPlain>(D, R, &c, wr, top.child, count, cluster, &best, hit, counters) && kAnyHit)
                 return true;
             continue;
         }
         // A format 1 cluster reference: into the cluster's frame once (enterCluster), then its bottom tree.
         const uint32_t cluster = top.meta & IVM_BVH_META_INDEX_MASK;
-        enterClusterRay<K>(D, R, cluster, best.tfar_w, &c, &wr);
+        enterClusterRay<K, kPlain>(D, R, cluster, best.tfar_w, &c, &wr);
         if (counters) ++counters->cluster_visits;
         const int base = sp;
         StackItem b = {top.child, IVM_BVH_META_INNER, c.tnear_l};
@@ -437,32 +442,41 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
                 descend_b = takeHits<K, kAnyHit>(n, mask, entry, stack, &sp, &b);
                 continue;
             }
-            if (testLeaf<K, kAnyHit>(D, R, &c, wr, b.child, b.meta, cluster, &best, hit, counters) && kAnyHit)
+            if (testLeaf<K, kAnyHit, kPlain>(D, R, &c, wr, b.child, b.meta, cluster, &best, hit, counters) && kAnyHit)
                 return true;
         }
     }
     return best.found;
 }
 
+// traverseBvh's kPlain: IVM12 records, not watertight.
+inline bool plainTrace(const TraceData& D) { return D.ivm12 && !D.vertex_err; }
+
 // A query: the ray's set-up and the traversal, both compiled for K's instruction set.
 template <class K, bool kAnyHit>
 bool traceRay(const TraceData& D, const Ray& ray, RawHit* hit, TraceCounters* counters) {
     TraceRay r;
     if (!K::makeTraceRay(D, ray, &r)) return false;
-    return traverseBvh<K, kAnyHit>(D, r, hit, counters);
+    return plainTrace(D) ? traverseBvh<K, kAnyHit, true>(D, r, hit, counters)
+                         : traverseBvh<K, kAnyHit, false>(D, r, hit, counters);
 }
 
 // Closest (or, kAnyHit, any) hits of n ray records (8 float32 each: batch.h RayRecord) into
 // hits[0..n): per record what traceRay gives for the Ray it widens to (toRay), a miss with slot
 // UINT32_MAX. One call per run of rays (Tracer::intersectRecords, occludedRecords): no call through
 // a pointer, no Ray written and read back per ray.
-template <class K, bool kAnyHit>
-void traceRecords(const TraceData& D, const float* rays, size_t n, RawHit* hits) {
+template <class K, bool kAnyHit, bool kPlain>
+void traceRecordsOf(const TraceData& D, const float* rays, size_t n, RawHit* hits) {
     for (size_t i = 0; i < n; ++i) {
         TraceRay r;
-        if (!K::makeTraceRay(D, rays + 8 * i, &r) || !traverseBvh<K, kAnyHit>(D, r, hits + i, nullptr))
+        if (!K::makeTraceRay(D, rays + 8 * i, &r) || !traverseBvh<K, kAnyHit, kPlain>(D, r, hits + i, nullptr))
             hits[i].slot = UINT32_MAX;
     }
+}
+template <class K, bool kAnyHit>
+void traceRecords(const TraceData& D, const float* rays, size_t n, RawHit* hits) {
+    if (plainTrace(D)) traceRecordsOf<K, kAnyHit, true>(D, rays, n, hits);
+    else traceRecordsOf<K, kAnyHit, false>(D, rays, n, hits);
 }
 
 // The probe of a path (trace_data.h PathProbe): K's set-up and this copy's directed roundings.

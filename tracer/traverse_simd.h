@@ -76,6 +76,20 @@ inline __m128 roundDown4(__m256d x) {
 }
 #endif
 
+// kLeafRows.at[n][i]: where lane i of an n-record leaf (1 <= n <= 8) reads its record, in units of
+// 8 bytes from the first (48 bytes a record: one scaled index): record i, or the last, n - 1, for the
+// lanes past n.
+struct LeafRows {
+    uint8_t at[9][8];
+};
+constexpr LeafRows makeLeafRows() {
+    LeafRows r{};
+    for (uint32_t n = 1; n <= 8; ++n)
+        for (uint32_t i = 0; i < 8; ++i) r.at[n][i] = static_cast<uint8_t>(6 * (i < n ? i : n - 1));
+    return r;
+}
+constexpr LeafRows kLeafRows = makeLeafRows();
+
 struct SimdKernel {
     static void roundLanes(const double* x, size_t n, float* up, float* down) {
         for (size_t i = 0; i < n; i += 4) {
@@ -249,6 +263,7 @@ struct SimdKernel {
     // IVM12 records, n <= 8 (the builder's leaves; longer ones go eight at a time).
     static uint32_t leaf(const float* recs, uint32_t n, bool, const LeafRay& r, float tnear, float tfar, float* t_out,
                          float* u_out, float* v_out) {
+        if (n <= 8) return leaf8(recs, n, r, tnear, tfar, t_out, u_out, v_out);  // every leaf the converter writes
         uint32_t mask = 0;
         for (uint32_t first = 0; first < n; first += 8) {
             const uint32_t lanes = n - first < 8 ? n - first : 8;
@@ -261,10 +276,14 @@ struct SimdKernel {
     static uint32_t leaf8(const float* recs, uint32_t n, const LeafRay& r, float tnear, float tfar, float* t_out,
                           float* u_out, float* v_out) {
         // Rows of the 8 x 12 matrix of records; lanes past n repeat the last record and are masked off.
+        // The row of each lane is looked up (kLeafRows), not chosen by `i < n ? i : n - 1`: GCC made that
+        // a chain of compares and jumps on n, which varies from leaf to leaf (0.88 mispredictions a
+        // leaf on 2CylinderEngine, callgrind --branch-sim).
         __m256 a[8];
         __m128 b[8];
+        const uint8_t* rows = kLeafRows.at[n];
         for (uint32_t i = 0; i < 8; ++i) {
-            const float* rec = recs + 12ull * (i < n ? i : n - 1);
+            const float* rec = reinterpret_cast<const float*>(reinterpret_cast<const char*>(recs) + 8 * size_t{rows[i]});
             a[i] = _mm256_loadu_ps(rec);      // r0x r0y r0z q0 r1x r1y r1z q1
             b[i] = _mm_loadu_ps(rec + 8);     // r2x r2y r2z q2
         }
