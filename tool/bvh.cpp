@@ -60,6 +60,8 @@ struct SplitScratch {
     // fill of fresh pages); grown without the parallel first touch, whose wait could run another
     // build on this thread's scratch.
     UninitBuffer partition;
+    // A small build's primitive records (buildBvh): the same reasoning.
+    UninitBuffer prims;
 };
 
 SplitScratch& threadScratch() {
@@ -432,9 +434,11 @@ struct Builder {
 
 }  // namespace
 
-BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings, const std::vector<uint32_t>* weights) {
-    if (boxes.empty()) return {};
-    BvhBuild out;
+void buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings, BvhBuild* out,
+              const std::vector<uint32_t>* weights) {
+    out->nodes.clear();
+    out->order.clear();
+    if (boxes.empty()) return;
     uint64_t total = boxes.size();
     if (weights) {
         total = 0;
@@ -448,19 +452,25 @@ BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings, co
         for (const Box& b : boxes) Builder::grow(leaf.box, b);
         leaf.first_or_second = 0;
         leaf.count = static_cast<uint32_t>(boxes.size());
-        out.nodes.push_back(leaf);
-        out.order.resize(boxes.size());
-        for (size_t i = 0; i < boxes.size(); ++i) out.order[i] = static_cast<uint32_t>(i);
-        return out;
+        out->nodes.push_back(leaf);
+        out->order.resize(boxes.size());
+        for (size_t i = 0; i < boxes.size(); ++i) out->order[i] = static_cast<uint32_t>(i);
+        return;
     }
     // The records written once each, by all threads, into storage that is not zero-filled first (a
     // vector<Prim> was a serial fill of fresh pages the size of the input, before the serial copy).
     // A set under one grain (a cluster's tree: tens of thousands of them) is one loop on this
-    // thread: two parallel_for calls per tree were 4 % of the BVH stage's instructions.
-    UninitBuffer prim_storage;
-    prim_storage.reserve(boxes.size() * sizeof(Prim));
-    Prim* const prims = reinterpret_cast<Prim*>(prim_storage.data());
+    // thread: two parallel_for calls per tree were 4 % of the BVH stage's instructions. A set that
+    // no split builds in parallel (under kParallelPrimitives) makes no TBB call at all, so no other
+    // build can run on this thread meanwhile: its records go in the thread's kept scratch (as
+    // SplitScratch's), not in an allocation of their own.
     constexpr size_t kGrain = 16384;
+    static_assert(kParallelPrimitives <= kGrain, "a set of the kept scratch is filled on this thread");
+    UninitBuffer own_storage;
+    const bool small = boxes.size() < kParallelPrimitives;
+    UninitBuffer& prim_storage = small ? threadScratch().prims : own_storage;
+    prim_storage.reserve(boxes.size() * sizeof(Prim), !small);
+    Prim* const prims = reinterpret_cast<Prim*>(prim_storage.data());
     const auto fill = [&](size_t begin, size_t end) {
         for (size_t i = begin; i < end; ++i)
             new (&prims[i]) Prim{boxes[i], static_cast<uint32_t>(i), weights ? (*weights)[i] : 1u};
@@ -471,11 +481,12 @@ BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings, co
         tbb::parallel_for(tbb::blocked_range<size_t>(0, boxes.size(), kGrain),
                           [&](const tbb::blocked_range<size_t>& r) { fill(r.begin(), r.end()); });
     Builder b(settings, prims);
+    b.nodes.swap(out->nodes);  // out's storage, kept from an earlier build (empty: cleared above)
     b.reserveFor(static_cast<uint32_t>(boxes.size()));
     b.build(0, static_cast<uint32_t>(boxes.size()), 0);
-    resizeLarge(&out.order, boxes.size());
+    resizeLarge(&out->order, boxes.size());
     const auto gather = [&](size_t begin, size_t end) {
-        for (size_t i = begin; i < end; ++i) out.order[i] = prims[i].index;
+        for (size_t i = begin; i < end; ++i) out->order[i] = prims[i].index;
     };
     if (boxes.size() <= kGrain)
         gather(0, boxes.size());
@@ -483,11 +494,16 @@ BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings, co
         tbb::parallel_for(tbb::blocked_range<size_t>(0, boxes.size(), kGrain),
                           [&](const tbb::blocked_range<size_t>& r) { gather(r.begin(), r.end()); });
     if (b.halves[0]) {
-        resizeLarge(&out.nodes, b.size());
-        b.place(out.nodes.data(), 0);
+        resizeLarge(&out->nodes, b.size());
+        b.place(out->nodes.data(), 0);
     } else {
-        out.nodes = std::move(b.nodes);
+        out->nodes.swap(b.nodes);
     }
+}
+
+BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings, const std::vector<uint32_t>* weights) {
+    BvhBuild out;
+    buildBvh(boxes, settings, &out, weights);
     return out;
 }
 

@@ -47,4 +47,9 @@ struct BvhBuild {
 BvhBuild buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings = {},
                   const std::vector<uint32_t>* weights = nullptr);
 
+// The same build into *out, reusing its arrays' storage: for many small builds in a row (one tree
+// per cluster), which then allocate only when a tree is larger than any before.
+void buildBvh(const std::vector<Box>& boxes, const BvhSettings& settings, BvhBuild* out,
+              const std::vector<uint32_t>* weights = nullptr);
+
 }  // namespace ivm
