@@ -6,6 +6,7 @@
 #include <limits>
 
 #include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
@@ -325,24 +326,59 @@ BvhSettings clusterTreeSettings(const WideBvhSettings& settings) {
 // depth-first walk of the collapsed tree meets the leaves in ascending triangle order.
 WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::task_arena& arena) {
     const uint32_t nc = in.cluster_count;
-    std::vector<BvhBuild> trees(nc);  // by input cluster; order holds input triangle indices
+    // The per-cluster trees, each built into its thread's reused BvhBuild and copied into two
+    // arrays shared by all clusters, at places fixed by the triangle counts before it (a tree over
+    // n triangles has at most 2n - 1 nodes and n leaf entries): no allocation per cluster (a
+    // BvhBuild each was three, 90k clusters on the dragon, all freed again after the join), and no
+    // array that grows. Not zero-filled, advised for huge pages and left to the first touch: a fresh
+    // 4 KiB page costs about 25 us on this VM (a first touch of 64 MiB at load 4.5: 0.38-0.42 s, and
+    // 7 ms in huge pages), and most of the node array is never written (a cluster of up to eight
+    // triangles is one leaf, not 2n - 1 nodes).
+    struct TreeScratch {
+        BvhBuild build;
+        std::vector<Box> boxes;
+        std::vector<uint32_t> slots;
+    };
+    struct ClusterTree {
+        size_t first_node = 0, first_prim = 0;
+        uint32_t node_count = 0, prim_count = 0;
+    };
+    std::vector<ClusterTree> trees(nc);  // by input cluster
+    size_t node_room = 0, prim_room = 0;
+    for (uint32_t c = 0; c < nc; ++c) {
+        trees[c].first_node = node_room;
+        trees[c].first_prim = prim_room;
+        node_room += 2 * size_t{in.clusters[c].triangle_count};
+        prim_room += in.clusters[c].triangle_count;
+    }
+    UninitBuffer node_store, prim_store;
+    node_store.reserve(node_room * sizeof(BvhNode), false);
+    prim_store.reserve(prim_room * sizeof(uint32_t), false);
+    BvhNode* const tree_nodes = reinterpret_cast<BvhNode*>(node_store.data());
+    uint32_t* const tree_order = reinterpret_cast<uint32_t*>(prim_store.data());  // input triangle indices
+    tbb::enumerable_thread_specific<TreeScratch> scratches;
     const BvhSettings bottom = clusterTreeSettings(settings);
     arena.execute([&] {
         tbb::parallel_for(tbb::blocked_range<uint32_t>(0, nc), [&](const tbb::blocked_range<uint32_t>& r) {
-            std::vector<Box> boxes;
-            std::vector<uint32_t> slots;
+            TreeScratch& scratch = scratches.local();
             for (uint32_t c = r.begin(); c != r.end(); ++c) {
                 const ivm_cluster& cl = in.clusters[c];
-                boxes.clear();
-                slots.clear();
+                scratch.boxes.clear();
+                scratch.slots.clear();
                 for (uint32_t t = cl.first_triangle; t < cl.first_triangle + cl.triangle_count; ++t) {
                     if (in.triangle_flags[t] & IVM_TRI_DEGENERATE) continue;  // never hit: in no leaf
-                    boxes.push_back(meshFrameTriangleBox(in, cl.origin, t));
-                    slots.push_back(t);
+                    scratch.boxes.push_back(meshFrameTriangleBox(in, cl.origin, t));
+                    scratch.slots.push_back(t);
                 }
-                if (boxes.empty()) continue;
-                trees[c] = buildBvh(boxes, bottom);
-                for (uint32_t& o : trees[c].order) o = slots[o];  // local primitive -> input triangle
+                if (scratch.boxes.empty()) continue;
+                buildBvh(scratch.boxes, bottom, &scratch.build);
+                ClusterTree& tree = trees[c];
+                tree.node_count = static_cast<uint32_t>(scratch.build.nodes.size());
+                tree.prim_count = static_cast<uint32_t>(scratch.build.order.size());
+                std::copy(scratch.build.nodes.begin(), scratch.build.nodes.end(), tree_nodes + tree.first_node);
+                uint32_t* const order = tree_order + tree.first_prim;
+                for (uint32_t i = 0; i < tree.prim_count; ++i)
+                    order[i] = scratch.slots[scratch.build.order[i]];  // local primitive -> input triangle
             }
         });
     });
@@ -350,8 +386,8 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
     std::vector<Box> top_boxes;
     std::vector<uint32_t> top_clusters;
     for (uint32_t c = 0; c < nc; ++c) {
-        if (trees[c].nodes.empty()) continue;
-        top_boxes.push_back(trees[c].nodes[0].box);
+        if (!trees[c].node_count) continue;
+        top_boxes.push_back(tree_nodes[trees[c].first_node].box);
         top_clusters.push_back(c);
     }
     BvhSettings top_settings;
@@ -384,8 +420,8 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
         leaf_cluster.push_back(c);
         cluster_pos.push_back(static_cast<uint32_t>(prim_cursor));
         cluster_node_at.push_back(static_cast<uint32_t>(node_cursor));
-        node_cursor += trees[c].nodes.size();
-        prim_cursor += trees[c].order.size();
+        node_cursor += trees[c].node_count;
+        prim_cursor += trees[c].prim_count;
     }
     const uint32_t referenced = static_cast<uint32_t>(leaf_cluster.size());
     BvhBuild joined;
@@ -404,18 +440,20 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
     arena.execute([&] {
         tbb::parallel_for(tbb::blocked_range<uint32_t>(0, referenced, 256), [&](const tbb::blocked_range<uint32_t>& r) {
             for (uint32_t j = r.begin(); j != r.end(); ++j) {
-                const BvhBuild& t = trees[leaf_cluster[j]];
+                const ClusterTree& t = trees[leaf_cluster[j]];
                 const uint32_t node_base = cluster_node_at[j], prim_base = cluster_pos[j];
                 BvhNode* dst = joined.nodes.data() + node_base;
-                for (BvhNode n : t.nodes) {
+                for (uint32_t b = 0; b < t.node_count; ++b) {
+                    BvhNode n = tree_nodes[t.first_node + b];
                     n.first_or_second += n.isLeaf() ? prim_base : node_base;
                     *dst++ = n;
                 }
-                std::copy(t.order.begin(), t.order.end(), joined.order.begin() + prim_base);
+                std::copy(tree_order + t.first_prim, tree_order + t.first_prim + t.prim_count,
+                          joined.order.begin() + prim_base);
                 uint32_t* const below = leaves_below.data() + node_base;
                 uint32_t most = 0;
-                for (size_t b = t.nodes.size(); b-- > 0;) {
-                    const BvhNode& n = t.nodes[b];
+                for (size_t b = t.node_count; b-- > 0;) {
+                    const BvhNode& n = tree_nodes[t.first_node + b];
                     below[b] = n.isLeaf() ? 1u : below[b + 1] + below[n.first_or_second];
                     if (n.isLeaf()) most = std::max(most, n.count);
                 }
@@ -432,8 +470,7 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
             new_index[c] = static_cast<uint32_t>(out.cluster_order.size());
             out.cluster_order.push_back(c);
         }
-    // Triangle order: cluster by cluster in the new order, leaf order first, degenerate ones after;
-    // slot_of_pos maps a position of joined.order to its new slot, cluster_of_pos to its new cluster.
+    // Triangle order: cluster by cluster in the new order, leaf order first, degenerate ones after.
     // Each cluster's slots start at the sum of the triangle counts before it: filled in parallel.
     std::vector<uint32_t> first_slot(nc);
     uint64_t slot_cursor = 0;
@@ -441,9 +478,6 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
         first_slot[j] = static_cast<uint32_t>(slot_cursor);
         slot_cursor += in.clusters[out.cluster_order[j]].triangle_count;
     }
-    std::vector<uint32_t> slot_of_pos, cluster_of_pos;
-    resizeLarge(&slot_of_pos, joined.order.size());
-    resizeLarge(&cluster_of_pos, joined.order.size());
     resizeLarge(&out.triangle_order, slot_cursor);
     arena.execute([&] {
         tbb::parallel_for(tbb::blocked_range<uint32_t>(0, nc, 256), [&](const tbb::blocked_range<uint32_t>& r) {
@@ -451,19 +485,13 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
                 const uint32_t c = out.cluster_order[j];
                 const ivm_cluster& cl = in.clusters[c];
                 uint32_t slot = first_slot[j];
-                if (j < referenced)
-                    for (uint32_t i = 0; i < trees[c].order.size(); ++i) {
-                        slot_of_pos[cluster_pos[j] + i] = slot;
-                        cluster_of_pos[cluster_pos[j] + i] = j;
-                        out.triangle_order[slot++] = trees[c].order[i];
-                    }
+                if (j < referenced) {
+                    const uint32_t* const order = tree_order + trees[c].first_prim;
+                    for (uint32_t i = 0; i < trees[c].prim_count; ++i) out.triangle_order[slot++] = order[i];
+                }
                 for (uint32_t t = cl.first_triangle; t < cl.first_triangle + cl.triangle_count; ++t)
                     if (in.triangle_flags[t] & IVM_TRI_DEGENERATE) out.triangle_order[slot++] = t;
             }
-        });
-        // The per-cluster trees are copied into `joined`: freed by all threads, not one.
-        tbb::parallel_for(tbb::blocked_range<uint32_t>(0, nc, 1024), [&](const tbb::blocked_range<uint32_t>& r) {
-            for (uint32_t c = r.begin(); c != r.end(); ++c) trees[c] = BvhBuild();
         });
     });
 
@@ -502,8 +530,14 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
                     }
                 }
                 writeNode(wn, 1, [&](const Slot& sl, uint32_t* child, uint32_t* meta) {
-                    *child = slot_of_pos[sl.link];
-                    *meta = IVM_BVH_META_LEAF | cluster_of_pos[sl.link] << IVM_BVH_LEAF_CLUSTER_SHIFT | (sl.count - 1);
+                    // sl.link is a position of joined.order: in referenced cluster j (the last
+                    // whose run starts at or before it; every run is non-empty), whose leaf-order
+                    // triangles take its first slots. Looked up for the leaves alone: two arrays
+                    // over every position were mostly fresh pages (7 MB on the dragon).
+                    const uint32_t j = static_cast<uint32_t>(
+                        std::upper_bound(cluster_pos.begin(), cluster_pos.end(), sl.link) - cluster_pos.begin() - 1);
+                    *child = first_slot[j] + (sl.link - cluster_pos[j]);
+                    *meta = IVM_BVH_META_LEAF | j << IVM_BVH_LEAF_CLUSTER_SHIFT | (sl.count - 1);
                 }, out.elements[1 + size_t{i}]);
             }
         });
