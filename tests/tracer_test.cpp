@@ -816,15 +816,26 @@ TEST(Tracer, RoundUpAndDownAreDirectedRoundings) {
         if (!std::isnan(x)) values.push_back(x);
         values.push_back(std::ldexp(std::uniform_real_distribution<double>(-1, 1)(rng), int(rng() % 300) - 150));
     }
-    // Each path's compiled copies too: its roundUp / roundDown (AVX-512: one instruction) and its
-    // kernel's four-lane form (the SIMD set-up's), over the whole array.
+    // Each path's compiled copies too: its roundUp / roundDown (AVX-512: one instruction), its
+    // kernel's four-lane form (the SIMD set-up's) over the whole array, and its roundOut (the
+    // interval of a cluster entry: AVX2 rounds both ends in one two-lane step), each value once as
+    // the low end and once as the high end, the next value at the other end.
     const auto probes = pathProbes();
-    std::vector<std::vector<float>> path_up(2 * probes.size(), std::vector<float>(values.size()));
+    const size_t kinds = 3;
+    std::vector<std::vector<float>> path_up(kinds * probes.size(), std::vector<float>(values.size()));
     std::vector<std::vector<float>> path_down = path_up;
     for (size_t p = 0; p < probes.size(); ++p) {
-        probes[p].second.round(values.data(), values.size(), path_up[2 * p].data(), path_down[2 * p].data());
-        probes[p].second.round_lanes(values.data(), values.size(), path_up[2 * p + 1].data(), path_down[2 * p + 1].data());
+        probes[p].second.round(values.data(), values.size(), path_up[kinds * p].data(), path_down[kinds * p].data());
+        probes[p].second.round_lanes(values.data(), values.size(), path_up[kinds * p + 1].data(),
+                                     path_down[kinds * p + 1].data());
+        for (size_t i = 0; i < values.size(); ++i) {
+            const size_t next = (i + 1) % values.size();
+            float ignored;
+            probes[p].second.round_out(values[i], values[next], &path_down[kinds * p + 2][i], &ignored);
+            probes[p].second.round_out(values[next], values[i], &ignored, &path_up[kinds * p + 2][i]);
+        }
     }
+    const char* kind_name[kinds] = {" ", " lanes ", " roundOut "};
     for (size_t i = 0; i < values.size(); ++i) {
         const double x = values[i];
         const float f = static_cast<float>(x);
@@ -833,9 +844,9 @@ TEST(Tracer, RoundUpAndDownAreDirectedRoundings) {
         const float up = roundUp(x), down = roundDown(x);
         ASSERT_EQ(0, std::memcmp(&up, &up_ref, 4)) << x;
         ASSERT_EQ(0, std::memcmp(&down, &down_ref, 4)) << x;
-        for (size_t p = 0; p < 2 * probes.size(); ++p) {
-            ASSERT_EQ(0, std::memcmp(&path_up[p][i], &up_ref, 4)) << probes[p / 2].first << (p % 2 ? " lanes " : " ") << x;
-            ASSERT_EQ(0, std::memcmp(&path_down[p][i], &down_ref, 4)) << probes[p / 2].first << (p % 2 ? " lanes " : " ") << x;
+        for (size_t p = 0; p < kinds * probes.size(); ++p) {
+            ASSERT_EQ(0, std::memcmp(&path_up[p][i], &up_ref, 4)) << probes[p / kinds].first << kind_name[p % kinds] << x;
+            ASSERT_EQ(0, std::memcmp(&path_down[p][i], &down_ref, 4)) << probes[p / kinds].first << kind_name[p % kinds] << x;
         }
     }
     EXPECT_TRUE(std::isnan(roundUp(NAN)) && std::isnan(roundDown(NAN)));

@@ -206,6 +206,7 @@ struct PathProbe {
     bool (*make_trace_ray)(const TraceData&, const Ray&, TraceRay*);
     void (*round)(const double* x, size_t n, float* up, float* down);        // roundUp / roundDown
     void (*round_lanes)(const double* x, size_t n, float* up, float* down);  // the kernel's (SIMD: 4 lanes)
+    void (*round_out)(double lo, double hi, float* lo_down, float* hi_up);   // the kernel's roundOut
     // The entry into `cluster` of a ray set up by make_trace_ray, with tfar_w the closest hit so far.
     void (*enter_cluster)(const TraceData&, const TraceRay&, uint32_t cluster, double tfar_w, ClusterRay*);
     // The order in which the path's K::push stacks the hit slots (bits of mask) of a node whose slots

@@ -117,6 +117,12 @@ struct ScalarKernel {
         }
     }
 
+    // roundDown(lo) and roundUp(hi) (trace_data.h): an interval rounded outward to float32.
+    static void roundOut(double lo, double hi, float* lo_down, float* hi_up) {
+        *lo_down = roundDown(lo);
+        *hi_up = roundUp(hi);
+    }
+
     // The float64 move into a cluster's frame (enterCluster below, the definition).
     static void enter(const TraceRay& R, const double* origin, double* t0, LeafRay* lr) {
         const ClusterEntry e = enterCluster(R.o_mesh, R.d, R.dd, origin);
@@ -299,8 +305,7 @@ inline void enterClusterRay(const TraceData& D, const TraceRay& R, uint32_t clus
     K::enter(R, origin, &c->t0, &c->lr);
     // The ray interval in the cluster's parameter t_local = t - t0, rounded outward: the box and
     // record tests filter with these, and a record's hit is then checked exactly in float64.
-    c->tnear_l = roundDown(double(R.tnear) - c->t0);
-    c->tfar_l = roundUp(tfar_w - c->t0);
+    K::roundOut(double(R.tnear) - c->t0, tfar_w - c->t0, &c->tnear_l, &c->tfar_l);
     double extra = 0;
     if (!kPlain && D.vertex_err) {
         // Watertight: the exact ray (o_world + t d) meets the exact triangle within o_err + vertex_err
@@ -363,8 +368,9 @@ inline bool testLeaf(const TraceData& D, const TraceRay& R, ClusterRay* c, const
     if (!kAnyHit) __builtin_prefetch(D.hit_lookup + first + static_cast<uint32_t>(closest));  // (TraceData::hit_lookup)
     best->found = true;
     best->tfar_w = closest_t;
-    best->tfar = roundUp(closest_t);
-    c->tfar_l = roundUp(closest_t - c->t0);
+    float down_of_minus;  // roundUp(x) = -roundDown(-x), exactly
+    K::roundOut(-closest_t, closest_t - c->t0, &down_of_minus, &c->tfar_l);
+    best->tfar = -down_of_minus;
     hit->t = closest_t;
     hit->u = u[closest];
     hit->v = v[closest];
@@ -491,6 +497,7 @@ PathProbe pathProbe() {
         }
     };
     p.round_lanes = K::roundLanes;
+    p.round_out = K::roundOut;
     p.enter_cluster = [](const TraceData& D, const TraceRay& R, uint32_t cluster, double tfar_w, ClusterRay* c) {
         WatertightRay wr;
         enterClusterRay<K>(D, R, cluster, tfar_w, c, &wr);

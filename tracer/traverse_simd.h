@@ -103,6 +103,27 @@ struct SimdKernel {
         }
     }
 
+    // ScalarKernel::roundOut: roundDown(lo), roundUp(hi). AVX-512: one instruction each (trace_data.h).
+    // AVX2: both in one two-lane roundUp4 step, roundDown(lo) as -roundUp(-lo) (the directed roundings
+    // are symmetric, and negation is exact: the same bits), about 20 instructions instead of 36. (A NaN
+    // lo gives a NaN, its sign perhaps flipped; no caller has one: t0 is finite.)
+    static void roundOut(double lo, double hi, float* lo_down, float* hi_up) {
+#ifdef IVM_SIMD_AVX512
+        *lo_down = roundDown(lo);
+        *hi_up = roundUp(hi);
+#else
+        const __m128d x = _mm_set_pd(hi, -lo);
+        const __m128 f = _mm_cvtpd_ps(x);  // lanes 0, 1 to nearest (2, 3: zero)
+        const __m128i bits = _mm_castps_si128(f);
+        const __m128i away = _mm_or_si128(_mm_set1_epi32(1), _mm_srai_epi32(bits, 31));  // +1 or -1
+        const __m128i below = _mm_castpd_si128(_mm_cmplt_pd(_mm_cvtps_pd(f), x));     // 64-bit masks
+        const __m128i step = _mm_shuffle_epi32(below, _MM_SHUFFLE(3, 3, 2, 0));       // as 32-bit lanes 0, 1
+        const __m128 up = _mm_castsi128_ps(_mm_add_epi32(bits, _mm_and_si128(away, step)));
+        *lo_down = -_mm_cvtss_f32(up);
+        *hi_up = _mm_cvtss_f32(_mm_shuffle_ps(up, up, _MM_SHUFFLE(1, 1, 1, 1)));
+#endif
+    }
+
     // ScalarKernel::enter's operations (enterCluster), the axes in the lanes of one register (lane 3:
     // 0). rd keeps the scalar loop's sum from 0 ((0 + p0) + p1) + p2 (0 + -0 is +0).
     static void enter(const TraceRay& R, const double* origin, double* t0, LeafRay* lr) {
