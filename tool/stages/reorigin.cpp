@@ -55,6 +55,7 @@ struct TriangleGeometry {
     double p[3][3];  // corners relative to the frame translation
     double c[3];     // centroid
     double n[3];     // unit normal
+    double area[3];  // (p1 - p0) x (p2 - p0): twice the area along the normal, not normalised
     double s;        // longest edge
 };
 
@@ -81,6 +82,7 @@ bool triangleGeometry(const double* a, const double* b, const double* c, const d
         e3[j] = g->p[2][j] - g->p[1][j];
     }
     cross(e1, e2, n);
+    for (int j = 0; j < 3; ++j) g->area[j] = n[j];
     if (with_normal) {
         const double len = norm(n);
         if (!(len > 0) || !std::isfinite(len)) return false;
@@ -356,14 +358,12 @@ double chooseOrigin(ClusterTriangles* t, size_t gb, size_t ge, double* origin, s
     double radius = 0;
     for (size_t i = 0; i < count; ++i) {
         const TriangleGeometry& g = first[i];
-        double area[3], e1[3], e2[3], d[3];
-        for (int j = 0; j < 3; ++j) {
-            e1[j] = g.p[1][j] - g.p[0][j];
-            e2[j] = g.p[2][j] - g.p[0][j];
-            d[j] = g.c[j] - centre[j];
-        }
-        cross(e1, e2, area);
-        for (int j = 0; j < 3; ++j) nsum[j] += area[j];
+        double d[3];
+        for (int j = 0; j < 3; ++j) d[j] = g.c[j] - centre[j];
+        // The cross product of the two edges from p0, computed once per triangle by
+        // triangleGeometry (the same operations on the same corners), not once per call: the cut
+        // searches its halves, and their halves, over the same triangles again.
+        for (int j = 0; j < 3; ++j) nsum[j] += g.area[j];
         edge += g.s;
         radius = std::max(radius, norm(d) + g.s);
     }
