@@ -621,7 +621,8 @@ TEST(TracerPaths, TheRaySetUpIsTheSameOnEveryPath) {
 }
 
 // The order in which each path pushes a node's hit slots (K::push: the scalar pushHits' insertion
-// sort, the SIMD paths' branch-free ranks) against a sort written here from the rule: the nearest on
+// sort, the SIMD paths' branch-free ranks) and takes them (takeHits: push, then the nearest as the
+// next node) against a sort written here from the rule: the nearest on
 // top, so from the deepest up by decreasing entry, the later slot of two equal entries deeper, -0
 // and +0 equal. Every mask of eight slots, with entries drawn from a few values so that ties of two
 // to eight slots are common, both zeros, the infinities (a hit's entry is a max ending in tnear, so
@@ -650,6 +651,12 @@ TEST(TracerPaths, EveryPathPushesTheHitSlotsInTheSameOrder) {
                 probe.push_order(entry, mask, slots);
                 ASSERT_EQ(std::vector<uint32_t>(slots, slots + expected.size()), expected)
                     << name << ", mask " << mask << ", round " << round;
+                // takeHits (one and two hit slots by its own code, more through K::push):
+                // what it pushes, then the slot it goes on with, is the same order.
+                std::fill(slots, slots + 8, 99u);
+                probe.take_order(entry, mask, slots);
+                ASSERT_EQ(std::vector<uint32_t>(slots, slots + expected.size()), expected)
+                    << name << " takeHits, mask " << mask << ", round " << round;
                 ++compared;
             }
         }

@@ -212,6 +212,9 @@ struct PathProbe {
     // The order in which the path's K::push stacks the hit slots (bits of mask) of a node whose slots
     // have these entries: slots[0 .. popcount(mask) - 1], the deepest first.
     void (*push_order)(const float* entry, uint32_t mask, uint32_t* slots);
+    // The same for the path's takeHits<closest> (traverse.h): the slots it pushes, the deepest first,
+    // then the one it takes as the next node (so the order pushHits and a pop would give).
+    void (*take_order)(const float* entry, uint32_t mask, uint32_t* slots);
 };
 PathProbe pathProbeScalar();
 PathProbe pathProbeAvx2();

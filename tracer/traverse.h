@@ -512,6 +512,18 @@ PathProbe pathProbe() {
         for (int i = 1; i < sp; ++i) slots[i - 1] = stack[i].child;
         if (stack[0].child != UINT32_MAX) slots[0] = UINT32_MAX;  // wrote below its base: never a slot's order
     };
+    p.take_order = [](const float* entry, uint32_t mask, uint32_t* slots) {
+        ivm_bvh_node n{};
+        for (uint32_t s = 0; s < IVM_BVH_WIDTH; ++s) n.child[s] = n.meta[s] = s;
+        StackItem stack[1 + IVM_BVH_WIDTH + kPushSlack];
+        stack[0] = {UINT32_MAX, UINT32_MAX, 0};  // below the pushed items: must stay
+        int sp = 1;
+        StackItem top;
+        if (!takeHits<K, false>(&n, mask, entry, stack, &sp, &top)) return;
+        for (int i = 1; i < sp; ++i) slots[i - 1] = stack[i].child;
+        slots[sp - 1] = top.child;
+        if (stack[0].child != UINT32_MAX) slots[0] = UINT32_MAX;
+    };
     return p;
 }
 
