@@ -86,6 +86,22 @@ void resizeLarge(std::vector<T>* v, size_t n) {
     v->resize(n);
 }
 
+// The same for v->reserve(n), for an array that is then filled by push_back/insert (a reader's
+// output): without it every 4 KiB page of the reserve is faulted in, one at a time, by the fill.
+// Unlike reserve(), this commits the memory (the first touch), so n must already be bounded by the
+// input's bytes (a count checked against them), never a header's word alone.
+template <typename T>
+void reserveLarge(std::vector<T>* v, size_t n) {
+    if (n * sizeof(T) >= kLargeBufferBytes && v->capacity() < n) {
+        std::vector<T> fresh;
+        fresh.reserve(n);
+        prepareFreshStorage(fresh.data(), n * sizeof(T));
+        fresh.insert(fresh.end(), v->begin(), v->end());
+        v->swap(fresh);
+    }
+    v->reserve(n);
+}
+
 // Scratch bytes that are never zero-filled: new[] of unsigned char leaves them uninitialised, and a
 // large one is advised for huge pages before its first touch. For data that is written before it is
 // read (a stage's temporary copy of an array); reserve() keeps the old allocation when it is large

@@ -42,6 +42,7 @@
 
 #include "convert.h"
 #include "import/gltf.h"
+#include "large_buffer.h"
 
 namespace ivm {
 namespace {
@@ -522,6 +523,9 @@ bool importMesh(const std::string& path, SourceMesh* mesh, std::string* error) {
     file.seekg(0, std::ios::beg);
     if (size < 0) return fail("cannot read the file (not a regular file?)");
     try {
+        // Advised for huge pages before the zero fill of resize() faults the pages in (large_buffer.h).
+        bytes.reserve(static_cast<size_t>(size));
+        if (static_cast<size_t>(size) >= kLargeBufferBytes) adviseHugePages(bytes.data(), static_cast<size_t>(size));
         bytes.resize(static_cast<size_t>(size));
     } catch (const std::exception&) {
         return fail("cannot read the file: too large for memory");
@@ -602,8 +606,8 @@ bool importMesh(const std::string& path, SourceMesh* mesh, std::string* error) {
 
     // Faces to triangles, in source order; source_face remembers each triangle's face.
     const size_t face_count = faces.faceCount();
-    mesh->indices.reserve(faces.corners.size());
-    mesh->source_face.reserve(faces.corners.size() / 3 + 1);
+    reserveLarge(&mesh->indices, faces.corners.size());
+    reserveLarge(&mesh->source_face, faces.corners.size() / 3 + 1);
     for (size_t f = 0; f < face_count; ++f) {
         const uint32_t* poly = faces.corners.data() + faces.offsets[f];
         const size_t count = faces.offsets[f + 1] - faces.offsets[f];

@@ -22,6 +22,7 @@
 #include <string_view>
 
 #include "import/import.h"
+#include "large_buffer.h"
 
 namespace ivm {
 namespace {
@@ -135,10 +136,10 @@ bool readOff(const std::string& bytes, SourceMesh* mesh, FaceList* faces, std::s
     // the same line.
     const size_t position_numbers = homogeneous ? 4 : 3;
     const size_t required = position_numbers + (has_normals ? 3 : 0) + (has_texcoords && !has_colours ? 2 : 0);
-    mesh->positions.reserve(3 * vertex_count);
-    if (has_normals) mesh->normals.reserve(3 * vertex_count);
+    reserveLarge(&mesh->positions, 3 * vertex_count);
+    if (has_normals) reserveLarge(&mesh->normals, 3 * vertex_count);
     bool texcoords_ok = has_texcoords;
-    if (has_texcoords) mesh->texcoords.reserve(2 * vertex_count);
+    if (has_texcoords) reserveLarge(&mesh->texcoords, 2 * vertex_count);
     std::vector<double> values;
     for (uint64_t v = 0; v < vertex_count; ++v) {
         values.clear();
@@ -178,8 +179,8 @@ bool readOff(const std::string& bytes, SourceMesh* mesh, FaceList* faces, std::s
         }
     }
 
-    faces->corners.reserve(3 * face_count);
-    faces->offsets.reserve(face_count + 1);
+    reserveLarge(&faces->corners, 3 * face_count);
+    reserveLarge(&faces->offsets, face_count + 1);
     for (uint64_t f = 0; f < face_count; ++f) {
         const std::string_view t = tokens.next();
         if (t.empty()) return fail("OFF data ends early: face " + std::to_string(f) + " of " + std::to_string(face_count));

@@ -39,6 +39,7 @@
 
 #include "import/import.h"
 #include "import/text_scan.h"
+#include "large_buffer.h"
 
 namespace ivm {
 namespace {
@@ -419,13 +420,13 @@ bool readPly(const std::string& bytes, SourceMesh* mesh, FaceList* faces, std::s
         const bool face = el.name == "face";
         const bool strips = el.name == "tristrips";
         if (vertex) {
-            mesh->positions.reserve(3 * el.count);
-            if (have_normals) mesh->normals.reserve(3 * el.count);
-            if (have_texcoords) mesh->texcoords.reserve(2 * el.count);
+            reserveLarge(&mesh->positions, 3 * el.count);
+            if (have_normals) reserveLarge(&mesh->normals, 3 * el.count);
+            if (have_texcoords) reserveLarge(&mesh->texcoords, 2 * el.count);
         } else if (face) {
             const uint64_t cap = 1u << 24;
-            faces->offsets.reserve(faces->offsets.size() + std::min(el.count, cap));
-            faces->corners.reserve(faces->corners.size() + 3 * std::min(el.count, cap));
+            reserveLarge(&faces->offsets, faces->offsets.size() + std::min(el.count, cap));
+            reserveLarge(&faces->corners, faces->corners.size() + 3 * std::min(el.count, cap));
         }
         for (uint64_t row = 0; row < el.count; ++row) {
             double value[kRoles] = {0, 0, 0, 0, 0, 0, 0, 0};

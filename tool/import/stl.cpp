@@ -11,6 +11,7 @@
 #include <limits>
 
 #include "import/import.h"
+#include "large_buffer.h"
 
 namespace ivm {
 namespace {
@@ -42,7 +43,7 @@ void weld(const std::vector<float>& corners, SourceMesh* mesh, FaceList* faces) 
         group[order[i].index] = same ? group[order[i - 1].index] : order[i].index;
     }
     std::vector<uint32_t> vertex_of(n, UINT32_MAX);
-    faces->corners.resize(n);
+    resizeLarge(&faces->corners, n);
     for (size_t i = 0; i < n; ++i) {
         const uint32_t g = group[i];
         if (vertex_of[g] == UINT32_MAX) {
@@ -51,7 +52,7 @@ void weld(const std::vector<float>& corners, SourceMesh* mesh, FaceList* faces) 
         }
         faces->corners[i] = vertex_of[g];
     }
-    faces->offsets.resize(n / 3 + 1);
+    resizeLarge(&faces->offsets, n / 3 + 1);
     for (size_t f = 0; f <= n / 3; ++f) faces->offsets[f] = static_cast<uint32_t>(3 * f);
 }
 
@@ -76,7 +77,7 @@ bool readStl(const std::string& bytes, bool binary, SourceMesh* mesh, FaceList* 
             *error = "binary STL size does not match its facet count";
             return false;
         }
-        corners.resize(9ull * count);
+        resizeLarge(&corners, 9ull * count);
         for (uint32_t f = 0; f < count; ++f) std::memcpy(&corners[9ull * f], bytes.data() + 84 + 50ull * f + 12, 36);
     } else {
         // Token stream: only "facet", "vertex" and "endfacet" matter; solid names and normals are
