@@ -33,6 +33,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <type_traits>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -209,42 +210,96 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) void worstKappaPerO
 // worst kappa beats the best so far; a round without a taken move halves the step. Returns the best
 // worst kappa and leaves its point in `o`. One call does the whole search, so the moves stay in
 // registers and a move that loses (most do) costs one vector evaluation.
+//
+// A move is scored from the current point's cofactors, not from scratch. Moving the origin by d along
+// e_a subtracts d from row a of M = [v0 v1 v2] (a rank-1 change), so each cofactor row
+// c_k = v_{k+1} x v_{k+2} becomes c_k - d e_a x (p_{k+2} - p_{k+1}): linear in d, with the edge from
+// the corners (no origin in it), and det(M) becomes det(M) - d (c_0 + c_1 + c_2)_a (the determinant
+// lemma). That is about half the operations of a fresh kappa. Only a taken move recomputes its point
+// from the corners with kappaOfColumns, and local_best is that fresh value, so nothing drifts and the
+// value returned is the fresh formula's at `o`, bit for bit (chooseOrigin relies on that).
 __attribute__((target_clones("avx512f", "avx2", "default"))) double refineOrigin(const double (&corners)[9][8],
                                                                                  double step, double* o) {
-    Lanes8 p[9];
+    typedef Lanes8 V;
+    const auto abs = [](V x) { return absOf<V, LaneBits8>(x); };
+    V p[9];
     for (int i = 0; i < 9; ++i) std::memcpy(&p[i], corners[i], sizeof p[i]);
-    const auto worstAt = [&](const double* m) {
-        Lanes8 v[3][3];
-        for (int k = 0; k < 3; ++k)
-            for (int j = 0; j < 3; ++j) v[k][j] = p[3 * k + j] - m[j];
-        const Lanes8 kap = kappaOfColumns<Lanes8, LaneBits8>(v);
+    // edge[k][j] = p_{k+2} - p_{k+1}, axis j: what cofactor row k moves by, per unit of d.
+    V edge[3][3];
+    for (int k = 0; k < 3; ++k)
+        for (int j = 0; j < 3; ++j) edge[k][j] = p[3 * ((k + 2) % 3) + j] - p[3 * ((k + 1) % 3) + j];
+    const auto worstOf = [](V kap) {
         double worst = kap[0];
         for (int l = 1; l < 8; ++l) worst = std::max(worst, kap[l]);
         return worst;
     };
-    double local_best = worstAt(o);
+    // The current point: its cofactor rows, signed determinant, row sums of |M| and cofactor sums.
+    V c[3][3], det, row[3], csum[3];
+    const auto setBase = [&](const double* m) {
+        V v[3][3];
+        for (int k = 0; k < 3; ++k)
+            for (int j = 0; j < 3; ++j) v[k][j] = p[3 * k + j] - m[j];
+        for (int k = 0; k < 3; ++k) {
+            const V* a = v[(k + 1) % 3];
+            const V* b = v[(k + 2) % 3];
+            c[k][0] = a[1] * b[2] - a[2] * b[1];
+            c[k][1] = a[2] * b[0] - a[0] * b[2];
+            c[k][2] = a[0] * b[1] - a[1] * b[0];
+        }
+        det = v[0][0] * c[0][0] + v[0][1] * c[0][1] + v[0][2] * c[0][2];
+        for (int j = 0; j < 3; ++j) row[j] = abs(v[0][j]) + abs(v[1][j]) + abs(v[2][j]);
+        for (int j = 0; j < 3; ++j) csum[j] = c[0][j] + c[1][j] + c[2][j];
+        return worstOf(kappaOfColumns<V, LaneBits8>(v));
+    };
+    // kappa_inf at the current point moved by d along axis A, landing on coordinate `ma` of axis A
+    // (A a constant, so every index below is fixed at compile time and the state stays in registers).
+    const auto worstMoved = [&](auto axis, double d, double ma) {
+        constexpr int a = decltype(axis)::value, a1 = (a + 1) % 3, a2 = (a + 2) % 3;
+        const V zero = {};
+        const V va[3] = {p[a] - ma, p[3 + a] - ma, p[6 + a] - ma};
+        V nm = zero;
+        for (int j = 0; j < 3; ++j) nm = maxLanes(nm, j == a ? abs(va[0]) + abs(va[1]) + abs(va[2]) : row[j]);
+        V ni = zero;
+        for (int k = 0; k < 3; ++k) {
+            V ck[3];
+            ck[a] = c[k][a];
+            ck[a1] = c[k][a1] + d * edge[k][a2];
+            ck[a2] = c[k][a2] - d * edge[k][a1];
+            ni = maxLanes(ni, abs(ck[0]) + abs(ck[1]) + abs(ck[2]));
+        }
+        const V kap = nm * ni / abs(det - d * csum[a]);
+        const V huge = zero + HUGE_VAL;
+        return worstOf(abs(kap) <= DBL_MAX ? kap : huge);
+    };
+    double local_best = setBase(o);
     // The point the search last moved away from: a move that lands on it again, bit for bit (the
     // step back after a move, when (x - s) + s rounds to x), is not evaluated. Every point evaluated
-    // so far scores at least local_best (each one that scored less became it), so that move would
-    // not be taken: the search takes the same moves and returns the same point and value.
+    // so far scores at least local_best (each one that scored less became it, up to the rounding of
+    // the two formulas), so that move would not be taken.
     double left[3];
     bool moved = false;
-    for (int iteration = 0; iteration < kRefineSteps; ++iteration) {
-        bool improved = false;
-        for (int a = 0; a < 3; ++a)
-            for (int sgn = -1; sgn <= 1; sgn += 2) {
-                double m[3] = {o[0], o[1], o[2]};
-                m[a] += sgn * step;
-                if (moved && std::memcmp(m, left, sizeof m) == 0) continue;
-                const double k = worstAt(m);
-                if (k < local_best) {
-                    local_best = k;
-                    std::copy(o, o + 3, left);
-                    moved = true;
-                    std::copy(m, m + 3, o);
-                    improved = true;
-                }
+    bool improved = false;
+    const auto tryAxis = [&](auto axis) {
+        constexpr int a = decltype(axis)::value;
+        for (int sgn = -1; sgn <= 1; sgn += 2) {
+            double m[3] = {o[0], o[1], o[2]};
+            m[a] += sgn * step;
+            if (moved && std::memcmp(m, left, sizeof m) == 0) continue;
+            const double k = worstMoved(axis, m[a] - o[a], m[a]);
+            if (k < local_best) {
+                local_best = setBase(m);
+                std::copy(o, o + 3, left);
+                moved = true;
+                std::copy(m, m + 3, o);
+                improved = true;
             }
+        }
+    };
+    for (int iteration = 0; iteration < kRefineSteps; ++iteration) {
+        improved = false;
+        tryAxis(std::integral_constant<int, 0>());
+        tryAxis(std::integral_constant<int, 1>());
+        tryAxis(std::integral_constant<int, 2>());
         if (!improved) step *= 0.5;
     }
     return local_best;
