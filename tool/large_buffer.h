@@ -73,9 +73,11 @@ void assignLarge(std::vector<T>* v, size_t n, const T& value) {
     v->assign(n, value);
 }
 
-// The same for v->resize(n) (new elements value-initialised).
+// When n elements are large and more than v holds room for: v's elements moved into a fresh
+// allocation of capacity n, advised for huge pages and first touched by all threads. resizeLarge and
+// reserveLarge below, before their resize / reserve.
 template <typename T>
-void resizeLarge(std::vector<T>* v, size_t n) {
+void growIntoFreshStorage(std::vector<T>* v, size_t n) {
     if (n * sizeof(T) >= kLargeBufferBytes && v->capacity() < n) {
         std::vector<T> fresh;
         fresh.reserve(n);
@@ -83,6 +85,12 @@ void resizeLarge(std::vector<T>* v, size_t n) {
         fresh.insert(fresh.end(), v->begin(), v->end());
         v->swap(fresh);
     }
+}
+
+// The same for v->resize(n) (new elements value-initialised).
+template <typename T>
+void resizeLarge(std::vector<T>* v, size_t n) {
+    growIntoFreshStorage(v, n);
     v->resize(n);
 }
 
@@ -92,13 +100,7 @@ void resizeLarge(std::vector<T>* v, size_t n) {
 // input's bytes (a count checked against them), never a header's word alone.
 template <typename T>
 void reserveLarge(std::vector<T>* v, size_t n) {
-    if (n * sizeof(T) >= kLargeBufferBytes && v->capacity() < n) {
-        std::vector<T> fresh;
-        fresh.reserve(n);
-        prepareFreshStorage(fresh.data(), n * sizeof(T));
-        fresh.insert(fresh.end(), v->begin(), v->end());
-        v->swap(fresh);
-    }
+    growIntoFreshStorage(v, n);
     v->reserve(n);
 }
 

@@ -485,6 +485,24 @@ void traceRecords(const TraceData& D, const float* rays, size_t n, RawHit* hits)
     else traceRecordsOf<K, kAnyHit, false>(D, rays, n, hits);
 }
 
+// The probes' common part (PathProbe::push_order, take_order): `stack_hits` pushes the hit slots of
+// a node whose slot s links to s onto a stack above one sentinel item and returns whether it also
+// took one as the next node (*top); the slots come out as pushed, the deepest first, then the taken
+// one. A write below the stack's base marks slots[0] with UINT32_MAX, never a slot's number.
+template <class F>
+void probeStackOrder(uint32_t* slots, const F& stack_hits) {
+    ivm_bvh_node n{};
+    for (uint32_t s = 0; s < IVM_BVH_WIDTH; ++s) n.child[s] = n.meta[s] = s;
+    StackItem stack[1 + IVM_BVH_WIDTH + kPushSlack];
+    stack[0] = {UINT32_MAX, UINT32_MAX, 0};  // below the pushed items: must stay
+    int sp = 1;
+    StackItem top;
+    const bool took = stack_hits(&n, stack, &sp, &top);
+    for (int i = 1; i < sp; ++i) slots[i - 1] = stack[i].child;
+    if (took) slots[sp - 1] = top.child;
+    if (stack[0].child != UINT32_MAX) slots[0] = UINT32_MAX;
+}
+
 // The probe of a path (trace_data.h PathProbe): K's set-up and this copy's directed roundings.
 template <class K>
 PathProbe pathProbe() {
@@ -503,26 +521,15 @@ PathProbe pathProbe() {
         enterClusterRay<K>(D, R, cluster, tfar_w, c, &wr);
     };
     p.push_order = [](const float* entry, uint32_t mask, uint32_t* slots) {
-        ivm_bvh_node n{};
-        for (uint32_t s = 0; s < IVM_BVH_WIDTH; ++s) n.child[s] = n.meta[s] = s;
-        StackItem stack[1 + IVM_BVH_WIDTH + kPushSlack];
-        stack[0] = {UINT32_MAX, UINT32_MAX, 0};  // below the pushed items: must stay
-        int sp = 1;
-        K::push(&n, mask, entry, stack, &sp);
-        for (int i = 1; i < sp; ++i) slots[i - 1] = stack[i].child;
-        if (stack[0].child != UINT32_MAX) slots[0] = UINT32_MAX;  // wrote below its base: never a slot's order
+        probeStackOrder(slots, [&](const ivm_bvh_node* n, StackItem* stack, int* sp, StackItem*) {
+            K::push(n, mask, entry, stack, sp);
+            return false;
+        });
     };
     p.take_order = [](const float* entry, uint32_t mask, uint32_t* slots) {
-        ivm_bvh_node n{};
-        for (uint32_t s = 0; s < IVM_BVH_WIDTH; ++s) n.child[s] = n.meta[s] = s;
-        StackItem stack[1 + IVM_BVH_WIDTH + kPushSlack];
-        stack[0] = {UINT32_MAX, UINT32_MAX, 0};  // below the pushed items: must stay
-        int sp = 1;
-        StackItem top;
-        if (!takeHits<K, false>(&n, mask, entry, stack, &sp, &top)) return;
-        for (int i = 1; i < sp; ++i) slots[i - 1] = stack[i].child;
-        slots[sp - 1] = top.child;
-        if (stack[0].child != UINT32_MAX) slots[0] = UINT32_MAX;
+        probeStackOrder(slots, [&](const ivm_bvh_node* n, StackItem* stack, int* sp, StackItem* top) {
+            return takeHits<K, false>(n, mask, entry, stack, sp, top);
+        });
     };
     return p;
 }

@@ -144,13 +144,10 @@ inline __attribute__((always_inline)) V maxLanes(V a, V b) {
     return a < b ? b : a;
 }
 
-// kappa_inf of M = [v0 v1 v2] lane by lane, as compute_ivm.cpp defines it (in double here: it only
-// steers the choice), from the columns v[k][axis]; infinite when the plane passes through the origin.
-// The one formula behind both layouts below (lanes = triangles, lanes = origins) and both widths, so
-// a (triangle, origin) pair gets the same bits in each: IEEE +, -, *, / lane by lane, in one order.
-template <typename V, typename Bits>
-inline __attribute__((always_inline)) V kappaOfColumns(const V (&v)[3][3]) {
-    V c[3][3];
+// The cofactor rows of M = [v0 v1 v2]: c[k] = v[k+1] x v[k+2] (so c[k] . v[k] = det M), lane by
+// lane. kappaOfColumns and refineOrigin's rank-1 scoring share it, so both get the same bits.
+template <typename V>
+inline __attribute__((always_inline)) void cofactorRows(const V (&v)[3][3], V (&c)[3][3]) {
     for (int k = 0; k < 3; ++k) {
         const V* a = v[(k + 1) % 3];
         const V* b = v[(k + 2) % 3];
@@ -158,6 +155,16 @@ inline __attribute__((always_inline)) V kappaOfColumns(const V (&v)[3][3]) {
         c[k][1] = a[2] * b[0] - a[0] * b[2];
         c[k][2] = a[0] * b[1] - a[1] * b[0];
     }
+}
+
+// kappa_inf of M = [v0 v1 v2] lane by lane, as compute_ivm.cpp defines it (in double here: it only
+// steers the choice), from the columns v[k][axis]; infinite when the plane passes through the origin.
+// The one formula behind both layouts below (lanes = triangles, lanes = origins) and both widths, so
+// a (triangle, origin) pair gets the same bits in each: IEEE +, -, *, / lane by lane, in one order.
+template <typename V, typename Bits>
+inline __attribute__((always_inline)) V kappaOfColumns(const V (&v)[3][3]) {
+    V c[3][3];
+    cofactorRows(v, c);
     const auto abs = [](V x) { return absOf<V, Bits>(x); };
     const V det = abs(v[0][0] * c[0][0] + v[0][1] * c[0][1] + v[0][2] * c[0][2]);
     const V zero = {};
@@ -239,13 +246,7 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) double refineOrigin
         V v[3][3];
         for (int k = 0; k < 3; ++k)
             for (int j = 0; j < 3; ++j) v[k][j] = p[3 * k + j] - m[j];
-        for (int k = 0; k < 3; ++k) {
-            const V* a = v[(k + 1) % 3];
-            const V* b = v[(k + 2) % 3];
-            c[k][0] = a[1] * b[2] - a[2] * b[1];
-            c[k][1] = a[2] * b[0] - a[0] * b[2];
-            c[k][2] = a[0] * b[1] - a[1] * b[0];
-        }
+        cofactorRows(v, c);
         det = v[0][0] * c[0][0] + v[0][1] * c[0][1] + v[0][2] * c[0][2];
         for (int j = 0; j < 3; ++j) row[j] = abs(v[0][j]) + abs(v[1][j]) + abs(v[2][j]);
         for (int j = 0; j < 3; ++j) csum[j] = c[0][j] + c[1][j] + c[2][j];
