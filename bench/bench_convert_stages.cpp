@@ -33,6 +33,7 @@
 #include "stages/stages.h"
 #include "writer.h"
 #include "output_hash.h"
+#include "cpu_clock.h"
 
 #ifndef IVM_BENCH_DEFAULT_MESH
 #define IVM_BENCH_DEFAULT_MESH "dragon_vrip.ply"
@@ -40,12 +41,8 @@
 
 namespace {
 
-double clockSeconds(clockid_t id) {
-    timespec t;
-    clock_gettime(id, &t);
-    return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
-}
-double threadCpuSeconds() { return clockSeconds(CLOCK_THREAD_CPUTIME_ID); }
+using ivm::bench::clockSeconds;
+using ivm::bench::threadCpuSeconds;
 
 // One stage boundary: the three clocks read together.
 struct Stamp {

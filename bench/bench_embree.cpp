@@ -18,7 +18,6 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
-#include <time.h>
 
 #include <algorithm>
 #include <atomic>
@@ -42,6 +41,7 @@
 #include "batch.h"
 #include "bench_commit.h"
 #include "convert.h"
+#include "cpu_clock.h"
 #include "open_ivm.h"
 #include "render.h"
 #include "tracer.h"
@@ -614,19 +614,13 @@ struct MeshResult {
     double embreeBytesPerTriangle() const { return double(embree_bytes) / triangles; }
 };
 
-double threadCpuSeconds() {
-    timespec ts{};
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-    return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
-}
-
 // Mrays/s of one run of `fn` over n rays: wall time, or with `cpu` this thread's CPU time.
 template <typename Fn>
 double mrays(size_t n, bool cpu, Fn&& fn) {
     const auto t = Clock::now();
-    const double c = cpu ? threadCpuSeconds() : 0;
+    const double c = cpu ? bench::threadCpuSeconds() : 0;
     fn();
-    const double s = cpu ? threadCpuSeconds() - c : secondsSince(t);
+    const double s = cpu ? bench::threadCpuSeconds() - c : secondsSince(t);
     return s > 0 ? n / s * 1e-6 : 0;
 }
 
