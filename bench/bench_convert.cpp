@@ -35,6 +35,7 @@
 
 #include "convert.h"
 #include "ivm.h"
+#include "memory_policy.h"
 #include "writer.h"
 
 #ifndef IVM_BENCH_DEFAULT_MESH
@@ -226,6 +227,7 @@ std::string fmt(const char* f, double v) {
 }  // namespace
 
 int main(int argc, char** argv) {
+    ivm::applyMemoryPolicy();  // as `ivm` runs (tool/memory_policy.h)
     std::string mesh_path;
     if (const char* env = std::getenv("IVM_BENCH_MESH"); env && *env) mesh_path = env;
     int repetitions = 5;

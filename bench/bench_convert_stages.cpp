@@ -30,6 +30,7 @@
 #include <vector>
 
 #include "convert.h"
+#include "memory_policy.h"
 #include "stages/stages.h"
 #include "writer.h"
 #include "output_hash.h"
@@ -97,6 +98,7 @@ bool runStages(const ivm::SourceMesh& mesh, const ivm::ConvertSettings& settings
 }  // namespace
 
 int main(int argc, char** argv) {
+    ivm::applyMemoryPolicy();  // as `ivm` runs (tool/memory_policy.h)
     const char* env = std::getenv("IVM_BENCH_MESH");
     std::string path = env && *env ? env : IVM_BENCH_DEFAULT_MESH;
     int repetitions = 5;

@@ -42,6 +42,7 @@
 #include "bench_commit.h"
 #include "convert.h"
 #include "cpu_clock.h"
+#include "memory_policy.h"
 #include "open_ivm.h"
 #include "render.h"
 #include "tracer.h"
@@ -1050,4 +1051,7 @@ int run(int argc, char** argv) {
 }  // namespace
 }  // namespace ivm
 
-int main(int argc, char** argv) { return ivm::run(argc, argv); }
+int main(int argc, char** argv) {
+    ivm::applyMemoryPolicy();  // as `ivm` runs (tool/memory_policy.h)
+    return ivm::run(argc, argv);
+}

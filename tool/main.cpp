@@ -7,9 +7,11 @@
 #include "commands.h"
 #include "exit_codes.h"
 #include "ivm.h"
+#include "memory_policy.h"
 #include "writer.h"
 
 int main(int argc, char** argv) {
+    ivm::applyMemoryPolicy();  // first, before any thread (memory_policy.h)
     CLI::App app{"ivm: meshes to inverse-vertex-matrix (.ivm) files for ray tracing, and tools to use them."};
     app.require_subcommand(1);
     app.footer(std::string("Run 'ivm CMD --help' for a command's options.\n") + ivm::kExitCodesHelp);
