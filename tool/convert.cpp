@@ -10,6 +10,7 @@
 
 #include "convert.h"
 #include "diagnostics.h"
+#include "large_buffer.h"
 #include "stages/stages.h"
 
 namespace ivm {
@@ -124,7 +125,15 @@ bool prepareMesh(const SourceMesh& mesh, const ConvertSettings& settings, Prepar
     st.ivm_s = clock.lap();
     if (!settings.error_bounds) out->error_bounds.clear();
 
-    if (settings.bvh) buildStoredBvh(settings, out);
+    if (settings.bvh) {
+        buildStoredBvh(settings, out);
+        // The nodes were allocated while the stage's temporaries (tens of MB) were live, so they sit
+        // above them in the heap, and the hole those leave is then too small for the writer's file,
+        // which goes on top (dragon: 73 MB free below the 8.9 MB of nodes, 86.5 MB of file; the heap
+        // reached 311 MB with at most 215 MB live). Copied now, they go into that hole and the file
+        // fits where the temporaries were (memory_policy.h: the heap is reused, never trimmed).
+        moveIntoFreshStorage(&out->bvh);
+    }
     st.bvh_s = clock.lap();
 
     // Counts from the final flags, so every stage's verdict is in them exactly once.

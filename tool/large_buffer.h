@@ -104,6 +104,16 @@ void reserveLarge(std::vector<T>* v, size_t n) {
     v->reserve(n);
 }
 
+// v's elements copied into a fresh allocation of exactly their size and the old one freed, when they
+// are large: for an array made while larger temporaries were live, which then sits above them in the
+// heap and keeps the hole they leave from joining the heap's free top. Contents unchanged.
+template <typename T>
+void moveIntoFreshStorage(std::vector<T>* v) {
+    if (v->size() * sizeof(T) < kLargeBufferBytes) return;
+    std::vector<T> fresh(v->begin(), v->end());
+    v->swap(fresh);
+}
+
 // Scratch bytes that are never zero-filled: new[] of unsigned char leaves them uninitialised, and a
 // large one is advised for huge pages before its first touch. For data that is written before it is
 // read (a stage's temporary copy of an array); reserve() keeps the old allocation when it is large
