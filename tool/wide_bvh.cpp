@@ -226,14 +226,37 @@ float nextUp(float f) { return -nextDown(-f); }
 float roundDown(double v) { return nextDown(static_cast<float>(v)); }
 float roundUp(double v) { return nextUp(static_cast<float>(v)); }
 
-// The float32 nearest below (floorFloat) or above (ceilFloat) a float64: the IEEE directed roundings.
+// The float32 nearest below (floorFloat) or above (ceilFloat) a float64: the IEEE directed roundings,
+// that is the nearest float f, stepped to nextDown(f) / nextUp(f) when it lies on the wrong side of
+// v. Without branches: whether f steps is as good as random (six times per triangle of format 2's
+// leaf boxes), and the mispredicted branches of `double(f) > v ? nextDown(f) : f` were the largest
+// part of the box's cost. In bits, +1 moves away from zero and -1 towards it, so down is -1 for
+// f >= +0 and +1 for f <= -0 (the sign bit), up the opposite; a step is taken only from the side
+// where it is nextDown's / nextUp's (+0 never steps down: f = +0 only when v >= 0; -0 never steps
+// up; +-inf step to +-FLT_MAX only from the far side; NaN never steps). The same technique and
+// cases as tracer/trace_data.h's roundDown / roundUp, which Tracer.RoundUpAndDownAreDirectedRoundings
+// checks against std::nextafter; here the bench hash and the `cmp` of converted files are the check.
 float floorFloat(double v) {
     const float f = static_cast<float>(v);
-    return double(f) > v ? nextDown(f) : f;
+    uint32_t bits;
+    std::memcpy(&bits, &f, 4);
+    const uint32_t away = 1u | static_cast<uint32_t>(static_cast<int32_t>(bits) >> 31);  // +1 or -1
+    const uint32_t step = 0u - static_cast<uint32_t>(double(f) > v);                    // all ones or 0
+    bits -= away & step;
+    float r;
+    std::memcpy(&r, &bits, 4);
+    return r;
 }
 float ceilFloat(double v) {
     const float f = static_cast<float>(v);
-    return double(f) < v ? nextUp(f) : f;
+    uint32_t bits;
+    std::memcpy(&bits, &f, 4);
+    const uint32_t away = 1u | static_cast<uint32_t>(static_cast<int32_t>(bits) >> 31);
+    const uint32_t step = 0u - static_cast<uint32_t>(double(f) < v);
+    bits += away & step;
+    float r;
+    std::memcpy(&r, &bits, 4);
+    return r;
 }
 
 // A triangle's box in the mesh frame (format 2's leaf boxes): per axis origin + VPOS in float64
