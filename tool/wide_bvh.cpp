@@ -342,6 +342,33 @@ BvhSettings clusterTreeSettings(const WideBvhSettings& settings) {
     return bottom;
 }
 
+// Nodes of many small trees, one after another, in blocks that never move (so a tree's nodes stay
+// where take() put them) and are never zero-filled: each node is written once by its copy. A block
+// of 8 MiB (huge-page advised where aligned) holds about the trees of 25k clusters.
+class NodeBlocks {
+public:
+    // Room for n nodes, contiguous.
+    BvhNode* take(size_t n) {
+        if (n > room_) {
+            const size_t count = std::max(kBlockNodes, n);
+            blocks_.emplace_back();
+            blocks_.back().reserve(count * sizeof(BvhNode), false);  // no parallel touch: inside a task
+            at_ = reinterpret_cast<BvhNode*>(blocks_.back().data());
+            room_ = count;
+        }
+        BvhNode* const p = at_;
+        at_ += n;
+        room_ -= n;
+        return p;
+    }
+
+private:
+    static constexpr size_t kBlockNodes = (size_t{8} << 20) / sizeof(BvhNode);
+    std::vector<UninitBuffer> blocks_;
+    BvhNode* at_ = nullptr;
+    size_t room_ = 0;
+};
+
 // Format 2 (SPEC 6.9.1). One binary tree: the top SAH over the clusters' mesh-frame boxes (one
 // cluster a leaf), each leaf replaced by its cluster's SAH tree over its triangles' mesh-frame
 // boxes, so every cluster is one subtree. Its depth-first leaf order is the file's triangle order
@@ -349,35 +376,35 @@ BvhSettings clusterTreeSettings(const WideBvhSettings& settings) {
 // depth-first walk of the collapsed tree meets the leaves in ascending triangle order.
 WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::task_arena& arena) {
     const uint32_t nc = in.cluster_count;
-    // The per-cluster trees, each built into its thread's reused BvhBuild and copied into two
-    // arrays shared by all clusters, at places fixed by the triangle counts before it (a tree over
-    // n triangles has at most 2n - 1 nodes and n leaf entries): no allocation per cluster (a
-    // BvhBuild each was three, 90k clusters on the dragon, all freed again after the join), and no
-    // array that grows. Not zero-filled, advised for huge pages and left to the first touch: a fresh
-    // 4 KiB page costs about 25 us on this VM (a first touch of 64 MiB at load 4.5: 0.38-0.42 s, and
-    // 7 ms in huge pages), and most of the node array is never written (a cluster of up to eight
-    // triangles is one leaf, not 2n - 1 nodes).
+    // The per-cluster trees, each built into its thread's reused BvhBuild and copied out: no
+    // allocation per cluster (a BvhBuild each was three, 90k clusters on the dragon, all freed again
+    // after the join). Their leaf orders go into one array shared by all clusters, at places fixed
+    // by the triangle counts before it (n triangles, n entries at most). Their nodes go one after
+    // another into their thread's blocks (NodeBlocks), which hold only the nodes built: a shared
+    // array with 2n places per cluster (the most a tree over n triangles can have) was 56 MB for the
+    // dragon's 236k nodes (7.5 MB), and as each cluster wrote its first node every page of it was
+    // fresh memory to be faulted in and zeroed (in a one-shot run 0.14 s of one thread's time, most
+    // of it the kernel's zeroing of huge pages). Where a thread's nodes go never shows in the output:
+    // the joined tree below copies every cluster's nodes to places fixed by the top tree.
     struct TreeScratch {
         BvhBuild build;
         std::vector<Box> boxes;
         std::vector<uint32_t> slots;
+        NodeBlocks nodes;
     };
     struct ClusterTree {
-        size_t first_node = 0, first_prim = 0;
+        const BvhNode* nodes = nullptr;  // node_count nodes, in a NodeBlocks block
+        size_t first_prim = 0;
         uint32_t node_count = 0, prim_count = 0;
     };
     std::vector<ClusterTree> trees(nc);  // by input cluster
-    size_t node_room = 0, prim_room = 0;
+    size_t prim_room = 0;
     for (uint32_t c = 0; c < nc; ++c) {
-        trees[c].first_node = node_room;
         trees[c].first_prim = prim_room;
-        node_room += 2 * size_t{in.clusters[c].triangle_count};
         prim_room += in.clusters[c].triangle_count;
     }
-    UninitBuffer node_store, prim_store;
-    node_store.reserve(node_room * sizeof(BvhNode), false);
+    UninitBuffer prim_store;
     prim_store.reserve(prim_room * sizeof(uint32_t), false);
-    BvhNode* const tree_nodes = reinterpret_cast<BvhNode*>(node_store.data());
     uint32_t* const tree_order = reinterpret_cast<uint32_t*>(prim_store.data());  // input triangle indices
     tbb::enumerable_thread_specific<TreeScratch> scratches;
     const BvhSettings bottom = clusterTreeSettings(settings);
@@ -398,7 +425,9 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
                 ClusterTree& tree = trees[c];
                 tree.node_count = static_cast<uint32_t>(scratch.build.nodes.size());
                 tree.prim_count = static_cast<uint32_t>(scratch.build.order.size());
-                std::copy(scratch.build.nodes.begin(), scratch.build.nodes.end(), tree_nodes + tree.first_node);
+                BvhNode* const nodes = scratch.nodes.take(tree.node_count);
+                std::copy(scratch.build.nodes.begin(), scratch.build.nodes.end(), nodes);
+                tree.nodes = nodes;
                 uint32_t* const order = tree_order + tree.first_prim;
                 for (uint32_t i = 0; i < tree.prim_count; ++i)
                     order[i] = scratch.slots[scratch.build.order[i]];  // local primitive -> input triangle
@@ -410,7 +439,7 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
     std::vector<uint32_t> top_clusters;
     for (uint32_t c = 0; c < nc; ++c) {
         if (!trees[c].node_count) continue;
-        top_boxes.push_back(tree_nodes[trees[c].first_node].box);
+        top_boxes.push_back(trees[c].nodes[0].box);
         top_clusters.push_back(c);
     }
     BvhSettings top_settings;
@@ -426,7 +455,7 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
     const uint32_t top_count = static_cast<uint32_t>(top.nodes.size());
     std::vector<uint32_t> joined_at(top_count);  // joined index of each top node
     std::vector<uint32_t> leaf_cluster;           // by new cluster index: its input cluster
-    std::vector<uint32_t> cluster_pos;            // by new cluster index: its first position in joined.order
+    std::vector<uint32_t> cluster_pos;            // by new cluster index: its first position in the joined leaf order
     std::vector<uint32_t> cluster_node_at;        // by new cluster index: its root's joined index
     leaf_cluster.reserve(top_clusters.size());
     cluster_pos.reserve(top_clusters.size());
@@ -449,7 +478,6 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
     const uint32_t referenced = static_cast<uint32_t>(leaf_cluster.size());
     BvhBuild joined;
     resizeLarge(&joined.nodes, node_cursor);
-    resizeLarge(&joined.order, prim_cursor);
     std::vector<uint32_t> leaves_below;                  // by joined node: binary leaves in its subtree
     resizeLarge(&leaves_below, node_cursor);
     std::vector<uint32_t> cluster_max_leaf(referenced);  // by new cluster index: its largest leaf
@@ -467,16 +495,14 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
                 const uint32_t node_base = cluster_node_at[j], prim_base = cluster_pos[j];
                 BvhNode* dst = joined.nodes.data() + node_base;
                 for (uint32_t b = 0; b < t.node_count; ++b) {
-                    BvhNode n = tree_nodes[t.first_node + b];
+                    BvhNode n = t.nodes[b];
                     n.first_or_second += n.isLeaf() ? prim_base : node_base;
                     *dst++ = n;
                 }
-                std::copy(tree_order + t.first_prim, tree_order + t.first_prim + t.prim_count,
-                          joined.order.begin() + prim_base);
                 uint32_t* const below = leaves_below.data() + node_base;
                 uint32_t most = 0;
                 for (size_t b = t.node_count; b-- > 0;) {
-                    const BvhNode& n = tree_nodes[t.first_node + b];
+                    const BvhNode& n = t.nodes[b];
                     below[b] = n.isLeaf() ? 1u : below[b + 1] + below[n.first_or_second];
                     if (n.isLeaf()) most = std::max(most, n.count);
                 }
@@ -553,10 +579,12 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
                     }
                 }
                 writeNode(wn, 1, [&](const Slot& sl, uint32_t* child, uint32_t* meta) {
-                    // sl.link is a position of joined.order: in referenced cluster j (the last
-                    // whose run starts at or before it; every run is non-empty), whose leaf-order
-                    // triangles take its first slots. Looked up for the leaves alone: two arrays
-                    // over every position were mostly fresh pages (7 MB on the dragon).
+                    // sl.link is a position of the joined leaf order (the referenced clusters' tree
+                    // orders one after another, as the joined leaves count them; never stored): in
+                    // referenced cluster j (the last whose run starts at or before it; every run is
+                    // non-empty), whose leaf-order triangles take its first slots. Looked up for the
+                    // leaves alone: two arrays over every position were mostly fresh pages (7 MB on
+                    // the dragon).
                     const uint32_t j = static_cast<uint32_t>(
                         std::upper_bound(cluster_pos.begin(), cluster_pos.end(), sl.link) - cluster_pos.begin() - 1);
                     *child = first_slot[j] + (sl.link - cluster_pos[j]);
