@@ -163,6 +163,15 @@ struct Builder {
         }
     }
 
+    // halfArea(boxOf(lo, hi)) of a box that holds at least one primitive's: the same operations in
+    // the same order (each extent a float64 difference of the floats), without the test for an empty
+    // box (hi >= lo in every lane, so it always passed) or the copy through a Box. The SAH sweeps
+    // below call it twice per occupied bin and axis; it was their largest part.
+    static double halfAreaOfLanes(Lanes4 lo, Lanes4 hi) {
+        const double x = double(hi[0]) - double(lo[0]), y = double(hi[1]) - double(lo[1]), z = double(hi[2]) - double(lo[2]);
+        return x * y + y * z + z * x;
+    }
+
     static Box boxOf(Lanes4 lo, Lanes4 hi) {
         Box b;
         for (int k = 0; k < 3; ++k) {
@@ -210,9 +219,12 @@ struct Builder {
         // The sweeps and child bounds run over the occupied bins alone (merging an empty bin
         // changes nothing). A small set (`lazy`) fills few of the 3 * nb bins, and clearing and
         // sweeping all of them was most of the cost of such a node (the top tree over clusters has
-        // one per cluster): its bins are not cleared, each is set from its first primitive (the
-        // same values as merging it into an empty bin) and its bit raised, and only those are read.
-        // A larger set clears its bins and merges into them, without the bit test per primitive.
+        // one per cluster): only the bins its primitives fall in are cleared, in a first pass that
+        // raises their bits, and only those are read. A larger set clears all its bins. Both then
+        // merge every primitive into its bins. (Setting a lazy set's bin from its first primitive,
+        // the same values as merging it into an empty bin, took a branch per primitive and axis on
+        // whether the bin was seen before: as good as random, a quarter of the builder's
+        // mispredicted branches.)
         const bool lazy = n <= 2 * nb;
         const uint32_t words = (nb + 63) / 64;
         bins.resize(3 * nb);
@@ -238,6 +250,22 @@ struct Builder {
             const Lanes4 origin4 = {cbox.lo[0], cbox.lo[1], cbox.lo[2], 0.0f};
             const Lanes4 scale4 = {scale[0], scale[1], scale[2], 0.0f};
             const Lanes4 last4 = {float(nb - 1), float(nb - 1), float(nb - 1), float(nb - 1)};
+            if (lazy) {
+                const Bin empty_bin{plus_inf, minus_inf, plus_inf, minus_inf, 0};
+                for (uint32_t i = begin; i < end; ++i) {
+                    const Prim& p = prims[i];
+                    const Lanes4 lo = load4(p.box.lo);
+                    const Lanes4 hi_index = load4(p.box.hi);
+                    const Lanes4 hi = {hi_index[0], hi_index[1], hi_index[2], 0.0f};
+                    const Ints4 slot = binsOf(half * lo + half * hi, origin4, scale4, last4);
+                    for (int axis = 0; axis < 3; ++axis) {
+                        if (!binned[axis]) continue;
+                        const uint32_t b = static_cast<uint32_t>(slot[axis]);
+                        bins[axis * nb + b] = empty_bin;
+                        sc.occupied[axis * words + b / 64] |= uint64_t{1} << (b % 64);
+                    }
+                }
+            }
             for (uint32_t i = begin; i < end; ++i) {
                 const Prim& p = prims[i];
                 // Lane 3 is never read: hi[0] in lo, 0 in hi (there the index's bits would be a
@@ -251,15 +279,6 @@ struct Builder {
                     if (!binned[axis]) continue;
                     const uint32_t b = static_cast<uint32_t>(slot[axis]);
                     Bin& bin = bins[axis * nb + b];
-                    if (lazy) {
-                        uint64_t& word = sc.occupied[axis * words + b / 64];
-                        const uint64_t bit = uint64_t{1} << (b % 64);
-                        if (!(word & bit)) {
-                            word |= bit;
-                            bin = Bin{lo, hi, c, c, p.weight};
-                            continue;
-                        }
-                    }
                     bin.lo = minLanes(bin.lo, lo);
                     bin.hi = maxLanes(bin.hi, hi);
                     bin.clo = minLanes(bin.clo, c);
@@ -295,7 +314,7 @@ struct Builder {
                 lo = minLanes(lo, bin.lo);
                 hi = maxLanes(hi, bin.hi);
                 cnt += bin.count;
-                right_area[i] = halfArea(boxOf(lo, hi));
+                right_area[i] = halfAreaOfLanes(lo, hi);
                 right_count[i] = cnt;
             }
             lo = plus_inf;
@@ -307,7 +326,7 @@ struct Builder {
                 hi = maxLanes(hi, bin.hi);
                 cnt += bin.count;
                 const double cost = settings.traversal_cost +
-                                    (parent_area > 0 ? (halfArea(boxOf(lo, hi)) * double(cnt) + right_area[i + 1] * double(right_count[i + 1])) / parent_area
+                                    (parent_area > 0 ? (halfAreaOfLanes(lo, hi) * double(cnt) + right_area[i + 1] * double(right_count[i + 1])) / parent_area
                                                      : double(weight));
                 if (cost < best_cost) {
                     best_cost = cost;
