@@ -253,3 +253,53 @@ TEST(Reorigin, LocalTranslationIsAFloat32) {
     }
     EXPECT_GT(not_float_centres, 0u);  // the test has teeth: an unrounded centre would fail it
 }
+
+// A flat grid of 62 triangles and one triangle 1e-4 across hovering over it: one cluster of 63
+// (cluster.cpp keeps up to 64 together). No origin serves both the grid and the tiny triangle (its
+// kappa grows with its distance from the origin), so the cut halves the range down to a sixteenth;
+// with main's halving alone that left 5 clusters (32 + 16 + 8 + 4 + 4 triangles, measured with
+// `ivm convert` of the same mesh). The regrouping (reorigin.cpp groupPieces) gives the grid back one
+// origin, since one of the pieces' origins serves all of it under the threshold, and leaves the tiny
+// triangle with the origin the cut found for it: 2 clusters, the same triangles over 1e-5 (the tiny
+// one alone) and the grid under it.
+TEST(Reorigin, RegroupingFoldsTheCutBackWhereOneOriginServes) {
+    ivm::SourceMesh m;
+    for (int j = 0; j <= 4; ++j)
+        for (int i = 0; i <= 8; ++i) m.positions.insert(m.positions.end(), {i / 8.0, j * 0.125, 0.0});
+    const auto at = [](uint32_t i, uint32_t j) { return j * 9 + i; };
+    for (uint32_t j = 0; j < 4; ++j)
+        for (uint32_t i = 0; i < 8; ++i) {
+            if (i == 7 && j == 3) continue;  // 62 grid triangles: the cluster stays under 64
+            m.indices.insert(m.indices.end(), {at(i, j), at(i + 1, j), at(i + 1, j + 1)});
+            m.indices.insert(m.indices.end(), {at(i, j), at(i + 1, j + 1), at(i, j + 1)});
+        }
+    const uint32_t tiny = static_cast<uint32_t>(m.indices.size() / 3);
+    const uint32_t base = static_cast<uint32_t>(m.vertexCount());
+    const double s = 1e-4, x = 0.3, y = 0.1, z = 0.1;
+    m.positions.insert(m.positions.end(), {x, y, z, x + s, y + 0.3 * s, z + 0.2 * s, x + 0.2 * s, y + s, z - 0.3 * s});
+    m.indices.insert(m.indices.end(), {base, base + 1, base + 2});
+
+    ivm::PreparedMesh p;
+    ivm::ConvertStats st;
+    std::string error;
+    ASSERT_TRUE(ivm::prepareMesh(m, ivm::ConvertSettings(), &p, &st, &error)) << error;
+    EXPECT_EQ(p.clusters.size(), 2u);
+    EXPECT_EQ(st.ill_conditioned, 1u);
+    ASSERT_EQ(p.error_bounds.size(), p.triangleCount());
+    for (size_t i = 0; i < p.triangleCount(); ++i) {
+        if (p.source_triangles[i] == tiny) {
+            EXPECT_GT(p.error_bounds[i], 1e-5f);  // the test has teeth: the tiny one needs its own origin
+        } else {
+            EXPECT_LT(p.error_bounds[i], 1e-5f) << "grid triangle " << p.source_triangles[i];
+        }
+    }
+    // The clusters still tile the triangle order (the regrouping moved triangles within the range).
+    uint32_t next = 0;
+    for (const ivm_cluster& cl : p.clusters) {
+        EXPECT_EQ(cl.first_triangle, next);
+        next += cl.triangle_count;
+    }
+    EXPECT_EQ(next, p.triangleCount());
+    expectProofHolds(p);
+    expectValid(p);
+}

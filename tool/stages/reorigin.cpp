@@ -18,7 +18,11 @@
 // the cluster is cut in two halves of its range (median splits: cluster.cpp) and each half gets its
 // own origin: a long or strongly curved cluster cannot have one good origin, its halves can. A cut is
 // kept only if it lowers the worst kappa by a tenth; slivers, whose kappa no origin fixes, so stop the
-// cutting.
+// cutting. A cut halves the whole range even where only a few triangles needed another origin, so the
+// pieces are then regrouped (groupPieces): each triangle may go with any of the pieces' origins that
+// keeps its kappa under the threshold or no worse than its own piece's, and the fewest origins that
+// take them all become the cluster's pieces, its triangles moved within its range to match (the
+// BVH stage orders them within a cluster anyway).
 //
 // Global mode: candidates spread over the mesh's box (a fixed Halton set), scored by the smallest
 // plane clearance relative to triangle size, min_t h_t / s_t, over all triangles.
@@ -51,6 +55,8 @@ constexpr size_t kActiveTriangles = 8;
 // kappa above which the error bound kappa * FLT_EPSILON exceeds 1e-5 (IVM_TRI_ILL_CONDITIONED).
 constexpr double kKappaTarget = 1e-5 / FLT_EPSILON;
 constexpr int kMaxSplitDepth = 4;
+// The most pieces one cluster can be cut into: halves kMaxSplitDepth times.
+constexpr size_t kMaxPieces = size_t{1} << kMaxSplitDepth;
 
 struct TriangleGeometry {
     double p[3][3];  // corners relative to the frame translation
@@ -399,6 +405,9 @@ struct ClusterTriangles {
     CornerLanes lanes;                   // geo's corners, four triangles at a time
     std::vector<double> kappas;          // scratch for allKappas
     std::vector<std::pair<double, size_t>> order;  // scratch for picking the worst
+    std::vector<double> piece_kappas;              // groupPieces: kappa under each piece's origin
+    std::vector<uint64_t> takes;                   // groupPieces: which origins may take which triangles
+    std::vector<uint32_t> group;                   // groupPieces: each triangle's group
 };
 
 // Best origin for the triangles [gb, ge) of `t` (non-empty); returns its worst kappa and, in
@@ -628,6 +637,86 @@ void placeRange(const SourceMesh& mesh, const PreparedMesh& out, uint32_t begin,
     }
 }
 
+// Regroups a cut cluster's triangles among the origins its pieces got. A triangle may go with any of
+// them under which its kappa is at most kKappaTarget or no worse than under its own piece's origin;
+// the fewest origins that take every triangle are chosen greedily (each time the one that takes most
+// of the triangles not yet placed, ties to the earlier piece), and each triangle goes with the first
+// chosen one that takes it. No triangle's kappa grows past max(kKappaTarget, its kappa in the cut),
+// so the conditioning over the threshold is no worse, while pieces that the halving made where no
+// triangle needed them fold back together (a cut is a median split of the whole range, even where
+// only a few triangles needed another origin). The first taker, not the best one, keeps each group
+// compact: giving every triangle its best chosen origin conditions a little better but scatters the
+// groups (2CylinderEngine's incoherent rays: 1.9 cluster entries and 12.7 triangle tests a ray, as
+// without the regrouping, against 1.7 and 11.5 with the first taker).
+// The groups become consecutive ranges of the cluster's range, in the order chosen, each in file
+// order; `order` gets the range's new order (old file indices), or stays empty when nothing moves.
+// Degenerate triangles (not gathered) go with the first group.
+void groupPieces(ClusterTriangles* t, uint32_t begin, uint32_t end, std::vector<Piece>* pieces,
+                 std::vector<uint32_t>* order) {
+    order->clear();
+    std::vector<Piece>& p = *pieces;
+    const size_t k = p.size(), n = t->geo.size();
+    if (k < 2 || n == 0) return;
+    const size_t padded = (n + 3) / 4 * 4;
+    // kappa of every triangle under every piece's origin.
+    std::vector<double>& kap = t->piece_kappas;
+    kap.resize(k * padded);
+    for (size_t j = 0; j < k; ++j) allKappas(t->lanes, 0, n, p[j].origin, kap.data() + j * padded);
+    // takes[j]: a bit per triangle that piece j's origin may have (its kappa there at most
+    // max(kKappaTarget, its kappa under its own piece's origin)); bit words of 64 triangles.
+    const size_t words = (n + 63) / 64;
+    std::vector<uint64_t>& takes = t->takes;
+    takes.assign((k + 1) * words, 0);
+    for (size_t i = 0, own = 0; i < n; ++i) {
+        while (t->file_index[i] >= p[own].end) ++own;
+        const double limit = std::max(kKappaTarget, kap[own * padded + i]);
+        for (size_t j = 0; j < k; ++j)
+            takes[j * words + i / 64] |= uint64_t{kap[j * padded + i] <= limit} << (i % 64);
+    }
+    uint64_t* const unplaced = takes.data() + k * words;
+    for (size_t i = 0; i < n; ++i) unplaced[i / 64] |= uint64_t{1} << (i % 64);
+    std::vector<uint32_t>& group = t->group;
+    group.resize(n);
+    uint32_t chosen[kMaxPieces];
+    size_t groups = 0;
+    for (size_t left = n; left > 0; ++groups) {
+        size_t best = 0, best_count = 0;
+        for (size_t j = 0; j < k; ++j) {
+            size_t count = 0;
+            for (size_t w = 0; w < words; ++w) count += __builtin_popcountll(takes[j * words + w] & unplaced[w]);
+            if (count > best_count) best = j, best_count = count;
+        }
+        for (size_t w = 0; w < words; ++w) {
+            uint64_t placed = takes[best * words + w] & unplaced[w];
+            unplaced[w] &= ~placed;
+            for (; placed; placed &= placed - 1) group[64 * w + __builtin_ctzll(placed)] = static_cast<uint32_t>(groups);
+        }
+        chosen[groups] = static_cast<uint32_t>(best);
+        left -= best_count;
+    }
+    if (groups == k) return;  // every origin is needed: the cut's pieces stay as they are
+    // Group sizes (the degenerate triangles in the first), then each group's triangles in file order.
+    size_t first[kMaxPieces + 1] = {};
+    for (size_t i = 0; i < n; ++i) ++first[group[i] + 1];
+    first[1] += (end - begin) - n;
+    for (size_t g = 0; g < groups; ++g) first[g + 1] += first[g];
+    order->resize(end - begin);
+    size_t next[kMaxPieces];
+    std::copy(first, first + groups, next);
+    for (uint32_t f = begin, i = 0; f < end; ++f) {
+        const bool gathered = i < n && t->file_index[i] == f;
+        (*order)[next[gathered ? group[i] : 0]++] = f;
+        i += gathered;
+    }
+    std::vector<Piece> grouped(groups);
+    for (size_t g = 0; g < groups; ++g) {
+        std::copy(p[chosen[g]].origin, p[chosen[g]].origin + 3, grouped[g].origin);
+        grouped[g].begin = begin + static_cast<uint32_t>(first[g]);
+        grouped[g].end = begin + static_cast<uint32_t>(first[g + 1]);
+    }
+    p.swap(grouped);
+}
+
 }  // namespace
 
 void storeLocalPositions(const SourceMesh& mesh, uint32_t c, PreparedMesh* out) {
@@ -728,6 +817,7 @@ void chooseOrigins(const SourceMesh& mesh, const ConvertSettings& settings, Prep
     // concatenated in cluster order, so the result does not depend on the thread count.
     const size_t cluster_count = out->clusters.size();
     std::vector<std::vector<Piece>> pieces(cluster_count);
+    std::vector<std::vector<uint32_t>> orders(cluster_count);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, cluster_count, 8), [&](const tbb::blocked_range<size_t>& r) {
         ClusterTriangles t;  // scratch per task, reused over its clusters
         for (size_t c = r.begin(); c < r.end(); ++c) {
@@ -737,6 +827,26 @@ void chooseOrigins(const SourceMesh& mesh, const ConvertSettings& settings, Prep
             t.lanes.assign(t.geo);
             double worst;
             placeRange(mesh, *out, cl.first_triangle, end, 0, HUGE_VAL, &t, &pieces[c], &worst);
+            groupPieces(&t, cl.first_triangle, end, &pieces[c], &orders[c]);
+        }
+    });
+    // The regrouped clusters' new triangle order, written after every cluster has been placed (the
+    // gathering above reads a little past its own range).
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, cluster_count, 64), [&](const tbb::blocked_range<size_t>& r) {
+        std::vector<uint32_t> source;
+        std::vector<uint8_t> flags;
+        for (size_t c = r.begin(); c < r.end(); ++c) {
+            const std::vector<uint32_t>& order = orders[c];
+            if (order.empty()) continue;
+            source.resize(order.size());
+            flags.resize(order.size());
+            for (size_t q = 0; q < order.size(); ++q) {
+                source[q] = out->source_triangles[order[q]];
+                flags[q] = out->triangle_flags[order[q]];
+            }
+            const uint32_t first = out->clusters[c].first_triangle;
+            std::copy(source.begin(), source.end(), out->source_triangles.begin() + first);
+            std::copy(flags.begin(), flags.end(), out->triangle_flags.begin() + first);
         }
     });
     // Where each cluster's pieces land (a prefix sum), then the pieces written there by all threads:
