@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <climits>
 #include <cstddef>
+#include <cstdio>
 #include <cstdlib>
 
 #if defined(__GLIBC__) && !defined(__SANITIZE_ADDRESS__)
@@ -13,6 +14,19 @@
 #include "large_buffer.h"
 
 namespace ivm {
+namespace {
+
+#if defined(__GLIBC__) && !defined(__SANITIZE_ADDRESS__)
+bool strictOvercommit() {
+    std::FILE* f = std::fopen("/proc/sys/vm/overcommit_memory", "r");
+    if (!f) return false;
+    const int mode = std::fgetc(f);
+    std::fclose(f);
+    return mode == '2';
+}
+#endif
+
+}  // namespace
 
 bool applyMemoryPolicy() {
 #if defined(__GLIBC__) && !defined(__SANITIZE_ADDRESS__)
@@ -31,7 +45,10 @@ bool applyMemoryPolicy() {
     // The heap's first part advised for huge pages: grown once here (address space only; no page is
     // touched) and freed into the heap's top, from which the next blocks are cut. 1 GiB, or an
     // eighth of the memory on a smaller machine; what lies beyond is faulted in 4 KiB pages, except
-    // large_buffer.h's arrays, which advise themselves.
+    // large_buffer.h's arrays, which advise themselves. Not under strict overcommit
+    // (vm.overcommit_memory 2), where address space counts as committed memory: many conversions
+    // run in parallel by a build system would each hold a gigabyte of the machine's commit limit.
+    if (strictOvercommit()) return true;
     size_t advised = size_t{1} << 30;
     const long pages = sysconf(_SC_PHYS_PAGES), page_size = sysconf(_SC_PAGESIZE);
     if (pages > 0 && page_size > 0) advised = std::min(advised, size_t(pages) * size_t(page_size) / 8);

@@ -11,8 +11,13 @@
 // shares the one heap (so a block freed by one job of a batch serves the next job on another
 // thread), and the first 1 GiB of the heap is advised for transparent huge pages, so its first touch
 // costs one fault per 2 MiB. Freed blocks are reused by later allocations; the heap grows to the
-// largest footprint the process needed (plus malloc's fragmentation), never with the number of
-// conversions, and is returned to the kernel at exit. Contents and results never depend on it.
+// largest footprint the process needed (plus malloc's fragmentation), not with the number of
+// conversions (copies of the dragon with -j 2: 8 files and 24 files both 620 MB), and is returned
+// to the kernel at exit. Contents and results never depend on it.
+// Costs: the heap's peak stays resident until exit; one heap means one lock for the small blocks
+// that threads allocate at the same time (glibc's per-thread caches serve most of them; measured on
+// 2 cores only, docs/BENCHMARKS.md "Conversion"). Under strict overcommit the huge-page head is
+// left out (memory_policy.cpp).
 //
 // For the tool's own process only: call it first in main(), before any thread starts (ivm,
 // bench_convert, bench_convert_stages, bench_embree). Idempotent. Only glibc's documented
