@@ -7,6 +7,8 @@
 #include <memory>
 #include <new>
 
+#include <emmintrin.h>
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
@@ -167,8 +169,13 @@ struct Builder {
     // the same order (each extent a float64 difference of the floats), without the test for an empty
     // box (hi >= lo in every lane, so it always passed) or the copy through a Box. The SAH sweeps
     // below call it twice per occupied bin and axis; it was their largest part.
+    // Lanes 0 and 1 are converted and subtracted as one pair (cvtps2pd, subpd: exact conversions,
+    // the same subtractions), lane 2 alone; lane by lane the extractions were most of its cost.
     static double halfAreaOfLanes(Lanes4 lo, Lanes4 hi) {
-        const double x = double(hi[0]) - double(lo[0]), y = double(hi[1]) - double(lo[1]), z = double(hi[2]) - double(lo[2]);
+        const __m128 lo4 = reinterpret_cast<__m128>(lo), hi4 = reinterpret_cast<__m128>(hi);
+        const __m128d xy = _mm_sub_pd(_mm_cvtps_pd(hi4), _mm_cvtps_pd(lo4));
+        const double x = _mm_cvtsd_f64(xy), y = _mm_cvtsd_f64(_mm_unpackhi_pd(xy, xy));
+        const double z = double(hi[2]) - double(lo[2]);
         return x * y + y * z + z * x;
     }
 
@@ -210,6 +217,7 @@ struct Builder {
         double best_cost = std::numeric_limits<double>::infinity();
         int best_axis = -1;
         uint32_t best_bin = 0;  // the split is between bins best_bin-1 and best_bin
+        uint32_t best_last_left = 0;  // its left side is the best axis' filled[0 .. best_last_left]
         const double parent_area = halfArea(box);
         SplitScratch& sc = threadScratch();
         std::vector<Bin>& bins = sc.bins;
@@ -332,6 +340,7 @@ struct Builder {
                     best_cost = cost;
                     best_axis = axis;
                     best_bin = filled[i] + 1;
+                    best_last_left = i;
                 }
             }
         }
@@ -365,10 +374,14 @@ struct Builder {
             mid = left;
             const Bin* ab = bins.data() + best_axis * nb;
             const uint32_t* const filled = filled_bins + best_axis * nb;
+            // Each side's occupied bins, ascending: filled is ascending, so the left side is its
+            // first best_last_left + 1 entries (those below best_bin) and the right side the rest;
+            // two plain ranges where a test per entry took a mispredicted branch each.
             for (int side = 0; side < 2; ++side) {
                 Lanes4 blo = plus_inf, bhi = minus_inf, clo = plus_inf, chi = minus_inf;
-                for (uint32_t i = 0; i < filled_count[best_axis]; ++i) {
-                    if ((filled[i] >= best_bin) != (side == 1)) continue;
+                const uint32_t from = side == 0 ? 0 : best_last_left + 1;
+                const uint32_t to = side == 0 ? best_last_left + 1 : filled_count[best_axis];
+                for (uint32_t i = from; i < to; ++i) {
                     const Bin& bin = ab[filled[i]];
                     blo = minLanes(blo, bin.lo);
                     bhi = maxLanes(bhi, bin.hi);
@@ -443,11 +456,13 @@ struct Builder {
     // The bin of centroid coordinate c: (c - lo) * scale clamped to [0, nb - 1] in float (NaN to 0),
     // then truncated. binsOf() does the same operations lane by lane, so the partition's bins are
     // the binning's.
+    // The two selects as maxss / minss (MAXSS(f, 0) is f > 0 ? f : 0, NaN included; MINSS(low,
+    // last) is low < last ? low : last), which GCC had compiled to two data-dependent branches.
     static uint32_t binOf(float c, float lo, float scale, uint32_t nb) {
         const float f = (c - lo) * scale;
-        const float low = 0.0f < f ? f : 0.0f;
         const float last = float(nb - 1);
-        return static_cast<uint32_t>(low < last ? low : last);
+        const __m128 low = _mm_max_ss(_mm_set_ss(f), _mm_setzero_ps());
+        return static_cast<uint32_t>(_mm_cvtss_f32(_mm_min_ss(low, _mm_set_ss(last))));
     }
 };
 
