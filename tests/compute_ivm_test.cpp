@@ -5,6 +5,7 @@
 
 #include <cfloat>
 #include <cmath>
+#include <cstring>
 #include <random>
 
 #include <gmp.h>
@@ -106,4 +107,60 @@ TEST(ComputeIvm, RecordsAreTheExactInverseRoundedOnce) {
     RecordProperty("entries", std::to_string(entries));
     RecordProperty("correctly_rounded", std::to_string(correctly_rounded));
     RecordProperty("worst_ulps", std::to_string(worst));
+}
+
+// computeIvms takes triangles four at a time through a vector path where the CPU has one; it must
+// store exactly what computeRecord (one triangle, scalar) gives, bit for bit, for certified triangles
+// and for the ones sent back to the long double path alike. The mesh mixes ordinary triangles,
+// far-and-small ones (cancellation), ones with tiny coordinates (entries near float32's range, so the
+// range test sends them back), zero-area ones (refused) and flagged-degenerate ones (skipped), in a
+// count that is not a multiple of four.
+TEST(ComputeIvm, BatchedStageMatchesOneTriangleAtATime) {
+    for (const uint32_t format : {IVM_RECORD_IVM12, IVM_RECORD_IVM9}) {
+        std::mt19937_64 rng(5);
+        std::uniform_real_distribution<float> coord(-4.f, 4.f);
+        ivm::PreparedMesh p;
+        p.record_format = format;
+        const size_t triangles = 1003;
+        for (size_t t = 0; t < triangles; ++t) {
+            float v[3][3];
+            for (auto& c : v)
+                for (float& x : c) x = coord(rng);
+            for (auto& c : v)
+                for (float& x : c) {
+                    if (t % 5 == 1) x = 3.f + x * 1e-5f;  // far and small: strong cancellation
+                    if (t % 7 == 2) x *= 1e-37f;          // entries near 1e37..1e38: overflow and range test
+                    if (t % 11 == 3) x *= 1e37f;          // entries near 1e-38: subnormal and range test
+                }
+            if (t % 13 == 4)
+                for (int j = 0; j < 3; ++j) v[2][j] = v[1][j];  // zero area: refused
+            for (auto& c : v)
+                for (float x : c) p.positions.push_back(x);
+            for (uint32_t k = 0; k < 3; ++k) p.indices.push_back(static_cast<uint32_t>(3 * t + k));
+            p.triangle_flags.push_back(t % 17 == 5 ? IVM_TRI_DEGENERATE : 0);
+            p.source_triangles.push_back(static_cast<uint32_t>(t));
+        }
+        ivm::ConvertStats stats;
+        ivm::computeIvms(&p, &stats);
+        const uint32_t floats = p.recordFloats();
+        size_t refused = 0, compared = 0;
+        for (size_t t = 0; t < triangles; ++t) {
+            if (t % 17 == 5) {
+                EXPECT_EQ(p.triangle_flags[t], IVM_TRI_DEGENERATE);
+                continue;
+            }
+            float rec[12], bound;
+            const float* v = &p.positions[9 * t];
+            const bool ok = ivm::computeRecord(v, v + 3, v + 6, format, rec, &bound);
+            EXPECT_EQ((p.triangle_flags[t] & IVM_TRI_UNREPRESENTABLE) != 0, !ok) << t;
+            refused += !ok;
+            EXPECT_EQ(std::memcmp(rec, &p.records[floats * t], 4 * floats), 0) << "triangle " << t;
+            EXPECT_EQ(std::memcmp(&bound, &p.error_bounds[t], 4), 0) << "triangle " << t;
+            ++compared;
+        }
+        size_t zero_area = 0;
+        for (size_t t = 0; t < triangles; ++t) zero_area += t % 13 == 4 && t % 17 != 5;
+        EXPECT_GE(refused, zero_area);  // the zero-area ones, and some of the out-of-range ones
+        EXPECT_GT(compared, 900u);
+    }
 }
