@@ -5,15 +5,21 @@
 // r2 = (v0 x v1)/det with det = v0 . (v1 x v2), and q' = r0 + r1 + r2 = ((v1-v0) x (v2-v0))/det.
 //
 // Precision: each triangle first goes through double with an a-posteriori error bound per entry
-// (computeRecordDouble): where the bound proves that float32 rounding of the double value gives the
-// same float as rounding the exact value, that float is stored, correctly rounded, with no tie left
-// open. The rest (none on the dragon, bun_zipper or 2CylinderEngine change bytes; see BENCHMARKS.md
-// 2026-12-14) goes through the long double path below, unchanged. The kappa bound then comes from the
-// double entries' magnitudes instead of the long double ones (a difference of a few 2^-53, below the
-// float32 rounding of the bound). About 2x cheaper than long double for every triangle.
+// (computeRecordDouble; computeIvms runs it on four triangles at once with AVX2 where the CPU has it,
+// the same operations lane by lane, so the same bits). Where the bound proves that rounding the
+// double value to float32 gives the same float as rounding the exact value, that float is stored:
+// correctly rounded, with no double-rounding tie left open. The rest goes through the long double
+// path below, unchanged: triangles with an entry the bound cannot place (0.16% of the dragon's, 28%
+// of 2CylinderEngine's: mostly q' components computed as zero, which a bound around zero cannot
+// prove, and on CAD meshes also entries at or next to a float32 tie), and any triangle with an entry
+// near a representability threshold. So
+// the stored bytes are the old ones wherever the old rounding was right, which on the dragon,
+// bun_zipper and 2CylinderEngine is everywhere (same file hashes). The kappa bound comes from the
+// double entries' magnitudes instead of the long double ones (a few 2^-53 apart, below the bound's
+// float32 rounding; no stored bound changed on those meshes).
 //
-// The long double path (x87 80-bit, 64-bit significand). Why that is enough: the corners are float32 (24-bit significands), so every product in a cross product is exact
-// in 64 bits and each cross-product component is a single rounding of its exact value (relative
+// The long double path (x87 80-bit, 64-bit significand). Why that is enough: the corners are
+// float32 (24-bit significands), so every product in a cross product is exact in 64 bits and each cross-product component is a single rounding of its exact value (relative
 // error 2^-64). The determinant and q' sums can cancel, by a factor of about D/h and D/s (distance
 // over plane clearance, over triangle size); the re-origin stage keeps those near 1..100, and even at
 // 1e7 the error stays around 1e-12 relative, far below float32's 2^-24. So the float32 result is the
@@ -151,10 +157,10 @@ IVM_AVX2 void certifyEntry(__m256d x, __m256d e, __m256d* ok, float* out, double
 // computeRecordDouble for four triangles at once (AVX2, chosen at run time): the same operations in
 // the same order, each an IEEE double operation rounded alike in a lane and in scalar code (no FMA,
 // no contraction), so every lane's floats, magnitudes and certificate equal the scalar path's. Writes
-// the four records and their magnitudes; bit t of the result says whether triangle t is certified
+// the four records and their error bounds; bit t of the result says whether triangle t is certified
 // (a triangle that is not goes to computeRecord, whose double path then fails alike and falls back).
 __attribute__((target("avx2"))) unsigned computeRecordsDouble4(const float* const* corners, uint32_t floats,
-                                                                 float* const* records, double (*mags)[12]) {
+                                                                 float* const* records, float* error_bounds) {
     constexpr double u = 0x1p-53;
     const int width = floats == 12u ? 4 : 3;
     __m256d v[3][3];
@@ -195,11 +201,22 @@ __attribute__((target("avx2"))) unsigned computeRecordsDouble4(const float* cons
             certifyEntry(q, e, &ok, out[4 * k + 3], mag[4 * k + 3]);
         }
     }
-    for (int t = 0; t < 4; ++t)
-        for (uint32_t i = 0; i < floats; ++i) {
-            records[t][i] = out[i][t];
-            mags[t][i] = mag[i][t];
-        }
+    // errorBound, lane by lane in the same order: (|v0_j| + |v1_j|) + |v2_j| and the rows' magnitudes.
+    __m256d norm_m = _mm256_setzero_pd(), norm_inv = _mm256_setzero_pd();
+    for (int j = 0; j < 3; ++j)
+        norm_m = _mm256_max_pd(norm_m, add(add(fabs(v[0][j]), fabs(v[1][j])), fabs(v[2][j])));
+    for (int k = 0; k < 3; ++k) {
+        const __m256d row = add(add(_mm256_load_pd(mag[width * k]), _mm256_load_pd(mag[width * k + 1])),
+                                _mm256_load_pd(mag[width * k + 2]));
+        norm_inv = _mm256_max_pd(norm_inv, row);
+    }
+    const __m256d bound = mul(mul(norm_m, norm_inv), _mm256_set1_pd(FLT_EPSILON));
+    alignas(16) float bounds[4];
+    _mm_store_ps(bounds, _mm256_cvtpd_ps(_mm256_min_pd(bound, _mm256_set1_pd(FLT_MAX))));
+    for (int t = 0; t < 4; ++t) {
+        for (uint32_t i = 0; i < floats; ++i) records[t][i] = out[i][t];
+        error_bounds[t] = bounds[t];
+    }
     return static_cast<unsigned>(_mm256_movemask_pd(ok));
 }
 
@@ -288,7 +305,6 @@ void computeIvms(PreparedMesh* out, ConvertStats* stats) {
     assignLarge(&out->records, floats * n, 0.f);
     assignLarge(&out->error_bounds, n, 0.f);
     const bool avx2 = __builtin_cpu_supports("avx2");
-    const int width = floats == 12u ? 4 : 3;
     const auto corner = [&](size_t i, int k) { return &out->positions[3ull * out->indices[3 * i + k]]; };
     const auto finish = [&](size_t i, bool ok) {
         uint8_t& flags = out->triangle_flags[i];
@@ -320,15 +336,15 @@ void computeIvms(PreparedMesh* out, ConvertStats* stats) {
             filled = 0;
             const float* corners[12];
             float* records[4];
-            double mags[4][12];
+            float bounds[4];
             for (int t = 0; t < 4; ++t) {
                 for (int k = 0; k < 3; ++k) corners[3 * t + k] = corner(group[t], k);
                 records[t] = &out->records[floats * group[t]];
             }
-            const unsigned certified = computeRecordsDouble4(corners, floats, records, mags);
+            const unsigned certified = computeRecordsDouble4(corners, floats, records, bounds);
             for (int t = 0; t < 4; ++t) {
                 if (certified >> t & 1) {
-                    out->error_bounds[group[t]] = errorBound(corners[3 * t], corners[3 * t + 1], corners[3 * t + 2], width, mags[t]);
+                    out->error_bounds[group[t]] = bounds[t];
                     finish(group[t], true);
                 } else {
                     one(group[t]);
