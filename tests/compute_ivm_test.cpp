@@ -64,6 +64,11 @@ TEST(ComputeIvm, RecordsAreTheExactInverseRoundedOnce) {
                 p[1] = -2.f + p[1] * 1e-3f;
                 p[2] = 1.f + p[2] * 1e-3f;
             }
+        if (trial % 4 == 1)  // in a plane z = const: two q' components exactly zero (qSumExact)
+            for (int k = 1; k < 3; ++k) v[k][2] = v[0][2];
+        if (trial % 8 == 2)  // small integers: exact sums, and exact ties the double path refuses
+            for (auto& p : v)
+                for (float& x : p) x = std::round(x);
         float rec[12], bound;
         if (!ivm::computeRecord(v[0], v[1], v[2], IVM_RECORD_IVM12, rec, &bound)) continue;
         Q m[3][3];
@@ -112,7 +117,8 @@ TEST(ComputeIvm, RecordsAreTheExactInverseRoundedOnce) {
 // computeIvms takes triangles four at a time through a vector path where the CPU has one; it must
 // store exactly what computeRecord (one triangle, scalar) gives, bit for bit, for certified triangles
 // and for the ones sent back to the long double path alike. The mesh mixes ordinary triangles,
-// far-and-small ones (cancellation), ones with tiny coordinates (entries near float32's range, so the
+// far-and-small ones (cancellation), planar and integer ones (q' components exactly zero: certified
+// only when the sum is proved exact), ones with tiny coordinates (entries near float32's range, so the
 // range test sends them back), zero-area ones (refused) and flagged-degenerate ones (skipped), in a
 // count that is not a multiple of four.
 TEST(ComputeIvm, BatchedStageMatchesOneTriangleAtATime) {
@@ -132,6 +138,11 @@ TEST(ComputeIvm, BatchedStageMatchesOneTriangleAtATime) {
                     if (t % 7 == 2) x *= 1e-37f;          // entries near 1e37..1e38: overflow and range test
                     if (t % 11 == 3) x *= 1e37f;          // entries near 1e-38: subnormal and range test
                 }
+            if (t % 19 == 6)  // in a plane z = const: q' has two components exactly zero
+                for (int k = 1; k < 3; ++k) v[k][2] = v[0][2];
+            if (t % 23 == 7)  // small integer coordinates, as CAD meshes often have: exact sums
+                for (auto& c : v)
+                    for (float& x : c) x = std::round(x);
             if (t % 13 == 4)
                 for (int j = 0; j < 3; ++j) v[2][j] = v[1][j];  // zero area: refused
             for (auto& c : v)

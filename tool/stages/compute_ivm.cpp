@@ -10,9 +10,9 @@
 // double value to float32 gives the same float as rounding the exact value, that float is stored:
 // correctly rounded, with no double-rounding tie left open. The rest goes through the long double
 // path below, unchanged: triangles with an entry the bound cannot place (0.16% of the dragon's, 28%
-// of 2CylinderEngine's: mostly q' components computed as zero, which a bound around zero cannot
-// prove, and on CAD meshes also entries at or next to a float32 tie), and any triangle with an entry
-// near a representability threshold. So
+// of 2CylinderEngine's before the exactness test below, 0.08% and 16% with it: q' components
+// computed as zero whose sums are not provably exact, entries at or next to a float32 tie), and any
+// triangle with an entry near a representability threshold. So
 // the stored bytes are the old ones wherever the old rounding was right, which on the dragon,
 // bun_zipper and 2CylinderEngine is everywhere (same file hashes). The kappa bound comes from the
 // double entries' magnitudes instead of the long double ones (a few 2^-53 apart, below the bound's
@@ -86,6 +86,27 @@ bool certifiedFloat(double x, double e, float* out) {
     return lo_bits == hi_bits;
 }
 
+// The rounding error of fl(a + b), exactly (Knuth's TwoSum): zero when the sum is exact.
+double sumError(double a, double b, double sum) {
+    const double b_virtual = sum - a;
+    const double a_virtual = sum - b_virtual;
+    return (a - a_virtual) + (b - b_virtual);
+}
+
+// Whether q'_k's sum s = (c0_k + c1_k) + c2_k is exact: each c_r,k = fl(p - q) exact (p, q the exact
+// products) and both additions exact. Then a computed zero is the exact zero, and q = +-0 needs no
+// bound (the long double path gives the same signed zero: the same exact values, the same rules).
+bool qSumExact(const double (*v)[3], const double (*c)[3], int k) {
+    const int k1 = (k + 1) % 3, k2 = (k + 2) % 3;
+    for (int r = 0; r < 3; ++r) {
+        const double* a = v[(r + 1) % 3];
+        const double* b = v[(r + 2) % 3];
+        if (sumError(a[k1] * b[k2], -(a[k2] * b[k1]), c[r][k]) != 0) return false;
+    }
+    const double s01 = c[0][k] + c[1][k];
+    return sumError(c[0][k], c[1][k], s01) == 0 && sumError(s01, c[2][k], s01 + c[2][k]) == 0;
+}
+
 bool computeRecordDouble(const float* f0, const float* f1, const float* f2, uint32_t floats, float* record,
                          double* mag) {
     constexpr double u = 0x1p-53;
@@ -117,7 +138,8 @@ bool computeRecordDouble(const float* f0, const float* f1, const float* f2, uint
             const double s = (c[0][k] + c[1][k]) + c[2][k];
             const double a = (std::fabs(c[0][k]) + std::fabs(c[1][k])) + std::fabs(c[2][k]);
             const double q = s * inv;
-            const double e = 2 * (3.1 * u * a * std::fabs(inv) * (1 + eps) + (3 * u + eps) * std::fabs(q));
+            double e = 2 * (3.1 * u * a * std::fabs(inv) * (1 + eps) + (3 * u + eps) * std::fabs(q));
+            if (s == 0 && qSumExact(v, c, k)) e = 0;
             ok &= certifiedFloat(q, e, &record[4 * k + 3]);
             mag[4 * k + 3] = std::fabs(q);
         }
@@ -154,11 +176,34 @@ IVM_AVX2 void certifyEntry(__m256d x, __m256d e, __m256d* ok, float* out, double
     _mm256_store_pd(mag, m);
 }
 
+// sumError and qSumExact, lane by lane (the same operations); all ones where exact.
+IVM_AVX2 __m256d sumError4(__m256d a, __m256d b, __m256d sum) {
+    const __m256d b_virtual = sub(sum, a);
+    const __m256d a_virtual = sub(sum, b_virtual);
+    return add(sub(a, a_virtual), sub(b, b_virtual));
+}
+
+IVM_AVX2 __m256d qSumExact4(const __m256d (*v)[3], const __m256d (*c)[3], int k) {
+    const int k1 = (k + 1) % 3, k2 = (k + 2) % 3;
+    const __m256d zero = _mm256_setzero_pd(), sign = _mm256_set1_pd(-0.0);
+    __m256d exact = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+    for (int r = 0; r < 3; ++r) {
+        const __m256d* a = v[(r + 1) % 3];
+        const __m256d* b = v[(r + 2) % 3];
+        const __m256d err = sumError4(mul(a[k1], b[k2]), _mm256_xor_pd(sign, mul(a[k2], b[k1])), c[r][k]);
+        exact = _mm256_and_pd(exact, _mm256_cmp_pd(err, zero, _CMP_EQ_OQ));
+    }
+    const __m256d s01 = add(c[0][k], c[1][k]);
+    exact = _mm256_and_pd(exact, _mm256_cmp_pd(sumError4(c[0][k], c[1][k], s01), zero, _CMP_EQ_OQ));
+    return _mm256_and_pd(exact, _mm256_cmp_pd(sumError4(s01, c[2][k], add(s01, c[2][k])), zero, _CMP_EQ_OQ));
+}
+
 // computeRecordDouble for four triangles at once (AVX2, chosen at run time): the same operations in
 // the same order, each an IEEE double operation rounded alike in a lane and in scalar code (no FMA,
-// no contraction), so every lane's floats, magnitudes and certificate equal the scalar path's. Writes
+// no contraction), so every lane's floats, magnitudes and error bound equal the scalar path's. Writes
 // the four records and their error bounds; bit t of the result says whether triangle t is certified
 // (a triangle that is not goes to computeRecord, whose double path then fails alike and falls back).
+// The exactness test of a zero q' sum runs only in a batch with a zero sum (common on CAD meshes).
 __attribute__((target("avx2"))) unsigned computeRecordsDouble4(const float* const* corners, uint32_t floats,
                                                                  float* const* records, float* error_bounds) {
     constexpr double u = 0x1p-53;
@@ -196,8 +241,9 @@ __attribute__((target("avx2"))) unsigned computeRecordsDouble4(const float* cons
             const __m256d sum = add(add(c[0][k], c[1][k]), c[2][k]);
             const __m256d a = add(add(fabs(c[0][k]), fabs(c[1][k])), fabs(c[2][k]));
             const __m256d q = mul(sum, inv);
-            const __m256d e =
-                mul(two, add(mul(mul(mul(q_coef, a), fabs(inv)), add(one, eps)), mul(rel, fabs(q))));
+            __m256d e = mul(two, add(mul(mul(mul(q_coef, a), fabs(inv)), add(one, eps)), mul(rel, fabs(q))));
+            const __m256d zero_sum = _mm256_cmp_pd(sum, _mm256_setzero_pd(), _CMP_EQ_OQ);
+            if (_mm256_movemask_pd(zero_sum)) e = _mm256_andnot_pd(_mm256_and_pd(zero_sum, qSumExact4(v, c, k)), e);
             certifyEntry(q, e, &ok, out[4 * k + 3], mag[4 * k + 3]);
         }
     }
