@@ -385,6 +385,17 @@ ivm_result ivm_parse(const void* data, size_t size, ivm_file* file, ivm_diagnost
  * allocates nothing. */
 ivm_result ivm_validate(const ivm_file* file, uint32_t checks, ivm_diagnostic* diag);
 
+/* A way for ivm_validate_parallel to share its work between threads: run(context, count, task, arg)
+ * must call task(arg, i) exactly once for every i in [0, count), on any threads and in any order, and
+ * return when every call has returned. The loader itself starts no thread. */
+typedef void (*ivm_task)(void* arg, uint32_t index);
+typedef void (*ivm_run_tasks)(void* context, uint32_t count, ivm_task task, void* arg);
+
+/* ivm_validate with its longest serial check (the BVHN of format 2) split into tasks given to `run`
+ * (NULL: ivm_validate itself). The same result and diagnostic as ivm_validate for every file. */
+ivm_result ivm_validate_parallel(const ivm_file* file, uint32_t checks, ivm_diagnostic* diag, ivm_run_tasks run,
+                                 void* context);
+
 /* The index-th entry of the section table (0 <= index < file->section_count). */
 ivm_result ivm_section_at(const ivm_file* file, uint32_t index, ivm_section* section);
 
@@ -1067,29 +1078,40 @@ static int ivm__bvh_scan_node(const ivm_bvh_header* h, const ivm_bvh_node* n, ui
     return used;
 }
 
-/* The nodes of a format 2 BVHN (format/SPEC.md 6.9.1), whose header ivm__validate_bvh has checked:
- * first the nodes in element order (breadth-first links, slot kinds, leaves inside their cluster,
- * boxes), then the depth-first walk in slot order, which must meet the leaves in ascending triangle
- * order with only degenerate triangles between them. The walk keeps, per level of the path below the
- * root, the node and its next slot: at most top_depth - 1 <= 63 pairs, on the C stack. */
-static ivm_result ivm__validate_bvh_flat(const ivm_file* f, ivm_diagnostic* diag) {
+/* Where format 2's first pass (element order) stands between two nodes: the next node a link may
+ * name, the levels counted so far and the last node of the current one, the largest leaf seen. */
+typedef struct ivm__bvh_scan {
+    uint32_t next_node, levels, level_end, max_leaf;
+} ivm__bvh_scan;
+
+/* Format 2's first pass over nodes [from, to) while they are below st->next_node (breadth-first
+ * links, slot kinds, leaves inside their cluster, boxes), from the state *st, which it advances.
+ * *ended is set when the scan met st->next_node before `to`: no later node is linked. Every access is
+ * bounded by the parsed sizes whatever *st holds, so a range can be checked from an assumed state. */
+static ivm_result ivm__bvh_flat_nodes(const ivm_file* f, uint32_t from, uint32_t to, ivm__bvh_scan* st, int* ended,
+                                      ivm_diagnostic* diag) {
     const ivm_bvh_header* h = f->bvh;
     const ivm_bvh_node* nodes = f->bvh_elements;
     const uint32_t count = f->bvh_element_count;
-    uint32_t k, i, next_node = 2, level_end = 1, levels = 1, max_leaf = 0;
-    uint64_t where = 0, next_triangle = 0;
+    uint32_t k, i;
+    uint64_t where = 0;
     ivm_result r = IVM_OK;
 #define IVM__BVH_FAIL(code, element) return ivm__fail(diag, code, IVM_SECTION_BVHN, IVM_NO_LOCATION, element)
-    for (i = 1; i < next_node; ++i) {
+    *ended = 0;
+    for (i = from; i < to; ++i) {
         const ivm_bvh_node* n = &nodes[i];
-        int s;
-        const int used = ivm__bvh_scan_node(h, n, i, next_node, &levels, &level_end, &r, &where);
+        int s, used;
+        if (i >= st->next_node) {
+            *ended = 1;
+            return IVM_OK;
+        }
+        used = ivm__bvh_scan_node(h, n, i, st->next_node, &st->levels, &st->level_end, &r, &where);
         if (used < 0) IVM__BVH_FAIL(r, where);
         for (s = 0; s < used; ++s) {
             const uint32_t child = n->child[s], meta = n->meta[s];
             if (meta == IVM_BVH_META_INNER) {
-                if (child != next_node || child >= count) IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, i);
-                ++next_node;
+                if (child != st->next_node || child >= count) IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, i);
+                ++st->next_node;
                 if (!ivm__bvh_contains(n, (uint32_t)s, &nodes[child])) IVM__BVH_FAIL(IVM_ERROR_BVH_BOUNDS, i);
             } else if (meta & IVM_BVH_META_LEAF) {
                 const uint32_t tris = (meta & IVM_BVH_LEAF_COUNT_MASK) + 1u;
@@ -1103,7 +1125,7 @@ static ivm_result ivm__validate_bvh_flat(const ivm_file* f, ivm_diagnostic* diag
                 if (child < cl->first_triangle || (uint64_t)child + tris > (uint64_t)cl->first_triangle + cl->triangle_count ||
                     (uint64_t)cl->first_triangle + cl->triangle_count > f->triangle_count)
                     IVM__BVH_FAIL(IVM_ERROR_BVH_LEAVES, i);
-                if (tris > max_leaf) max_leaf = tris;
+                if (tris > st->max_leaf) st->max_leaf = tris;
                 for (t = child; t < (uint64_t)child + tris; ++t) {
                     uint32_t j;
                     if (f->triangle_flags[t] & IVM_TRI_DEGENERATE) continue; /* never hit, never boxed */
@@ -1123,7 +1145,132 @@ static ivm_result ivm__validate_bvh_flat(const ivm_file* f, ivm_diagnostic* diag
             }
         }
     }
-    if (next_node != count || levels != h->top_depth || max_leaf != h->max_leaf_triangles)
+#undef IVM__BVH_FAIL
+    return IVM_OK;
+}
+
+/* The inner links of a node as the first pass counts them when the node passes: the used slots
+ * (those before the first empty one) whose meta is IVM_BVH_META_INNER. */
+static uint32_t ivm__bvh_inner_links(const ivm_bvh_node* n) {
+    uint32_t s, links = 0;
+    for (s = 0; s < IVM_BVH_WIDTH && n->child[s] != IVM_BVH_EMPTY; ++s) links += n->meta[s] == IVM_BVH_META_INNER;
+    return links;
+}
+
+/* The first pass in ranges of nodes on several threads (ivm_validate_parallel). The pass is serial
+ * only through its state, and the state before node a, if every earlier node passes, follows from
+ * the inner links of nodes [1, a): next_node is 2 plus their number, and the levels' last nodes
+ * follow one from the other (the last node of a level is one less than the next_node met at its
+ * first node). So: the links of each range counted at once, the state at each range's start derived
+ * from them, the ranges checked at once, and their verdicts taken in element order: the first range
+ * that fails, or in which the scan ends, is what the one serial scan meets first, because every
+ * range before it passed whole, so its assumed state was the real one. Later ranges checked from a
+ * state that was never reached; their verdicts are dropped. */
+#define IVM__BVH_RANGES 64u
+#define IVM__BVH_MIN_RANGE 256u /* nodes; fewer are not worth a task */
+typedef struct ivm__bvh_range {
+    uint32_t from, to, links;
+    ivm__bvh_scan state; /* in: the state before `from` assumed; out: after the range */
+    ivm_result result;
+    int ended;
+    ivm_diagnostic diag;
+} ivm__bvh_range;
+typedef struct ivm__bvh_ranges {
+    const ivm_file* file;
+    ivm__bvh_range* ranges;
+} ivm__bvh_ranges;
+
+static void ivm__bvh_count_task(void* arg, uint32_t index) {
+    const ivm__bvh_ranges* job = (const ivm__bvh_ranges*)arg;
+    ivm__bvh_range* g = &job->ranges[index];
+    uint32_t i, links = 0;
+    for (i = g->from; i < g->to; ++i) links += ivm__bvh_inner_links(&job->file->bvh_elements[i]);
+    g->links = links;
+}
+
+static void ivm__bvh_scan_task(void* arg, uint32_t index) {
+    const ivm__bvh_ranges* job = (const ivm__bvh_ranges*)arg;
+    ivm__bvh_range* g = &job->ranges[index];
+    g->result = ivm__bvh_flat_nodes(job->file, g->from, g->to, &g->state, &g->ended, &g->diag);
+}
+
+/* The first pass over every node, in ranges through `run`; *st gets the state after the last node
+ * scanned. The same verdict and diagnostic as ivm__bvh_flat_nodes(1, count) from the initial state. */
+static ivm_result ivm__bvh_flat_nodes_parallel(const ivm_file* f, ivm__bvh_scan* st, ivm_run_tasks run, void* context,
+                                               ivm_diagnostic* diag) {
+    ivm__bvh_range ranges[IVM__BVH_RANGES];
+    ivm__bvh_ranges job;
+    uint32_t ends[IVM_BVH_MAX_DEPTH + 2]; /* ends[k]: the last node of level k, if all nodes pass */
+    const uint32_t count = f->bvh_element_count, nodes = count - 1;
+    const uint32_t per = (nodes + IVM__BVH_RANGES - 1) / IVM__BVH_RANGES;
+    const uint32_t size = per > IVM__BVH_MIN_RANGE ? per : IVM__BVH_MIN_RANGE;
+    const uint32_t range_count = (nodes + size - 1) / size;
+    uint32_t g, levels = 1, max_leaf = 0;
+    job.file = f;
+    job.ranges = ranges;
+    for (g = 0; g < range_count; ++g) {
+        ranges[g].from = 1 + g * size;
+        ranges[g].to = g + 1 == range_count ? count : 1 + (g + 1) * size;
+    }
+    run(context, range_count, ivm__bvh_count_task, &job);
+    /* next_node before each range. */
+    ranges[0].state.next_node = 2;
+    for (g = 1; g < range_count; ++g) ranges[g].state.next_node = ranges[g - 1].state.next_node + ranges[g - 1].links;
+    /* The levels' last nodes: level 1 is node 1; a level's first node x = ends[k] + 1 meets
+     * next_node = 2 + (links in [1, x)), so level k + 1 ends at that minus one. Deeper than top_depth,
+     * or a level with no node, and the scan fails or ends there: no further level is needed. */
+    ends[1] = 1;
+    while (levels <= f->bvh->top_depth && ends[levels] < nodes) {
+        const uint32_t x = ends[levels] + 1, r = (x - 1) / size;
+        uint32_t i, next = ranges[r].state.next_node;
+        for (i = ranges[r].from; i < x; ++i) next += ivm__bvh_inner_links(&f->bvh_elements[i]);
+        if (next - 1 <= ends[levels]) break;
+        ends[levels + 1] = next - 1;
+        ++levels;
+    }
+    for (g = 0; g < range_count; ++g) {
+        /* Before node a the scan is at the level of node a - 1 (node 1 starts the count at level 1). */
+        const uint32_t before = ranges[g].from - 1 ? ranges[g].from - 1 : 1;
+        uint32_t k = 1;
+        while (k < levels && before > ends[k]) ++k;
+        ranges[g].state.levels = k;
+        ranges[g].state.level_end = ends[k];
+        ranges[g].state.max_leaf = 0;
+    }
+    run(context, range_count, ivm__bvh_scan_task, &job);
+    for (g = 0; g < range_count; ++g) {
+        if (ranges[g].result != IVM_OK) {
+            if (diag) *diag = ranges[g].diag;
+            return ranges[g].result;
+        }
+        if (ranges[g].state.max_leaf > max_leaf) max_leaf = ranges[g].state.max_leaf;
+        *st = ranges[g].state;
+        if (ranges[g].ended) break;
+    }
+    st->max_leaf = max_leaf;
+    return IVM_OK;
+}
+
+/* The nodes of a format 2 BVHN (format/SPEC.md 6.9.1), whose header ivm__validate_bvh has checked:
+ * first the nodes in element order (ivm__bvh_flat_nodes), then the depth-first walk in slot order,
+ * which must meet the leaves in ascending triangle order with only degenerate triangles between
+ * them. The walk keeps, per level of the path below the root, the node and its next slot: at most
+ * top_depth - 1 <= 63 pairs, on the C stack. */
+static ivm_result ivm__validate_bvh_flat(const ivm_file* f, ivm_diagnostic* diag, ivm_run_tasks run, void* context) {
+    const ivm_bvh_header* h = f->bvh;
+    const ivm_bvh_node* nodes = f->bvh_elements;
+    const uint32_t count = f->bvh_element_count;
+    ivm__bvh_scan st = {2u, 1u, 1u, 0u};
+    uint64_t where = 0, next_triangle = 0;
+    ivm_result r;
+    int ended;
+#define IVM__BVH_FAIL(code, element) return ivm__fail(diag, code, IVM_SECTION_BVHN, IVM_NO_LOCATION, element)
+    if (run && count - 1 >= 2 * IVM__BVH_MIN_RANGE)
+        r = ivm__bvh_flat_nodes_parallel(f, &st, run, context, diag);
+    else
+        r = ivm__bvh_flat_nodes(f, 1, count, &st, &ended, diag);
+    if (r != IVM_OK) return r;
+    if (st.next_node != count || st.levels != h->top_depth || st.max_leaf != h->max_leaf_triangles)
         IVM__BVH_FAIL(IVM_ERROR_BVH_STRUCTURE, 0);
     {
         /* The pass above made the nodes a tree of top_depth levels reached once each from node 1, so
@@ -1162,7 +1309,7 @@ static ivm_result ivm__validate_bvh_flat(const ivm_file* f, ivm_diagnostic* diag
     return IVM_OK;
 }
 
-static ivm_result ivm__validate_bvh(const ivm_file* f, ivm_diagnostic* diag) {
+static ivm_result ivm__validate_bvh(const ivm_file* f, ivm_diagnostic* diag, ivm_run_tasks run, void* context) {
     const ivm_bvh_header* h = f->bvh;
     const ivm_bvh_node* nodes = f->bvh_elements;
     const uint32_t count = f->bvh_element_count;
@@ -1197,7 +1344,7 @@ static ivm_result ivm__validate_bvh(const ivm_file* f, ivm_diagnostic* diag) {
         memcpy(&hi, &h->bounds_hi[k], 4);
         if (!ivm__finite_bits(lo) || !ivm__finite_bits(hi)) IVM__BVH_FAIL(IVM_ERROR_BVH_BOUNDS, 0);
     }
-    if (f->bvh_format == IVM_BVH_FORMAT_WIDE8_FLAT) return ivm__validate_bvh_flat(f, diag);
+    if (f->bvh_format == IVM_BVH_FORMAT_WIDE8_FLAT) return ivm__validate_bvh_flat(f, diag, run, context);
     next_root = h->top_node_count + 1;
     /* The top level, breadth-first from element 1: the k-th inner link met in element and slot order is
      * element k + 2, so every node is reached exactly once and only from an earlier one. */
@@ -1262,6 +1409,11 @@ static ivm_result ivm__validate_bvh(const ivm_file* f, ivm_diagnostic* diag) {
 }
 
 ivm_result ivm_validate(const ivm_file* file, uint32_t checks, ivm_diagnostic* diag) {
+    return ivm_validate_parallel(file, checks, diag, NULL, NULL);
+}
+
+ivm_result ivm_validate_parallel(const ivm_file* file, uint32_t checks, ivm_diagnostic* diag, ivm_run_tasks run,
+                                 void* context) {
     uint32_t i;
     uint64_t bad;
     ivm_section s;
@@ -1373,7 +1525,7 @@ ivm_result ivm_validate(const ivm_file* file, uint32_t checks, ivm_diagnostic* d
 
     /* Rules 27 to 29: the acceleration structure, when the file has one of a known format. */
     if ((checks & IVM_CHECK_BVH) && file->bvh) {
-        const ivm_result r = ivm__validate_bvh(file, diag);
+        const ivm_result r = ivm__validate_bvh(file, diag, run, context);
         if (r != IVM_OK) return r;
     }
     return IVM_OK;

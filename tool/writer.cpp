@@ -72,29 +72,37 @@ void put32(std::vector<uint8_t>& b, size_t at, uint32_t v) { std::memcpy(&b[at],
 void put64(std::vector<uint8_t>& b, size_t at, uint64_t v) { std::memcpy(&b[at], &v, 8); }
 void put16(std::vector<uint8_t>& b, size_t at, uint16_t v) { std::memcpy(&b[at], &v, 2); }
 
-// ivm_validate(file, IVM_CHECK_ALL) with its checks run as groups at once: on the dragon the checks
-// took 0.055 s on one thread (checksums 0.016, clusters 0.007, values and flags 0.010, BVH 0.021),
+// ivm_validate_parallel's tasks on TBB's threads (loader/ivm.h: each index once, any order).
+void runOnTbb(void*, uint32_t count, ivm_task task, void* arg) {
+    tbb::parallel_for(tbb::blocked_range<uint32_t>(0, count, 1), [&](const tbb::blocked_range<uint32_t>& r) {
+        for (uint32_t i = r.begin(); i < r.end(); ++i) task(arg, i);
+    });
+}
+
+// ivm_validate(file, checks) with its checks run as groups at once, and the BVH check's own ranges
+// on all threads too (ivm_validate_parallel): on the dragon the checks took 0.051 s on one thread
+// (checksums 0.011, clusters 0.005, values and flags 0.007, BVH 0.029), and the BVH check alone was
 // the longest part of the writer that no other thread could share. Each check is safe alone: the
 // loader bounds every access by the parsed section sizes, never by an earlier check's verdict (its
 // BVH check says so where it reads cluster ranges). The groups keep ivm_validate's order, and the
 // first group that fails in that order gives the diagnostic, which is what one sequential call
 // stopping at its first failure reports. Checks the loader may add later run in a last group.
-ivm_result validateInParallel(const ivm_file& file, ivm_diagnostic* diag) {
+ivm_result validateInParallel(const ivm_file& file, uint32_t wanted, ivm_diagnostic* diag) {
     constexpr uint32_t kGroups[] = {IVM_CHECK_CHECKSUMS | IVM_CHECK_PADDING | IVM_CHECK_FRAME, IVM_CHECK_CLUSTERS,
                                     IVM_CHECK_VALUES | IVM_CHECK_FLAGS, IVM_CHECK_BVH};
     constexpr size_t kCount = sizeof kGroups / sizeof kGroups[0];
     uint32_t checks[kCount + 1];
     uint32_t covered = 0;
     for (size_t g = 0; g < kCount; ++g) {
-        checks[g] = kGroups[g];
+        checks[g] = kGroups[g] & wanted;
         covered |= kGroups[g];
     }
-    checks[kCount] = IVM_CHECK_ALL & ~covered;
+    checks[kCount] = wanted & ~covered;
     ivm_result results[kCount + 1];
     ivm_diagnostic diags[kCount + 1];
     tbb::parallel_for(tbb::blocked_range<size_t>(0, kCount + 1, 1), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t g = r.begin(); g < r.end(); ++g)
-            results[g] = checks[g] ? ivm_validate(&file, checks[g], &diags[g]) : IVM_OK;
+            results[g] = checks[g] ? ivm_validate_parallel(&file, checks[g], &diags[g], runOnTbb, nullptr) : IVM_OK;
     });
     for (size_t g = 0; g <= kCount; ++g)
         if (results[g] != IVM_OK) {
@@ -104,9 +112,14 @@ ivm_result validateInParallel(const ivm_file& file, ivm_diagnostic* diag) {
     return IVM_OK;
 }
 
-}  // namespace
+// Where layoutSections put each payload, and the CRC-32C it computed over the bytes it put there.
+struct Layout {
+    std::vector<uint64_t> offsets;
+    std::vector<uint32_t> checksums;
+};
 
-std::vector<uint8_t> layoutIvm(const std::vector<SectionPayload>& sections) {
+// layoutIvm, telling where it put each payload and what its checksum is.
+std::vector<uint8_t> layoutSections(const std::vector<SectionPayload>& sections, Layout* layout) {
     const uint64_t table_end = IVM_HEADER_SIZE + sections.size() * uint64_t{IVM_SECTION_ENTRY_SIZE};
     std::vector<uint64_t> offsets(sections.size());
     uint64_t cursor = table_end;
@@ -117,6 +130,7 @@ std::vector<uint8_t> layoutIvm(const std::vector<SectionPayload>& sections) {
     }
     const uint64_t file_size = cursor;
     std::vector<uint32_t> checksums(sections.size(), 0);
+    layout->offsets = offsets;
 
     std::vector<uint8_t> b;
     assignLarge(&b, file_size, uint8_t{0});  // zero padding everywhere
@@ -167,7 +181,15 @@ std::vector<uint8_t> layoutIvm(const std::vector<SectionPayload>& sections) {
     put32(b, 40, 0);
     put32(b, 44, ivm_crc32c(0, &b[IVM_HEADER_SIZE], table_end - IVM_HEADER_SIZE));
     put32(b, 60, ivm_crc32c(0, &b[0], 60));
+    layout->checksums = std::move(checksums);
     return b;
+}
+
+}  // namespace
+
+std::vector<uint8_t> layoutIvm(const std::vector<SectionPayload>& sections) {
+    Layout layout;
+    return layoutSections(sections, &layout);
 }
 
 std::vector<uint8_t> serializeIvm(const PreparedMesh& m, std::string* error) {
@@ -195,13 +217,32 @@ std::vector<uint8_t> serializeIvm(const PreparedMesh& m, std::string* error) {
                                           m.metadata_json.data(), m.metadata_json.size()});
     }
 
-    std::vector<uint8_t> b = layoutIvm(sections);
+    Layout layout;
+    std::vector<uint8_t> b = layoutSections(sections, &layout);
 
-    // The writer trusts nothing it made: parse and validate the bytes with the reader users will run.
+    // The writer trusts nothing it made: parse and validate the bytes with the reader users will run,
+    // every rule but one, and that one through an equivalent invariant. The payload checksums (rule
+    // 18) are not recomputed: layoutSections computed each one over the output bytes themselves, right
+    // after copying them into place (not over the source arrays), and nothing writes a payload byte
+    // after that (the header and the table lie below the first payload). So rule 18 holds exactly when
+    // the parsed table names, for every section, the offset, size and checksum layoutSections used,
+    // and that is what is checked. A recomputation could disagree only if ivm_crc32c gave two answers
+    // for the same bytes, and a wrong CRC would be wrong in both. It cost 0.011 s of 0.051 on the
+    // dragon. `ivm check` and openIvm(IVM_CHECK_ALL) still recompute every checksum: a file on disk
+    // may have changed since it was written.
     ivm_file file;
     ivm_diagnostic diag;
     ivm_result r = ivm_parse(b.data(), b.size(), &file, &diag);
-    if (r == IVM_OK) r = validateInParallel(file, &diag);
+    for (uint32_t i = 0; r == IVM_OK && i < file.section_count; ++i) {
+        ivm_section s;
+        r = ivm_section_at(&file, i, &s);
+        if (r == IVM_OK && (s.size != sections[i].size || (s.size && (s.offset != layout.offsets[i] ||
+                                                                      s.checksum != layout.checksums[i])))) {
+            r = IVM_ERROR_SECTION_CHECKSUM;
+            diag = ivm_diagnostic{r, s.type, s.offset, i};
+        }
+    }
+    if (r == IVM_OK) r = validateInParallel(file, IVM_CHECK_ALL & ~IVM_CHECK_CHECKSUMS, &diag);
     if (r != IVM_OK) {
         if (error) {
             char type[5];
