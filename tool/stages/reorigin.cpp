@@ -404,11 +404,32 @@ struct ClusterTriangles {
     std::vector<uint32_t> file_index;    // file triangle index of geo[i]
     CornerLanes lanes;                   // geo's corners, four triangles at a time
     std::vector<double> kappas;          // scratch for allKappas
-    std::vector<std::pair<double, size_t>> order;  // scratch for picking the worst
     std::vector<double> piece_kappas;              // groupPieces: kappa under each piece's origin
     std::vector<uint64_t> takes;                   // groupPieces: which origins may take which triangles
     std::vector<uint32_t> group;                   // groupPieces: each triangle's group
 };
+
+// The indices of the 8 largest of kappa[0 .. count) (count >= 8), ties to the smaller index: the
+// set that ordering the keys (-kappa, index) and taking the first 8 gives. One pass keeping the 8 in
+// descending order: a later index replaces only a strictly larger kappa, so among equal ones the
+// earlier stay. The set's order is free (refineOrigin's lanes are only ever reduced by a maximum).
+// Most elements fail the first comparison; an nth_element over (key, index) pairs cost about three
+// times as much (its partition's branches mispredict).
+void worstEight(const double* kappa, size_t count, size_t (&active)[kActiveTriangles]) {
+    double top[kActiveTriangles];
+    size_t filled = 0;
+    for (size_t i = 0; i < count; ++i) {
+        const double k = kappa[i];
+        if (filled == kActiveTriangles && !(k > top[kActiveTriangles - 1])) continue;
+        size_t at = filled < kActiveTriangles ? filled++ : kActiveTriangles - 1;
+        for (; at > 0 && k > top[at - 1]; --at) {
+            top[at] = top[at - 1];
+            active[at] = active[at - 1];
+        }
+        top[at] = k;
+        active[at] = i;
+    }
+}
 
 // Best origin for the triangles [gb, ge) of `t` (non-empty); returns its worst kappa and, in
 // *worst_near, the index (from gb) of a triangle that is likely the worst one.
@@ -490,12 +511,7 @@ double chooseOrigin(ClusterTriangles* t, size_t gb, size_t ge, double* origin, s
     } else {
         t->kappas.resize((count + 3) / 4 * 4);
         allKappas(lanes, gb, ge, origin, t->kappas.data());
-        // The 8 worst (keys are unique, so the set is too; its order only steers the early exits).
-        std::vector<std::pair<double, size_t>>& order = t->order;
-        order.resize(count);
-        for (size_t i = 0; i < count; ++i) order[i] = {-t->kappas[i], i};
-        std::nth_element(order.begin(), order.begin() + (kActiveTriangles - 1), order.end());
-        for (size_t i = 0; i < kActiveTriangles; ++i) active[i] = order[i].second;
+        worstEight(t->kappas.data(), count, active);
     }
     double corners[9][8];
     for (size_t l = 0; l < 8; ++l) {
