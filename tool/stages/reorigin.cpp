@@ -231,8 +231,16 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) void worstKappaPerO
 // lemma). That is about half the operations of a fresh kappa. Only a taken move recomputes its point
 // from the corners with kappaOfColumns, and local_best is that fresh value, so nothing drifts and the
 // value returned is the fresh formula's at `o`, bit for bit (chooseOrigin relies on that).
-__attribute__((target_clones("avx512f", "avx2", "default"))) double refineOrigin(const double (&corners)[9][8],
-                                                                                 double step, double* o) {
+//
+// Whether a move wins is asked of its lanes directly: max_l kappa_l < best exactly when every lane is
+// below best (kappa is never negative; a NaN or infinite lane, which the formula's clamp makes
+// HUGE_VAL, fails `< best` either way), so the move's maximum is never formed. With AVX-512 that is
+// one compare into a mask register and a mask test (kMaskTest); the horizontal maximum was a chain
+// of 7 dependent maxima on the path to every move's branch. The portable clones keep the maximum
+// (a vector compare's lanes cannot be tested at once there without it).
+template <bool kMaskTest>
+inline __attribute__((always_inline)) double refineOriginWith(const double (&corners)[9][8], double step,
+                                                              double* o) {
     typedef Lanes8 V;
     const auto abs = [](V x) { return absOf<V, LaneBits8>(x); };
     V p[9];
@@ -258,9 +266,10 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) double refineOrigin
         for (int j = 0; j < 3; ++j) csum[j] = c[0][j] + c[1][j] + c[2][j];
         return worstOf(kappaOfColumns<V, LaneBits8>(v));
     };
-    // kappa_inf at the current point moved by d along axis A, landing on coordinate `ma` of axis A
-    // (A a constant, so every index below is fixed at compile time and the state stays in registers).
-    const auto worstMoved = [&](auto axis, double d, double ma) {
+    // Whether kappa_inf at the current point moved by d along axis A, landing on coordinate `ma` of
+    // axis A, is below `best` in every lane (A a constant, so every index below is fixed at compile
+    // time and the state stays in registers).
+    const auto movedBeats = [&](auto axis, double d, double ma, double best) {
         constexpr int a = decltype(axis)::value, a1 = (a + 1) % 3, a2 = (a + 2) % 3;
         const V zero = {};
         const V va[3] = {p[a] - ma, p[3 + a] - ma, p[6 + a] - ma};
@@ -275,8 +284,21 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) double refineOrigin
             ni = maxLanes(ni, abs(ck[0]) + abs(ck[1]) + abs(ck[2]));
         }
         const V kap = nm * ni / abs(det - d * csum[a]);
-        const V huge = zero + HUGE_VAL;
-        return worstOf(abs(kap) <= DBL_MAX ? kap : huge);
+        if constexpr (kMaskTest) {
+            // vcmppd predicate 0x15 (not less than, unordered true): a lane that is not below best.
+            // Inline assembly, not intrinsics: this lambda has no target attribute of its own (it is
+            // only ever inlined into refineOrigin512, which has AVX-512F).
+            const V best_lanes = zero + best;
+            bool all_below;
+            asm("vcmppd $0x15, %[best], %[kap], %%k1\n\tkortestw %%k1, %%k1"
+                : "=@ccz"(all_below)
+                : [kap] "v"(kap), [best] "v"(best_lanes)
+                : "k1");
+            return all_below;
+        } else {
+            const V huge = zero + HUGE_VAL;
+            return worstOf(abs(kap) <= DBL_MAX ? kap : huge) < best;
+        }
     };
     double local_best = setBase(o);
     // The point the search last moved away from: a move that lands on it again, bit for bit (the
@@ -292,8 +314,7 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) double refineOrigin
             double m[3] = {o[0], o[1], o[2]};
             m[a] += sgn * step;
             if (moved && std::memcmp(m, left, sizeof m) == 0) continue;
-            const double k = worstMoved(axis, m[a] - o[a], m[a]);
-            if (k < local_best) {
+            if (movedBeats(axis, m[a] - o[a], m[a], local_best)) {
                 local_best = setBase(m);
                 std::copy(o, o + 3, left);
                 moved = true;
@@ -310,6 +331,21 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) double refineOrigin
         if (!improved) step *= 0.5;
     }
     return local_best;
+}
+
+// The search twice: AVX-512 with the mask test, AVX2 and the baseline with the maximum. One choice
+// at run time (the same test as target_clones' resolver): a target attribute cannot be given to one
+// instantiation of a template, and the body's lambdas carry none of their own.
+__attribute__((target("avx512f"))) double refineOrigin512(const double (&corners)[9][8], double step, double* o) {
+    return refineOriginWith<true>(corners, step, o);
+}
+__attribute__((target_clones("avx2", "default"))) double refineOriginPortable(const double (&corners)[9][8],
+                                                                              double step, double* o) {
+    return refineOriginWith<false>(corners, step, o);
+}
+double refineOrigin(const double (&corners)[9][8], double step, double* o) {
+    static const bool has_avx512 = __builtin_cpu_supports("avx512f");
+    return has_avx512 ? refineOrigin512(corners, step, o) : refineOriginPortable(corners, step, o);
 }
 
 inline __attribute__((always_inline)) double maxOfLanes(Lanes v) {
