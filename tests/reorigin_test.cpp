@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <vector>
 
 #include "convert.h"
@@ -302,4 +303,71 @@ TEST(Reorigin, RegroupingFoldsTheCutBackWhereOneOriginServes) {
     EXPECT_EQ(next, p.triangleCount());
     expectProofHolds(p);
     expectValid(p);
+}
+
+// refineOrigin's two paths: AVX-512 tells a winning move by a mask of its 8 lanes (every lane below
+// the best), the portable one by the lanes' maximum (below the best). Those are the same decision,
+// so both must end on the same point with the same kappa, bit for bit, on every kind of active set:
+// well-shaped triangles, slivers, sets with repeated lanes (clusters under 8 triangles), and sets
+// with a plane through the start point (infinite kappa), and sets whose formula overflows to NaN
+// (where the formula's clamp to HUGE_VAL must agree with the mask's unordered compare).
+TEST(Reorigin, PatternSearchPathsTakeTheSameMoves) {
+    if (!__builtin_cpu_supports("avx512f")) GTEST_SKIP() << "no AVX-512F: only the portable path runs here";
+    uint64_t state = 0x9e3779b97f4a7c15ull;
+    const auto uniform = [&state]() {  // a fixed LCG, so the cases are the same everywhere
+        state = state * 6364136223846793005ull + 1442695040888963407ull;
+        return static_cast<double>(state >> 11) * (1.0 / 9007199254740992.0);
+    };
+    int moved = 0, infinite_start = 0;
+    const int cases = 20000;
+    for (int n = 0; n < cases; ++n) {
+        const int kind = n % 5;
+        // kind 4: coordinates so large that the formula overflows (NaN and infinite lanes).
+        const double scale = kind == 4 ? 1e160 : 1.0;
+        const double size = scale * std::pow(10.0, -3 + 3 * uniform());
+        double centre[3];
+        for (double& c : centre) c = scale * (20 * uniform() - 10);
+        double corners[9][8];
+        const int distinct = kind == 2 ? 1 + n % 7 : 8;
+        for (int l = 0; l < 8; ++l) {
+            const int src = l < distinct ? l : 0;
+            if (src != l) {
+                for (int i = 0; i < 9; ++i) corners[i][l] = corners[i][src];
+                continue;
+            }
+            for (int k = 0; k < 3; ++k)
+                for (int j = 0; j < 3; ++j) corners[3 * k + j][l] = centre[j] + size * (2 * uniform() - 1);
+            if (kind == 1)  // a sliver: the third corner nearly on the first edge
+                for (int j = 0; j < 3; ++j)
+                    corners[6 + j][l] = 0.5 * (corners[j][l] + corners[3 + j][l]) + 1e-6 * size * uniform();
+        }
+        double o[3];
+        for (int j = 0; j < 3; ++j) o[j] = centre[j] + 0.5 * size * (2 * uniform() - 1);
+        if (kind == 3) {
+            // Lane 3's plane through the start point, exactly: an integer start point, a power-of-two
+            // size, and p - o = a, b, a + b (every value exact, so det is exactly 0).
+            const double s = std::ldexp(1.0, -static_cast<int>(10 * uniform()));
+            for (int j = 0; j < 3; ++j) {
+                o[j] = std::round(centre[j]);
+                corners[j][3] = o[j] + s;
+                corners[3 + j][3] = o[j] + (j == 1 ? s : 0.0);
+                corners[6 + j][3] = o[j] + s + (j == 1 ? s : 0.0);
+            }
+        }
+        const double step = 0.25 * size;
+        double o_mask[3] = {o[0], o[1], o[2]}, o_max[3] = {o[0], o[1], o[2]};
+        const double k_mask = ivm::refineOriginOnPath(corners, step, o_mask, true);
+        const double k_max = ivm::refineOriginOnPath(corners, step, o_max, false);
+        ASSERT_EQ(std::memcmp(&k_mask, &k_max, sizeof k_mask), 0) << n << ": " << k_mask << " " << k_max;
+        ASSERT_EQ(std::memcmp(o_mask, o_max, sizeof o_mask), 0) << n;
+        moved += o_max[0] != o[0] || o_max[1] != o[1] || o_max[2] != o[2];
+        if (kind == 3) {
+            double o_start[3] = {o[0], o[1], o[2]};
+            infinite_start += ivm::refineOriginOnPath(corners, 0.0, o_start, false) == HUGE_VAL;
+        }
+    }
+    // Not a vacuous comparison: most searches move (both paths alike), and the planted planes
+    // really start at infinite kappa (a zero step never moves: it scores the start point).
+    EXPECT_GT(moved, cases / 2);
+    EXPECT_EQ(infinite_start, cases / 5);
 }

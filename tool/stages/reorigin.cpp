@@ -771,6 +771,10 @@ void groupPieces(ClusterTriangles* t, uint32_t begin, uint32_t end, std::vector<
 
 }  // namespace
 
+double refineOriginOnPath(const double (&corners)[9][8], double step, double* o, bool mask_test) {
+    return mask_test ? refineOrigin512(corners, step, o) : refineOriginPortable(corners, step, o);
+}
+
 void storeLocalPositions(const SourceMesh& mesh, uint32_t c, PreparedMesh* out) {
     ivm_cluster& cl = out->clusters[c];
     const double* T = out->frame.translation;

@@ -45,6 +45,13 @@ bool buildClusterVertices(const SourceMesh& mesh, PreparedMesh* out, std::string
 // translation, origins zero). Works on the triangle ranges; vertices are built afterwards.
 void chooseOrigins(const SourceMesh& mesh, const ConvertSettings& settings, PreparedMesh* out);
 
+// reorigin.cpp, for tests: the origin search's pattern search over 8 triangles (corner k, axis j of
+// lane l at corners[3k + j][l]) from `o` with first step `step`; returns the best worst kappa and
+// leaves its point in `o`. `mask_test`: the AVX-512 path, which tells a winning move by a mask of
+// its lanes (only where the CPU has AVX-512F); otherwise the portable one, which forms the maximum.
+// Both must take the same moves, bit for bit.
+double refineOriginOnPath(const double (&corners)[9][8], double step, double* o, bool mask_test);
+
 // reorigin.cpp: out->positions for cluster c = float32(world - translation - origin), computed in
 // double and rounded once; bounds from the stored values. A vertex whose local value is not finite in
 // float32 is stored as 0 and the non-degenerate triangles using it become UNREPRESENTABLE.
