@@ -606,6 +606,10 @@ TEST(TracerPaths, TheRaySetUpIsTheSameOnEveryPath) {
                 ASSERT_TRUE(sameBits(r.top.on[k], ref.top.on[k])) << probes[p].first << ", ray " << i << ", axis " << k;
                 ASSERT_TRUE(sameBits(r.top.of[k], ref.top.of[k])) << probes[p].first << ", ray " << i << ", axis " << k;
                 ASSERT_TRUE(sameBits(r.top.inv[k], ref.top.inv[k])) << probes[p].first << ", ray " << i;
+                ASSERT_TRUE(sameBits(r.top.inv_near[k], ref.top.inv_near[k])) << probes[p].first << ", ray " << i;
+                ASSERT_TRUE(sameBits(r.top.inv_far[k], ref.top.inv_far[k])) << probes[p].first << ", ray " << i;
+                ASSERT_TRUE(sameBits(r.top.c_near[k], ref.top.c_near[k])) << probes[p].first << ", ray " << i << ", axis " << k;
+                ASSERT_TRUE(sameBits(r.top.c_far[k], ref.top.c_far[k])) << probes[p].first << ", ray " << i << ", axis " << k;
                 ASSERT_EQ(r.top.near_off[k], ref.top.near_off[k]) << probes[p].first << ", ray " << i;
                 ASSERT_EQ(r.top.far_off[k], ref.top.far_off[k]) << probes[p].first << ", ray " << i;
             }
@@ -627,6 +631,93 @@ TEST(TracerPaths, TheRaySetUpIsTheSameOnEveryPath) {
 // and +0 equal. Every mask of eight slots, with entries drawn from a few values so that ties of two
 // to eight slots are common, both zeros, the infinities (a hit's entry is a max ending in tnear, so
 // it may be -inf but is never NaN), and anything, NaN included, in the missed slots.
+// The ahead node test (trace_data.h NodeRay) has no widening: its directed factors alone must keep
+// every box that the ray interval meets in exact arithmetic. The hardest are boxes touched exactly:
+// the ray leaves one slab through its far plane at the very t at which it enters another slab
+// through its near plane (it passes through an edge of the box), so the exact interval is the one
+// point t. Each of a node's eight slots gets such a box, touched at t = n / 3 (n = 1 .. 192: a t
+// between floats, so that the rounding of either factor can move an entry past an exit) through a
+// random pair of axes, on rays whose points there are exact floats: origins multiples of 2^-8,
+// direction components 3 (2 r + 1) 2^-e (1/d inexact). Every path must keep all eight, with the same
+// entries. Rays with tnear < 0 take K::node (its Ize widening), touched at t = -63 .. 64 thirds.
+// The same fma test with its inverses and c rounded to nearest (the form without the directed
+// roundings) culls a share of the same boxes; so do the ahead test with either one of its directed
+// roundings turned to nearest (checked by hand when this was written): the test fails without them.
+TEST(TracerPaths, TheAheadNodeTestKeepsBoxesTheRayTouches) {
+    const auto probes = pathProbes();
+    std::mt19937_64 rng(17);
+    const double zero[3] = {0, 0, 0};
+    TraceData data;  // no translation and no pads: the node ray's on and of are the ray's origin
+    data.translation = zero;
+    size_t ahead_boxes = 0, nearest_culls = 0, behind_boxes = 0;
+    for (int i = 0; i < 20000; ++i) {
+        const bool ahead = i % 4 != 0;
+        float o[3], d[3];
+        for (int k = 0; k < 3; ++k) {
+            o[k] = std::ldexp(float(int(rng() % 65536) - 32768), -8);
+            d[k] = std::ldexp(float(3 * (2 * int(rng() % 32) + 1)) * (rng() % 2 ? 1 : -1), -int(rng() % 8));
+        }
+        if (rng() % 4 == 0) d[rng() % 3] = 0;  // a ray parallel to one slab: it is then only a wide axis
+        Ray ray;
+        for (int k = 0; k < 3; ++k) {
+            ray.origin[k] = o[k];
+            ray.dir[k] = d[k];
+        }
+        ray.tnear = ahead ? (rng() % 2 ? 0.0 : -0.0) : -64.0;
+        ray.tfar = rng() % 4 ? INFINITY : 64.0;
+        ivm_bvh_node n{};
+        const float big = 4096;
+        for (uint32_t s = 0; s < IVM_BVH_WIDTH; ++s) {
+            const int thirds = ahead ? 1 + int(rng() % 192) : int(rng() % 128) - 63;  // t = thirds / 3
+            uint32_t in_axis, out_axis;
+            do {
+                in_axis = rng() % 3;
+                out_axis = rng() % 3;
+            } while (in_axis == out_axis || d[in_axis] == 0 || d[out_axis] == 0);
+            for (uint32_t k = 0; k < 3; ++k) {
+                const float p = o[k] + float(thirds) * (d[k] / 3);  // exact: at most 23 significant bits
+                float lo = p - big, hi = p + big;       // wide: entered well before t, left well after
+                if (k == in_axis) (d[k] > 0 ? lo : hi) = p;    // the near plane at p: entered at t
+                if (k == out_axis) (d[k] > 0 ? hi : lo) = p;   // the far plane at p: left at t
+                n.bounds_lo[k][s] = lo;
+                n.bounds_hi[k][s] = hi;
+            }
+            n.child[s] = s;
+        }
+        TraceRay ref{};
+        ASSERT_TRUE(probes[0].second.make_trace_ray(data, ray, &ref));
+        float ref_entry[IVM_BVH_WIDTH];
+        for (size_t p = 0; p < probes.size(); ++p) {
+            TraceRay r{};
+            ASSERT_TRUE(probes[p].second.make_trace_ray(data, ray, &r));
+            for (int k = 0; k < 3; ++k) ASSERT_EQ(r.top.on[k], o[k]) << "an unpadded node ray";
+            float entry[IVM_BVH_WIDTH];
+            const uint32_t mask = probes[p].second.node(&n, r.top, r.tnear, r.tfar, ahead, entry);
+            ASSERT_EQ(mask, 0xFFu) << probes[p].first << (ahead ? " ahead" : " behind") << ", ray " << i;
+            if (p == 0) std::memcpy(ref_entry, entry, sizeof entry);
+            for (uint32_t s = 0; s < IVM_BVH_WIDTH; ++s)
+                ASSERT_TRUE(sameBits(entry[s], ref_entry[s])) << probes[p].first << ", ray " << i << ", slot " << s;
+        }
+        (ahead ? ahead_boxes : behind_boxes) += IVM_BVH_WIDTH;
+        if (!ahead) continue;
+        // The nearest-rounded form: inv = 1 / d and c = on * inv in float32, one fma a plane.
+        for (uint32_t s = 0; s < IVM_BVH_WIDTH; ++s) {
+            float en = ref.tnear, ex = ref.tfar;
+            for (int k = 0; k < 3; ++k) {
+                const float inv = ref.top.inv[k], c = ref.top.on[k] * inv;
+                const float* f = reinterpret_cast<const float*>(&n);
+                en = std::max(en, std::fma(f[ref.top.near_off[k] + s], inv, -c));
+                ex = std::min(ex, std::fma(f[ref.top.far_off[k] + s], inv, -c));
+            }
+            nearest_culls += !(en <= ex);
+        }
+    }
+    std::printf("[ node ] %zu touched boxes ahead, %zu behind; the nearest-rounded form culls %zu of those ahead\n",
+                ahead_boxes, behind_boxes, nearest_culls);
+    // Measured: 33,398 of 120,000 (seed 17); the bound is under a twentieth of that share.
+    EXPECT_GT(nearest_culls, ahead_boxes / 100);
+}
+
 TEST(TracerPaths, EveryPathPushesTheHitSlotsInTheSameOrder) {
     const auto probes = pathProbes();
     std::mt19937_64 rng(5);

@@ -29,10 +29,11 @@ add_library(ivm_tracer STATIC ${IVM_TRACER_SOURCES})
 target_include_directories(ivm_tracer PUBLIC ${PROJECT_SOURCE_DIR}/tracer)
 target_link_libraries(ivm_tracer PUBLIC ivm::loader ivm_core PRIVATE PNG::PNG)
 target_compile_options(ivm_tracer PRIVATE -Wall -Wextra)
-# One file per instruction set, chosen at run time (tracer.cpp). No -mfma: every path must round the
-# same way, and -ffp-contract=off (global) keeps mul + add unfused.
-set_source_files_properties(${PROJECT_SOURCE_DIR}/tracer/tracer_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
-set_source_files_properties(${PROJECT_SOURCE_DIR}/tracer/tracer_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-mavx512vl")
+# One file per instruction set, chosen at run time (tracer.cpp). -mfma only for the explicit fmsub of
+# the ahead node test (traverse_simd.h; the scalar path's std::fma rounds the same): -ffp-contract=off
+# (global) keeps every other mul + add unfused, so every path rounds the same way.
+set_source_files_properties(${PROJECT_SOURCE_DIR}/tracer/tracer_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
+set_source_files_properties(${PROJECT_SOURCE_DIR}/tracer/tracer_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-mavx512vl;-mfma")
 
 # The Vulkan compute tracer (gpu/), when glslc and the Vulkan headers are here (scripts/setup.sh
 # installs both); without them `ivm ... --backend vulkan` says the backend is not built (exit 3).

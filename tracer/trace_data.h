@@ -25,9 +25,37 @@ inline constexpr float kRobustWidening = 2.0f * kGammaF3;
 // planes (of), 1 / d, and where the near and far planes of the axis are in an ivm_bvh_node, in floats
 // (the planes are chosen by the sign of d, so entry = (near - on) * inv and exit = (far - of) * inv).
 // Lane 3 of each array is padding (the SIMD set-up stores four lanes); nothing reads it.
+//
+// The ahead test (K::nodeAhead, for a ray interval with tnear >= 0) reads the other four arrays:
+// entry = fma(near, inv_near, -c_near), exit = fma(far, inv_far, -c_far), one rounding each and no
+// widening, with (D the direction safeInverse inverts, q = 1 / D in float64)
+//     inv_near = q (1 - 2^-22) rounded towards zero,  inv_far = q (1 + 2^-22) rounded away from zero,
+//     c_near = on * inv_near rounded up,               c_far = of * inv_far rounded down
+// (a product of two floats is exact in float64, so each c is the directed rounding of the exact one).
+// Why it never culls a box that the interval [tnear, tfar], tnear >= 0, meets in exact arithmetic on
+// the same planes, on, of and D (what the Ize widening of K::node guarantees; the pads that make that
+// the right question are unchanged): let tn = (near - on) / D, tf = (far - of) / D be the exact slab
+// distances, kn = D inv_near and kf = D inv_far. q and the products round by at most 2^-53 each, so
+// |inv_near| <= |1/D| (1 + 2^-53)^2 (1 - 2^-22) < |1/D| and |inv_far| >= |1/D| (1 - 2^-53)^2 (1 + 2^-22)
+// > |1/D|: 0 <= kn < 1 < kf. c_near >= on inv_near gives near inv_near - c_near <= tn kn, and rounding
+// to nearest is monotone, so entry <= fl(tn kn); likewise exit >= fl(tf kf).
+//  - tn >= 0: tn kn <= tn, so entry <= fl(tn). tn < 0: entry <= fl(tn kn) <= 0 <= tnear.
+//  - If the exact intervals meet, every tf >= the exact entry >= tnear >= 0, so tf kf >= tf and
+//    exit >= fl(tf).
+// With fl monotone and tnear, tfar floats: every entry <= fl(tf) of every axis and <= tfar, tnear <=
+// every exit, so max(entries, tnear) <= min(exits, tfar) and the slot is kept; no margin on
+// magnitudes is needed, so this holds for subnormal distances too (the Ize form's relative widening
+// does not). An entry pushed is <= fl(exact entry), so culling a popped item by `entry > best.tfar`
+// (a float) culls only boxes the exact ray enters after it. Overflow keeps the sides (a directed
+// rounding past FLT_MAX gives the infinity on its side; the fma of finite planes with an infinite c
+// gives that infinity), and no distance is NaN. For tnear < 0 a negative distance may be moved
+// towards zero (kn < 1 < kf), so those rays, and format 1's bottom trees (whose t_local starts below
+// 0), take K::node. TracerPaths.TheAheadNodeTestKeepsBoxesTheRayTouches checks boxes touched exactly
+// at an edge, which the same test with either rounding to nearest culls.
 struct NodeRay {
     float on[4], of[4], inv[4];
     uint32_t near_off[4], far_off[4];
+    float inv_near[4], inv_far[4], c_near[4], c_far[4];
 };
 
 struct LeafRay {
@@ -215,6 +243,9 @@ struct PathProbe {
     // The same for the path's takeHits<closest> (traverse.h): the slots it pushes, the deepest first,
     // then the one it takes as the next node (so the order pushHits and a pop would give).
     void (*take_order)(const float* entry, uint32_t mask, uint32_t* slots);
+    // The path's node test of a ray set up by make_trace_ray: K::nodeAhead when `ahead` (the ray's
+    // tnear >= 0), else K::node. The hit slots, with each slot's entry in entry[0 .. 7].
+    uint32_t (*node)(const ivm_bvh_node* n, const NodeRay& r, float tnear, float tfar, bool ahead, float* entry);
 };
 PathProbe pathProbeScalar();
 PathProbe pathProbeAvx2();

@@ -18,8 +18,10 @@ constexpr float kInfF = std::numeric_limits<float>::infinity();
 
 bool cpuHas(TracePath p) {
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-    if (p == TracePath::kAvx2) return __builtin_cpu_supports("avx2");
-    if (p == TracePath::kAvx512) return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl");
+    // Both SIMD paths use FMA (the ahead node test's fmsub, traverse_simd.h).
+    if (p == TracePath::kAvx2) return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    if (p == TracePath::kAvx512)
+        return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("fma");
 #endif
     return p == TracePath::kScalar || p == TracePath::kAuto;
 }

@@ -4,10 +4,11 @@
 // internal linkage so that no copy compiled for one set can be picked up by another path.
 //
 // Same hits on every path: each kernel evaluates, per lane, exactly the operations of the scalar
-// kernel, in the same order, with no FMA (the build uses -ffp-contract=off and intrinsics never
-// fuse), and everything that picks among lanes (ordering children, choosing the closest hit among a
-// leaf's) is this shared scalar code. So every path visits the same nodes in the same order and
-// reports the same bits.
+// kernel, in the same order, with no FMA but the ahead node test's explicit one (std::fma in the
+// scalar kernel, fmsub in the SIMD ones: one correct rounding either way; the build uses
+// -ffp-contract=off, so nothing else fuses), and everything that picks among lanes (ordering
+// children, choosing the closest hit among a leaf's) is this shared scalar code. So every path
+// visits the same nodes in the same order and reports the same bits.
 #pragma once
 
 #include <cfloat>
@@ -69,10 +70,20 @@ inline ClusterEntry enterCluster(const double o_mesh[3], const float d[3], const
 
 // Inverse of a direction component for slab tests. A zero component would give 0 * inf = NaN at a
 // slab plane; a huge finite inverse instead gives the same in/out answer everywhere else.
-inline float safeInverse(float d) {
+inline float safeDirection(float d) {
     const float tiny = 1e-30f;
-    if (std::fabs(d) < tiny) d = std::signbit(d) ? -tiny : tiny;
-    return 1.0f / d;
+    return std::fabs(d) < tiny ? (std::signbit(d) ? -tiny : tiny) : d;
+}
+inline float safeInverse(float d) { return 1.0f / safeDirection(d); }
+
+// The ahead node test's factors of one axis (trace_data.h NodeRay, where the rounding directions are
+// derived): from the float64 inverse of the direction safeInverse inverts, inv_near rounded towards
+// zero and inv_far away from it, each 2^-22 off first.
+inline void aheadInverses(float d, float* inv_near, float* inv_far) {
+    const double q = 1.0 / double(safeDirection(d));
+    const double qn = q * (1 - 0x1p-22), qf = q * (1 + 0x1p-22);
+    *inv_near = q > 0 ? roundDown(qn) : roundUp(qn);
+    *inv_far = q > 0 ? roundUp(qf) : roundDown(qf);
 }
 
 struct StackItem {
@@ -184,6 +195,10 @@ struct ScalarKernel {
                 r->top.on[k] = down;
                 r->top.of[k] = up;
             }
+            // The ahead test's (trace_data.h NodeRay): c_near rounded up, c_far down, of exact products.
+            aheadInverses(r->d[k], &r->top.inv_near[k], &r->top.inv_far[k]);
+            r->top.c_near[k] = roundUp(double(r->top.on[k]) * double(r->top.inv_near[k]));
+            r->top.c_far[k] = roundDown(double(r->top.of[k]) * double(r->top.inv_far[k]));
         }
         r->o_mesh[3] = 0;
         r->d[3] = 0;
@@ -220,6 +235,28 @@ struct ScalarKernel {
             ex = maxf(ex, -FLT_MAX);                  // -inf would make the widening NaN
             ex = ex + std::fabs(ex) * kRobustWidening;  // Ize: outward for either sign
             ex = minf(ex, tfar);
+            entry[s] = en;
+            if (en <= ex) mask |= 1u << s;
+        }
+        return mask;
+    }
+
+    // The ahead test (trace_data.h NodeRay: valid for tnear >= 0): one fma a plane, no widening; the
+    // entry as node()'s, the exit min'd with tfar. No distance is NaN (finite planes and factors, c
+    // perhaps infinite), so no clamp is needed. std::fma is the correctly rounded operation the SIMD
+    // paths' fmsub is (glibc computes it exactly where the CPU has no FMA).
+    static uint32_t nodeAhead(const ivm_bvh_node* n, const NodeRay& r, float tnear, float tfar, float* entry) {
+        const float* f = reinterpret_cast<const float*>(n);
+        uint32_t mask = 0;
+        for (uint32_t s = 0; s < IVM_BVH_WIDTH; ++s) {
+            if (n->child[s] == IVM_BVH_EMPTY) break;  // used slots come first
+            float tn[3], tf[3];
+            for (int k = 0; k < 3; ++k) {
+                tn[k] = std::fma(f[r.near_off[k] + s], r.inv_near[k], -r.c_near[k]);
+                tf[k] = std::fma(f[r.far_off[k] + s], r.inv_far[k], -r.c_far[k]);
+            }
+            const float en = maxf(maxf(maxf(tn[0], tn[1]), tn[2]), tnear);
+            const float ex = minf(minf(minf(tf[0], tf[1]), tf[2]), tfar);
             entry[s] = en;
             if (en <= ex) mask |= 1u << s;
         }
@@ -406,6 +443,9 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
     // instead of pushing it and popping it again at once.
     StackItem top = {1, IVM_BVH_META_INNER, R.tnear};
     bool descend = true;
+    // The mesh-frame nodes take the ahead test (one fma a plane, no widening) when the ray interval
+    // starts at or after 0, as nearly every ray's does; trace_data.h NodeRay says why it needs that.
+    const bool ahead = R.tnear >= 0;
     while (descend || sp > 0) {
         if (!descend) top = stack[--sp];
         descend = false;
@@ -413,7 +453,8 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
         if (top.meta == IVM_BVH_META_INNER) {
             const ivm_bvh_node* n = D.nodes + top.child;
             if (counters) ++counters->node_visits;
-            const uint32_t mask = K::node(n, R.top, R.tnear, best.tfar, entry);
+            const uint32_t mask = ahead ? K::nodeAhead(n, R.top, R.tnear, best.tfar, entry)
+                                        : K::node(n, R.top, R.tnear, best.tfar, entry);
             descend = takeHits<K, kAnyHit>(n, mask, entry, stack, &sp, &top);
             continue;
         }
@@ -530,6 +571,9 @@ PathProbe pathProbe() {
         probeStackOrder(slots, [&](const ivm_bvh_node* n, StackItem* stack, int* sp, StackItem* top) {
             return takeHits<K, false>(n, mask, entry, stack, sp, top);
         });
+    };
+    p.node = [](const ivm_bvh_node* n, const NodeRay& r, float tnear, float tfar, bool ahead, float* entry) {
+        return ahead ? K::nodeAhead(n, r, tnear, tfar, entry) : K::node(n, r, tnear, tfar, entry);
     };
     return p;
 }

@@ -216,12 +216,24 @@ struct SimdKernel {
         // safeInverse: |d| < tiny becomes +-tiny (the sign of d), then 1 / d.
         const __m128 sign = _mm_set1_ps(-0.0f), tiny = _mm_set1_ps(1e-30f);
         const __m128 small = _mm_cmplt_ps(_mm_andnot_ps(sign, d), tiny);
-        const __m128 inv = _mm_div_ps(_mm_set1_ps(1.0f), _mm_blendv_ps(d, _mm_or_ps(_mm_and_ps(d, sign), tiny), small));
+        const __m128 d_safe = _mm_blendv_ps(d, _mm_or_ps(_mm_and_ps(d, sign), tiny), small);
+        const __m128 inv = _mm_div_ps(_mm_set1_ps(1.0f), d_safe);
         const __m128 near_lo = _mm_cmpge_ps(inv, _mm_setzero_ps());  // lo planes are near: d >= 0
         const __m128 lo_off = _mm_castsi128_ps(_mm_setr_epi32(0, 8, 16, 0)), hi_off = _mm_castsi128_ps(_mm_setr_epi32(24, 32, 40, 0));
+        const __m128 on = _mm_blendv_ps(down, up, near_lo), of = _mm_blendv_ps(up, down, near_lo);
         _mm_storeu_ps(r->top.inv, inv);
-        _mm_storeu_ps(r->top.on, _mm_blendv_ps(down, up, near_lo));
-        _mm_storeu_ps(r->top.of, _mm_blendv_ps(up, down, near_lo));
+        _mm_storeu_ps(r->top.on, on);
+        _mm_storeu_ps(r->top.of, of);
+        // The ahead test's factors (traverse.h aheadInverses: towards zero for near, away for far,
+        // so down / up where d > 0) and c_near up, c_far down, of the exact float64 products.
+        const __m256d q = _mm256_div_pd(_mm256_set1_pd(1.0), _mm256_cvtps_pd(d_safe));
+        const __m256d qn = _mm256_mul_pd(q, _mm256_set1_pd(1 - 0x1p-22)), qf = _mm256_mul_pd(q, _mm256_set1_pd(1 + 0x1p-22));
+        const __m128 inv_near = _mm_blendv_ps(roundUp4(qn), roundDown4(qn), near_lo);
+        const __m128 inv_far = _mm_blendv_ps(roundDown4(qf), roundUp4(qf), near_lo);
+        _mm_storeu_ps(r->top.inv_near, inv_near);
+        _mm_storeu_ps(r->top.inv_far, inv_far);
+        _mm_storeu_ps(r->top.c_near, roundUp4(_mm256_mul_pd(_mm256_cvtps_pd(on), _mm256_cvtps_pd(inv_near))));
+        _mm_storeu_ps(r->top.c_far, roundDown4(_mm256_mul_pd(_mm256_cvtps_pd(of), _mm256_cvtps_pd(inv_far))));
         _mm_storeu_ps(reinterpret_cast<float*>(r->top.near_off), _mm_blendv_ps(hi_off, lo_off, near_lo));
         _mm_storeu_ps(reinterpret_cast<float*>(r->top.far_off), _mm_blendv_ps(lo_off, hi_off, near_lo));
         r->dd = directionDot(r->d);
@@ -244,6 +256,22 @@ struct SimdKernel {
         const __m256 magnitude = _mm256_andnot_ps(_mm256_set1_ps(-0.0f), ex);
         ex = _mm256_add_ps(ex, _mm256_mul_ps(magnitude, _mm256_set1_ps(kRobustWidening)));
         ex = _mm256_min_ps(ex, _mm256_set1_ps(tfar));
+        _mm256_storeu_ps(entry, en);
+        return lessEqual(en, ex) & usedSlots(n);
+    }
+
+    // ScalarKernel::nodeAhead's operations (trace_data.h NodeRay): one fmsub a plane, so the entry and
+    // exit of a slot are two operations after the plane's load instead of five (sub, mul; the exit's
+    // clamp, |x| and widening).
+    static uint32_t nodeAhead(const ivm_bvh_node* n, const NodeRay& r, float tnear, float tfar, float* entry) {
+        const float* f = reinterpret_cast<const float*>(n);
+        __m256 tn[3], tf[3];
+        for (int k = 0; k < 3; ++k) {
+            tn[k] = _mm256_fmsub_ps(_mm256_loadu_ps(f + r.near_off[k]), _mm256_set1_ps(r.inv_near[k]), _mm256_set1_ps(r.c_near[k]));
+            tf[k] = _mm256_fmsub_ps(_mm256_loadu_ps(f + r.far_off[k]), _mm256_set1_ps(r.inv_far[k]), _mm256_set1_ps(r.c_far[k]));
+        }
+        const __m256 en = _mm256_max_ps(_mm256_max_ps(_mm256_max_ps(tn[0], tn[1]), tn[2]), _mm256_set1_ps(tnear));
+        const __m256 ex = _mm256_min_ps(_mm256_min_ps(_mm256_min_ps(tf[0], tf[1]), tf[2]), _mm256_set1_ps(tfar));
         _mm256_storeu_ps(entry, en);
         return lessEqual(en, ex) & usedSlots(n);
     }
