@@ -94,6 +94,34 @@ bool slabD(dvec3 o, dvec3 inv, dvec3 lo, dvec3 hi, double tnear, double tfar, ou
     return entry <= leave;
 }
 
+// a * b + c rounded once to float32, as the CPU's std::fma / fmsub (the ahead node test, tracer/
+// trace_data.h NodeRay): GLSL's fma may be a multiply and an add, so it is built from float64, whose
+// add and multiply Vulkan rounds correctly. a * b is exact in float64; s = p + c rounded, e its exact
+// error (TwoSum); s rounded to odd (stepped towards the exact value and its last bit set when e != 0)
+// then to float32 is the float32 rounding of p + c (53 >= 24 + 2 bits). An infinite c gives its
+// infinity (the CPU's fma of finite planes and factors does too).
+float fmaExact(float a, float b, float c) {
+    precise const double p = double(a) * double(b);
+    precise const double s = p + double(c);
+    if (isinf(s)) return float(s);
+    precise const double bv = s - p;
+    precise const double e = (p - (s - bv)) + (double(c) - bv);
+    if (e == 0.0lf) return float(s);
+    uvec2 w = unpackDouble2x32(s);  // (low, high) words
+    if ((w.x & 1u) == 0u) {
+        // s is even: the odd double on the exact value's side of s. Towards zero when e and s have
+        // opposite signs (magnitude bits - 1), else away (+ 1); s is not 0 here (e != 0 needs s != 0).
+        const bool away = (e > 0.0lf) == (s > 0.0lf);
+        if (away) {
+            w.x += 1u;  // low word even: no carry
+        } else {
+            if (w.x == 0u) w.y -= 1u;
+            w.x -= 1u;
+        }
+    }
+    return float(packDouble2x32(w));
+}
+
 // The CPU's safeInverse: a component below 1e-30 in magnitude becomes +-1e-30 so that slab planes
 // give no NaN. The inverse is taken in float64 (a float32 division may be off by 2.5 ulp in Vulkan).
 double safeInverseD(float d) {

@@ -6,7 +6,8 @@
 // - every node is tested with the mesh-frame node ray of makeTraceRay: float32 planes, the ray's
 //   float64 mesh-frame origin moved by the top-level pad (topBoxPad; watertight: the top growth too)
 //   and rounded up for the lo planes, down for the hi planes, so that neither the pad nor the
-//   rounding of the origin to float32 can cull a box a hit needs;
+//   rounding of the origin to float32 can cull a box a hit needs; with the ahead test (one fma a
+//   plane, directed factors, no widening) where tnear >= 0, else the Ize form, as the CPU;
 // - slots are visited nearest entry first (ties by slot order) and an entry beyond the closest hit
 //   so far (rounded up to float32) is skipped;
 // - a leaf of cluster c moves the ray into c's frame (trace_common.glsl enterCluster: t0 and o_c in
@@ -68,6 +69,20 @@ vec3 slotHi(uint node, uint s) {
                 nodeFloat(node, IVM_BVH_NODE_HI_Z_OFFSET, s));
 }
 
+// The CPU's ahead node test (tracer/traverse.h nodeAhead, derived at trace_data.h NodeRay), for a ray
+// with tnear >= 0: per axis fma(near, inv_near, -c_near) and fma(far, inv_far, -c_far), each rounded
+// once (fmaExact), no widening; near is the lo plane where lo_near.
+bool slabAhead(bvec3 lo_near, vec3 inv_near, vec3 inv_far, vec3 c_near, vec3 c_far, vec3 lo, vec3 hi, float tnear,
+               float tfar, out float entry) {
+    float en = tnear, ex = tfar;
+    for (int k = 0; k < 3; ++k) {
+        en = max(en, fmaExact(lo_near[k] ? lo[k] : hi[k], inv_near[k], -c_near[k]));
+        ex = min(ex, fmaExact(lo_near[k] ? hi[k] : lo[k], inv_far[k], -c_far[k]));
+    }
+    entry = en;
+    return en <= ex;
+}
+
 void main() {
     const uint i = pc.base + gl_GlobalInvocationID.x;
     if (i >= pc.ray_count) return;
@@ -96,6 +111,24 @@ void main() {
         precise const double up = om[k] + pk, down = om[k] - pk;
         o_lo[k] = roundTowardsF(up, true);
         o_hi[k] = roundTowardsF(down, false);
+    }
+
+    // The ahead test's factors (makeTraceRay; trace_data.h NodeRay): from 1/d in float64, inv_near
+    // rounded towards zero and inv_far away from it (2^-22 off first), c_near = on inv_near rounded
+    // up and c_far = of inv_far down (on: the near planes' origin, o_lo where d >= 0).
+    const bool ahead = ray.tnear >= 0.0;
+    bvec3 lo_near;
+    vec3 inv_near, inv_far, c_near, c_far;
+    for (int k = 0; k < 3; ++k) {
+        lo_near[k] = inv[k] >= 0.0;
+        const double q = safeInverseD(d[k]);
+        precise const double qn = q * (1.0lf - 2.384185791015625e-7lf), qf = q * (1.0lf + 2.384185791015625e-7lf);
+        inv_near[k] = roundTowardsF(qn, q < 0.0lf);
+        inv_far[k] = roundTowardsF(qf, q > 0.0lf);
+        const float on = lo_near[k] ? o_lo[k] : o_hi[k], of = lo_near[k] ? o_hi[k] : o_lo[k];
+        precise const double cn = double(on) * double(inv_near[k]), cf = double(of) * double(inv_far[k]);
+        c_near[k] = roundTowardsF(cn, true);
+        c_far[k] = roundTowardsF(cf, false);
     }
 
     double tfar = double(ray.tfar);  // the closest hit so far, world ray parameter (float64)
@@ -127,7 +160,10 @@ void main() {
             for (uint s = 0u; s < IVM_BVH_WIDTH; ++s) {
                 if (nodeWord(child, IVM_BVH_NODE_CHILD_OFFSET, s) == IVM_BVH_EMPTY) break;  // used slots come first
                 float e;
-                if (!slabPadded(o_lo, o_hi, inv, slotLo(child, s), slotHi(child, s), tnear, tfar_f, e)) continue;
+                const bool enters = ahead ? slabAhead(lo_near, inv_near, inv_far, c_near, c_far, slotLo(child, s), slotHi(child, s),
+                                                      tnear, tfar_f, e)
+                                          : slabPadded(o_lo, o_hi, inv, slotLo(child, s), slotHi(child, s), tnear, tfar_f, e);
+                if (!enters) continue;
                 uint k = n++;
                 for (; k > 0u && order_entry[k - 1u] > e; --k) {  // insertion: ties keep slot order
                     order_entry[k] = order_entry[k - 1u];
