@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <random>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -195,6 +196,115 @@ TEST(OneLevelBvh, GeneratedMeshesFollowEveryRuleOfTheFormat) {
         std::sort(b.begin(), b.end());
         EXPECT_EQ(a, b);
     }
+}
+
+// Format 2's collapse is planned by cost: of all ways to cut a binary tree into 8-wide nodes (each
+// wide node's slots a cut of its binary node's subtree, 2 to 8 of them, left to right), it takes one
+// whose wide nodes have the least total surface, the SAH's expected node visits (the leaves are one
+// slot each in every collapse). Checked against an exhaustive enumeration of every cut, in float64,
+// on small random trees; the plan sums in float32, so it may lose a near tie by float32 rounding:
+// 1e-5 relative (about 80 float32 roundings of a sum, far more than 16 leaves' sums take).
+double halfAreaOf(const Box& b) {
+    const double x = double(b.hi[0]) - b.lo[0], y = double(b.hi[1]) - b.lo[1], z = double(b.hi[2]) - b.lo[2];
+    return x * y + y * z + z * x;
+}
+
+TEST(OneLevelBvh, CollapseHasTheLeastNodeSurfaceOfAllCollapses) {
+    std::mt19937 rng(17);
+    std::uniform_real_distribution<float> at(0.0f, 10.0f), size(0.01f, 3.0f);
+    size_t planned_better_than_greedy = 0;
+    for (int trial = 0; trial < 40; ++trial) {
+        SCOPED_TRACE(trial);
+        std::vector<Box> boxes(4 + trial % 13);
+        for (Box& b : boxes)
+            for (int k = 0; k < 3; ++k) {
+                b.lo[k] = at(rng);
+                b.hi[k] = b.lo[k] + size(rng);
+            }
+        BvhSettings settings;
+        settings.max_leaf_size = 1;
+        const BvhBuild bin = buildBvh(boxes, settings);
+        const std::vector<WideNodeSlots> wide = collapseByCost(bin);
+
+        // Every cut of each subtree (lists of binary nodes, left to right, at most 8), and the least
+        // total surface of the wide nodes below and at n when n is a wide node.
+        const size_t count = bin.nodes.size();
+        std::vector<std::vector<std::vector<uint32_t>>> cuts(count);
+        std::vector<double> least(count, 0);
+        for (size_t n = count; n-- > 0;) {
+            cuts[n].push_back({static_cast<uint32_t>(n)});
+            if (bin.nodes[n].isLeaf()) continue;
+            double best = INFINITY;
+            for (const auto& a : cuts[n + 1])
+                for (const auto& b : cuts[bin.nodes[n].first_or_second]) {
+                    if (a.size() + b.size() > IVM_BVH_WIDTH) continue;
+                    std::vector<uint32_t> cut = a;
+                    cut.insert(cut.end(), b.begin(), b.end());
+                    double sum = 0;
+                    for (const uint32_t s : cut) sum += bin.nodes[s].isLeaf() ? 0.0 : least[s];
+                    best = std::min(best, sum);
+                    cuts[n].push_back(cut);
+                }
+            least[n] = halfAreaOf(bin.nodes[n].box) + best;
+        }
+
+        // The plan's collapse: a tree of wide nodes whose slots are cuts, reaching every binary leaf
+        // once, in the binary tree's leaf order; and its surface.
+        ASSERT_FALSE(wide.empty());
+        EXPECT_EQ(wide[0].node, 0u);
+        double surface = 0;
+        std::vector<uint32_t> leaf_order;
+        std::vector<size_t> wide_of(count, SIZE_MAX);
+        for (size_t i = 0; i < wide.size(); ++i) wide_of[wide[i].node] = i;
+        auto walk = [&](auto&& self, size_t i) -> void {
+            const WideNodeSlots& w = wide[i];
+            ASSERT_GE(w.slots.size(), 2u);
+            ASSERT_LE(w.slots.size(), size_t{IVM_BVH_WIDTH});
+            ASSERT_TRUE(std::find(cuts[w.node].begin() + 1, cuts[w.node].end(), w.slots) != cuts[w.node].end())
+                << "the slots are not a cut of the node's subtree";
+            surface += halfAreaOf(bin.nodes[w.node].box);
+            for (const uint32_t s : w.slots) {
+                if (bin.nodes[s].isLeaf()) {
+                    leaf_order.push_back(s);
+                } else {
+                    ASSERT_NE(wide_of[s], SIZE_MAX);
+                    self(self, wide_of[s]);
+                }
+            }
+        };
+        walk(walk, 0);
+        std::vector<uint32_t> binary_leaves;
+        for (uint32_t n = 0; n < count; ++n)
+            if (bin.nodes[n].isLeaf()) binary_leaves.push_back(n);  // depth-first order is leaf order
+        EXPECT_EQ(leaf_order, binary_leaves);
+        EXPECT_LE(surface, least[0] * (1 + 1e-5));
+        EXPECT_GE(surface, least[0] * (1 - 1e-12));
+
+        // The greedy rule the plan replaced, opening the largest inner slot while there is room: never
+        // cheaper, and dearer on some trees (else the plan would be pointless).
+        double greedy = 0;
+        std::vector<uint32_t> queue{0};
+        for (size_t q = 0; q < queue.size(); ++q) {
+            greedy += halfAreaOf(bin.nodes[queue[q]].box);
+            std::vector<uint32_t> slots{queue[q] + 1, bin.nodes[queue[q]].first_or_second};
+            while (slots.size() < IVM_BVH_WIDTH) {
+                int open = -1;
+                for (size_t s = 0; s < slots.size(); ++s)
+                    if (!bin.nodes[slots[s]].isLeaf() &&
+                        (open < 0 || halfAreaOf(bin.nodes[slots[s]].box) > halfAreaOf(bin.nodes[slots[open]].box)))
+                        open = static_cast<int>(s);
+                if (open < 0) break;
+                const uint32_t o = slots[open];
+                slots[open] = o + 1;
+                slots.insert(slots.begin() + open + 1, bin.nodes[o].first_or_second);
+            }
+            for (const uint32_t s : slots)
+                if (!bin.nodes[s].isLeaf()) queue.push_back(s);
+        }
+        EXPECT_LE(surface, greedy * (1 + 1e-5));
+        planned_better_than_greedy += surface < greedy * (1 - 1e-6);
+    }
+    EXPECT_GT(planned_better_than_greedy, 0u);
 }
 
 TEST(OneLevelBvh, AllDegenerateMeshHasAnEmptyTree) {

@@ -46,16 +46,12 @@ struct WideTree {
     Box root_box;
 };
 
-// The slots of the wide node over binary node b (format/SPEC.md 6.9): b's two children, then,
-// while there is room, the inner child with the largest surface (the first such one on ties) opened.
-// The opened child's two children take its place, so the slots keep the binary tree's left-to-right
-// order. With `leaves` (format 2: leaves below each binary node) the inner children whose whole
-// subtree fits in the slots left are opened first, largest first: by area alone the tree's many
-// small subtrees near the clusters became nodes of two or three slots of their own (bunny: 3873
-// nodes, 3.98 used slots a node, against 2614 and 5.42 this way, 4.6 bytes a triangle less, node
-// visits a ray about 2 % fewer). Depends on b's subtree only, so any wide node can be chosen on its
-// own. Returns the slots used; only a root can be a leaf (a node with one leaf slot).
-uint32_t chooseSlots(const BvhBuild& bin, const uint32_t* leaves, uint32_t b, uint32_t kids[IVM_BVH_WIDTH]) {
+// The slots of format 1's wide node over binary node b (format/SPEC.md 6.9): b's two children,
+// then, while there is room, the inner child with the largest surface (the first such one on ties)
+// opened. The opened child's two children take its place, so the slots keep the binary tree's
+// left-to-right order. Depends on b's subtree only. Returns the slots used; only a root can be a
+// leaf (a node with one leaf slot). (Format 2's collapse is planned by cost: planNode below.)
+uint32_t chooseSlots(const BvhBuild& bin, uint32_t b, uint32_t kids[IVM_BVH_WIDTH]) {
     uint32_t n = 0;
     if (bin.nodes[b].isLeaf()) {
         kids[n++] = b;
@@ -66,14 +62,11 @@ uint32_t chooseSlots(const BvhBuild& bin, const uint32_t* leaves, uint32_t b, ui
     while (n < IVM_BVH_WIDTH) {
         int best = -1;
         double best_area = -1;
-        bool best_fits = false;
         for (uint32_t i = 0; i < n; ++i) {
             if (bin.nodes[kids[i]].isLeaf()) continue;
-            const bool fits = leaves && leaves[kids[i]] <= IVM_BVH_WIDTH - n + 1;  // all of it fits
             const double area = halfArea(bin.nodes[kids[i]].box);
-            if ((fits && !best_fits) || (fits == best_fits && area > best_area)) {
+            if (area > best_area) {
                 best_area = area;
-                best_fits = fits;
                 best = static_cast<int>(i);
             }
         }
@@ -87,7 +80,7 @@ uint32_t chooseSlots(const BvhBuild& bin, const uint32_t* leaves, uint32_t b, ui
     return n;
 }
 
-// Format 1's collapse of a binary tree (chooseSlots without `leaves`), one wide node after another
+// Format 1's collapse of a binary tree (chooseSlots), one wide node after another
 // in breadth-first order; a leaf's primitives are appended to `order` as the scan meets the leaf.
 WideTree collapse(const BvhBuild& bin) {
     WideTree w;
@@ -103,7 +96,7 @@ WideTree collapse(const BvhBuild& bin) {
     level.push_back(1);
     for (size_t qi = 0; qi < queue.size(); ++qi) {
         uint32_t kids[IVM_BVH_WIDTH];
-        const uint32_t n = chooseSlots(bin, nullptr, queue[qi], kids);
+        const uint32_t n = chooseSlots(bin, queue[qi], kids);
         WideNode node;
         node.used = n;
         for (uint32_t i = 0; i < n; ++i) {
@@ -131,6 +124,72 @@ WideTree collapse(const BvhBuild& bin) {
     return w;
 }
 
+// Format 2's collapse, planned by cost (the dynamic programme of Ylitie, Karras and Laine, "Efficient
+// incoherent ray traversal on GPUs through compressed wide BVHs", 2017, on this tree's terms). Every
+// collapse of a binary tree keeps each binary leaf as exactly one slot, so collapses differ only in
+// which inner binary nodes become wide nodes, and the SAH's expected cost of a ray is, up to terms
+// common to all of them, the sum of those nodes' surfaces (a ray reaches a node with a chance in
+// proportion to its box's surface, and each node reached costs one visit). For every binary node n
+// and k = 1 .. 8, cost(n, k) is the least such sum over n's subtree when n's subtree is cut into k
+// slots of one wide node: a leaf is one slot at no cost; an inner n as one slot is a wide node of
+// its own, surface(n) + the least cost(n, k) for k = 2 .. 8; a cut of an inner n into k >= 2 slots
+// gives a of them to its first child and k - a to its second. The greedy rule it replaces (open the
+// child whose whole subtree fits, else the largest) left the nodes near the clusters half empty and
+// the big overlapping boxes of a CAD mesh unopened: with the plan an incoherent ray visits 7.0 nodes
+// instead of 7.6 on 2CylinderEngine and 4.55 instead of 4.63 on the bunny, and the trees have fewer
+// nodes (docs/BENCHMARKS.md, "Tracer vs Embree"). Costs are float sums computed in one fixed order
+// and ties go to the smaller a and k, so the plan is the same for any thread count.
+struct CollapsePlan {
+    std::vector<float> cost;           // [8n + k - 1]: cost(n, k), +inf where n has fewer than k leaves
+    std::vector<uint8_t> first_slots;  // [8n + k - 1], k >= 2: the a of the best cut of n into k slots
+    std::vector<uint8_t> width;        // by inner binary node: the slots of its wide node (2 .. 8)
+};
+
+// Plans binary node n, whose children are planned already (they follow it in depth-first order).
+void planNode(const BvhBuild& bin, size_t n, CollapsePlan* plan) {
+    const BvhNode& node = bin.nodes[n];
+    float* const c = &plan->cost[8 * n];
+    if (node.isLeaf()) {
+        c[0] = 0;
+        for (int k = 1; k < 8; ++k) c[k] = kInf;
+        return;
+    }
+    const float* const l = &plan->cost[8 * (n + 1)];
+    const float* const r = &plan->cost[8 * size_t{node.first_or_second}];
+    float best = kInf;
+    uint8_t best_k = 2;
+    for (int k = 2; k <= 8; ++k) {
+        float least = kInf;
+        uint8_t at = 1;
+        for (int a = 1; a < k; ++a) {
+            const float sum = l[a - 1] + r[k - a - 1];
+            if (sum < least) {
+                least = sum;
+                at = static_cast<uint8_t>(a);
+            }
+        }
+        c[k - 1] = least;
+        plan->first_slots[8 * n + k - 1] = at;
+        if (least < best) {
+            best = least;
+            best_k = static_cast<uint8_t>(k);
+        }
+    }
+    plan->width[n] = best_k;
+    c[0] = static_cast<float>(halfArea(node.box)) + best;
+}
+
+// The slots of binary node n cut into k, left to right, appended at kids[*used].
+void cutSlots(const BvhBuild& bin, const CollapsePlan& plan, uint32_t n, uint32_t k, uint32_t* kids, uint32_t* used) {
+    if (k == 1) {
+        kids[(*used)++] = n;
+        return;
+    }
+    const uint32_t a = plan.first_slots[8 * size_t{n} + k - 1];
+    cutSlots(bin, plan, n + 1, a, kids, used);
+    cutSlots(bin, plan, bin.nodes[n].first_or_second, k - a, kids, used);
+}
+
 // One wide node of format 2's collapse: its slots' binary nodes, and the breadth-first index of
 // the wide node of its first inner slot (the others follow it: a breadth-first scan numbers a
 // node's inner children consecutively).
@@ -141,12 +200,12 @@ struct WideChoice {
     uint32_t first_child = 0;  // wide index of the first inner slot's node
 };
 
-// Format 2's collapse (chooseSlots with `leaves`) of the joined tree, one level at a time: a
+// Format 2's collapse (as `plan` cuts each wide node) of the joined tree, one level at a time: a
 // breadth-first scan meets the wide nodes level by level, each level's in the order of their
 // parents and slots, so the nodes of a level are chosen in parallel, the next level's numbered by a
 // prefix sum over the inner slots, and the result is the serial scan's, node for node. Returns the
 // choices in breadth-first order and the number of levels.
-std::vector<WideChoice> collapseByLevel(const BvhBuild& bin, const std::vector<uint32_t>& leaves, uint32_t* depth,
+std::vector<WideChoice> collapseByLevel(const BvhBuild& bin, const CollapsePlan& plan, uint32_t* depth,
                                         tbb::task_arena& arena) {
     std::vector<WideChoice> wide;
     *depth = 0;
@@ -162,7 +221,12 @@ std::vector<WideChoice> collapseByLevel(const BvhBuild& bin, const std::vector<u
             tbb::parallel_for(tbb::blocked_range<size_t>(0, m, kGrain), [&](const tbb::blocked_range<size_t>& r) {
                 for (size_t i = r.begin(); i != r.end(); ++i) {
                     WideChoice& c = wide[begin + i];
-                    c.used = chooseSlots(bin, leaves.data(), frontier[i], c.kids);
+                    const uint32_t b = frontier[i];
+                    c.used = 0;
+                    if (bin.nodes[b].isLeaf())
+                        c.kids[c.used++] = b;  // a root that is a leaf: a node of one leaf slot
+                    else
+                        cutSlots(bin, plan, b, plan.width[b], c.kids, &c.used);
                     for (uint32_t s = 0; s < c.used; ++s) c.inner += !bin.nodes[c.kids[s]].isLeaf();
                 }
             });
@@ -330,6 +394,32 @@ BvhInput bvhInputOf(const ivm_file& f) {
 
 bool oneLevelFits(uint32_t cluster_count) { return cluster_count <= IVM_BVH_LEAF_MAX_CLUSTERS; }
 
+std::vector<WideNodeSlots> collapseByCost(const BvhBuild& bin) {
+    std::vector<WideNodeSlots> out;
+    if (bin.nodes.empty()) return out;
+    CollapsePlan plan;
+    plan.cost.resize(8 * bin.nodes.size());
+    plan.first_slots.resize(8 * bin.nodes.size());
+    plan.width.resize(bin.nodes.size());
+    for (size_t n = bin.nodes.size(); n-- > 0;) planNode(bin, n, &plan);
+    std::vector<uint32_t> queue{0};
+    for (size_t q = 0; q < queue.size(); ++q) {
+        WideNodeSlots w;
+        w.node = queue[q];
+        uint32_t kids[IVM_BVH_WIDTH], used = 0;
+        if (bin.nodes[w.node].isLeaf())
+            kids[used++] = w.node;
+        else
+            cutSlots(bin, plan, w.node, plan.width[w.node], kids, &used);
+        for (uint32_t s = 0; s < used; ++s) {
+            w.slots.push_back(kids[s]);
+            if (!bin.nodes[kids[s]].isLeaf()) queue.push_back(kids[s]);
+        }
+        out.push_back(w);
+    }
+    return out;
+}
+
 namespace {
 
 BvhSettings clusterTreeSettings(const WideBvhSettings& settings) {
@@ -478,8 +568,10 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
     const uint32_t referenced = static_cast<uint32_t>(leaf_cluster.size());
     BvhBuild joined;
     resizeLarge(&joined.nodes, node_cursor);
-    std::vector<uint32_t> leaves_below;                  // by joined node: binary leaves in its subtree
-    resizeLarge(&leaves_below, node_cursor);
+    CollapsePlan plan;  // of the joined tree: each cluster's part with its copy, the top's after it
+    resizeLarge(&plan.cost, 8 * node_cursor);
+    resizeLarge(&plan.first_slots, 8 * node_cursor);
+    resizeLarge(&plan.width, node_cursor);
     std::vector<uint32_t> cluster_max_leaf(referenced);  // by new cluster index: its largest leaf
     for (uint32_t b = 0; b < top_count; ++b) {
         const BvhNode& tn = top.nodes[b];
@@ -499,12 +591,10 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
                     n.first_or_second += n.isLeaf() ? prim_base : node_base;
                     *dst++ = n;
                 }
-                uint32_t* const below = leaves_below.data() + node_base;
                 uint32_t most = 0;
                 for (size_t b = t.node_count; b-- > 0;) {
-                    const BvhNode& n = t.nodes[b];
-                    below[b] = n.isLeaf() ? 1u : below[b + 1] + below[n.first_or_second];
-                    if (n.isLeaf()) most = std::max(most, n.count);
+                    planNode(joined, node_base + b, &plan);
+                    if (t.nodes[b].isLeaf()) most = std::max(most, t.nodes[b].count);
                 }
                 cluster_max_leaf[j] = most;
             }
@@ -544,15 +634,12 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
         });
     });
 
-    // The joined tree's leaves below each node (chooseSlots): each cluster's part was counted with
-    // its copy; the top tree's inner nodes from the back, children after parents as in `joined`.
-    for (uint32_t b = top_count; b-- > 0;) {
-        const BvhNode& tn = top.nodes[b];
-        if (tn.isLeaf()) continue;
-        leaves_below[joined_at[b]] = leaves_below[joined_at[b] + 1] + leaves_below[joined_at[tn.first_or_second]];
-    }
+    // The collapse's plan of the top tree's inner nodes (each cluster's part was planned with its
+    // copy), from the back: children after parents, as in `joined`.
+    for (uint32_t b = top_count; b-- > 0;)
+        if (!top.nodes[b].isLeaf()) planNode(joined, joined_at[b], &plan);
     uint32_t depth = 0;
-    const std::vector<WideChoice> wide = collapseByLevel(joined, leaves_below, &depth, arena);
+    const std::vector<WideChoice> wide = collapseByLevel(joined, plan, &depth, arena);
 
     // Wide nodes in breadth-first order into the elements, written in parallel, each by one task
     // (writeNode writes every byte of an element). Element 0 is the header, written below.

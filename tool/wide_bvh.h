@@ -18,6 +18,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "bvh.h"
 #include "ivm.h"
 
 namespace ivm {
@@ -63,5 +64,14 @@ bool oneLevelFits(uint32_t cluster_count);
 
 // A BvhInput over a parsed file.
 BvhInput bvhInputOf(const ivm_file& file);
+
+// Format 2's collapse of a binary tree as buildWideBvh plans it (by cost, wide_bvh.cpp planNode):
+// each wide node's binary node and its slots' binary nodes, left to right, in breadth-first order.
+// For its test; buildWideBvh runs the same plan level by level in parallel.
+struct WideNodeSlots {
+    uint32_t node = 0;
+    std::vector<uint32_t> slots;
+};
+std::vector<WideNodeSlots> collapseByCost(const BvhBuild& bin);
 
 }  // namespace ivm
