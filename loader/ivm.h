@@ -903,8 +903,19 @@ int ivm_find_section(const ivm_file* file, uint32_t type, ivm_section* section) 
 static int ivm__finite_bits(uint32_t bits) { return (bits & 0x7F800000u) != 0x7F800000u; }
 
 static int ivm__all_finite(const float* v, uint64_t n, uint64_t* bad) {
-    uint64_t i;
-    for (i = 0; i < n; ++i) {
+    uint64_t i = 0, k;
+    /* Blocks of 64 values with no exit inside, which compilers vectorize (the records alone are tens
+     * of MB); a block that holds a non-finite value is searched again below for the first one. */
+    for (; i + 64 <= n; i += 64) {
+        uint32_t any = 0;
+        for (k = 0; k < 64; ++k) {
+            uint32_t bits;
+            memcpy(&bits, &v[i + k], 4);
+            any |= (bits & 0x7F800000u) == 0x7F800000u;
+        }
+        if (any) break;
+    }
+    for (; i < n; ++i) {
         uint32_t bits;
         memcpy(&bits, &v[i], 4);
         if (!ivm__finite_bits(bits)) {

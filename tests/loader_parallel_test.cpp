@@ -113,6 +113,41 @@ TEST(LoaderParallel, AScanThatEndsEarlyIgnoresTheRangesAfterIt) {
     EXPECT_EQ(compare(f, IVM_CHECK_BVH, "root without links"), IVM_ERROR_BVH_STRUCTURE);
 }
 
+// The finite-value scan goes in blocks of 64 values without an exit (loader/ivm.h ivm__all_finite);
+// the diagnostic must still name the first non-finite value, also when a later block, or a later
+// value of the same block, holds another. Here on this file because it has arrays of many blocks.
+TEST(LoaderParallel, TheFirstNonFiniteValueIsNamed) {
+    const Bytes& original = largeFlatFile();
+    ASSERT_FALSE(original.empty());
+    const size_t vpos = payloadOf(original, IVM_SECTION_VPOS), ivmr = payloadOf(original, IVM_SECTION_IVMR);
+    const uint32_t record_floats = get32(original, entryAt(static_cast<uint32_t>(findEntry(original, IVM_SECTION_IVMR)), 32)) / 4;
+    struct Case {
+        size_t at;           // payload offset
+        uint64_t first[2];   // float indices damaged (the first one is the one to name)
+        uint64_t per_element;
+        uint32_t section;
+    };
+    const float inf = std::numeric_limits<float>::infinity(), nan = std::numeric_limits<float>::quiet_NaN();
+    // Positions: both in block 6 (floats 384..447, vertices 128 and 130), in blocks 6 and 7 (vertices
+    // 149 and 150), far apart; records (12 floats): in blocks 0 and 1 (triangles 4 and 6), far apart.
+    ASSERT_EQ(record_floats, 12u);
+    for (const Case& c : {Case{vpos, {384, 390}, 3, IVM_SECTION_VPOS}, Case{vpos, {447, 450}, 3, IVM_SECTION_VPOS},
+                          Case{vpos, {1000 * 3 + 2, 5000}, 3, IVM_SECTION_VPOS},
+                          Case{ivmr, {59, 76}, record_floats, IVM_SECTION_IVMR},
+                          Case{ivmr, {1000ull * record_floats + 5, 3000ull * record_floats}, record_floats, IVM_SECTION_IVMR}}) {
+        Bytes b = original;
+        putFloat(b, c.at + 4 * c.first[1], nan);
+        putFloat(b, c.at + 4 * c.first[0], inf);
+        const ExactBuffer buf(b);
+        ivm_file f;
+        ivm_diagnostic d;
+        ASSERT_EQ(ivm_parse(buf.data(), buf.size(), &f, nullptr), IVM_OK);
+        ASSERT_EQ(ivm_validate(&f, IVM_CHECK_VALUES, &d), IVM_ERROR_NON_FINITE);
+        EXPECT_EQ(d.section_type, c.section);
+        EXPECT_EQ(d.element, c.first[0] / c.per_element) << "float " << c.first[0];
+    }
+}
+
 // Random damage to the BVHN's nodes and header, validated without the payload checksums (which
 // would stop at the damage first; the table does not change, so the file still parses).
 // Both verdicts must agree on every mutant; most mutants must be rejected (so that the comparison is

@@ -1,6 +1,7 @@
 #include "open_ivm.h"
 
 #include "diagnostics.h"
+#include "validate_parallel.h"
 
 namespace ivm {
 
@@ -36,7 +37,7 @@ bool openIvm(const std::string& path, uint32_t checks, OpenedIvm* out, Finding* 
     if (!out->map.open(path, io_error)) return false;
     ivm_diagnostic diag;
     ivm_result r = ivm_parse(out->map.data(), out->map.size(), &out->file, &diag);
-    if (r == IVM_OK && checks) r = ivm_validate(&out->file, checks, &diag);
+    if (r == IVM_OK && checks) r = validateInParallel(out->file, checks, &diag);
     if (r != IVM_OK) {
         if (finding) *finding = describe(diag);
         return false;

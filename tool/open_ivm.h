@@ -29,7 +29,8 @@ struct OpenedIvm {
     ivm_file file{};
 };
 
-// Maps and parses `path`, then runs ivm_validate(checks) when checks != 0. On failure returns false;
+// Maps and parses `path`, then runs ivm_validate(checks) when checks != 0 (on all threads:
+// validate_parallel.h, the same verdict and diagnostic). On failure returns false;
 // `io_error` is set when the file could not be read at all, otherwise `finding` says what is wrong.
 bool openIvm(const std::string& path, uint32_t checks, OpenedIvm* out, Finding* finding, std::string* io_error);
 
