@@ -55,6 +55,8 @@ constexpr size_t kActiveTriangles = 8;
 // kappa above which the error bound kappa * FLT_EPSILON exceeds 1e-5 (IVM_TRI_ILL_CONDITIONED).
 constexpr double kKappaTarget = 1e-5 / FLT_EPSILON;
 constexpr int kMaxSplitDepth = 4;
+// Ranges of at most this many triangles score every candidate origin whole, at once (chooseOrigin).
+constexpr size_t kScoredAtOnce = 16;
 // The most pieces one cluster can be cut into: halves kMaxSplitDepth times.
 constexpr size_t kMaxPieces = size_t{1} << kMaxSplitDepth;
 
@@ -240,7 +242,7 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) void worstKappaPerO
 // (a vector compare's lanes cannot be tested at once there without it).
 template <bool kMaskTest>
 inline __attribute__((always_inline)) double refineOriginWith(const double (&corners)[9][8], double step,
-                                                              double* o) {
+                                                              double* o, int* worst_lane) {
     typedef Lanes8 V;
     const auto abs = [](V x) { return absOf<V, LaneBits8>(x); };
     V p[9];
@@ -254,8 +256,9 @@ inline __attribute__((always_inline)) double refineOriginWith(const double (&cor
         for (int l = 1; l < 8; ++l) worst = std::max(worst, kap[l]);
         return worst;
     };
-    // The current point: its cofactor rows, signed determinant, row sums of |M| and cofactor sums.
-    V c[3][3], det, row[3], csum[3];
+    // The current point: its cofactor rows, signed determinant, row sums of |M| and cofactor sums,
+    // and its kappas.
+    V c[3][3], det, row[3], csum[3], kap_here;
     const auto setBase = [&](const double* m) {
         V v[3][3];
         for (int k = 0; k < 3; ++k)
@@ -264,7 +267,8 @@ inline __attribute__((always_inline)) double refineOriginWith(const double (&cor
         det = v[0][0] * c[0][0] + v[0][1] * c[0][1] + v[0][2] * c[0][2];
         for (int j = 0; j < 3; ++j) row[j] = abs(v[0][j]) + abs(v[1][j]) + abs(v[2][j]);
         for (int j = 0; j < 3; ++j) csum[j] = c[0][j] + c[1][j] + c[2][j];
-        return worstOf(kappaOfColumns<V, LaneBits8>(v));
+        kap_here = kappaOfColumns<V, LaneBits8>(v);
+        return worstOf(kap_here);
     };
     // Whether kappa_inf at the current point moved by d along axis A, landing on coordinate `ma` of
     // axis A, is below `best` in every lane (A a constant, so every index below is fixed at compile
@@ -330,22 +334,30 @@ inline __attribute__((always_inline)) double refineOriginWith(const double (&cor
         tryAxis(std::integral_constant<int, 2>());
         if (!improved) step *= 0.5;
     }
+    // The lane that sets the maximum at the final point (the first of equal ones).
+    int lane = 0;
+    while (lane < 7 && !(kap_here[lane] == local_best)) ++lane;
+    *worst_lane = lane;
     return local_best;
 }
 
 // The search twice: AVX-512 with the mask test, AVX2 and the baseline with the maximum. One choice
 // at run time (the same test as target_clones' resolver): a target attribute cannot be given to one
 // instantiation of a template, and the body's lambdas carry none of their own.
-__attribute__((target("avx512f"))) double refineOrigin512(const double (&corners)[9][8], double step, double* o) {
-    return refineOriginWith<true>(corners, step, o);
+__attribute__((target("avx512f"))) double refineOrigin512(const double (&corners)[9][8], double step, double* o,
+                                                          int* worst_lane) {
+    return refineOriginWith<true>(corners, step, o, worst_lane);
 }
 __attribute__((target_clones("avx2", "default"))) double refineOriginPortable(const double (&corners)[9][8],
-                                                                              double step, double* o) {
-    return refineOriginWith<false>(corners, step, o);
+                                                                              double step, double* o,
+                                                                              int* worst_lane) {
+    return refineOriginWith<false>(corners, step, o, worst_lane);
 }
-double refineOrigin(const double (&corners)[9][8], double step, double* o) {
+// Returns the best worst kappa, leaves its point in `o` and the lane that sets it in *worst_lane.
+double refineOrigin(const double (&corners)[9][8], double step, double* o, int* worst_lane) {
     static const bool has_avx512 = __builtin_cpu_supports("avx512f");
-    return has_avx512 ? refineOrigin512(corners, step, o) : refineOriginPortable(corners, step, o);
+    return has_avx512 ? refineOrigin512(corners, step, o, worst_lane)
+                      : refineOriginPortable(corners, step, o, worst_lane);
 }
 
 inline __attribute__((always_inline)) double maxOfLanes(Lanes v) {
@@ -396,10 +408,13 @@ void gatherRange(const SourceMesh& mesh, const PreparedMesh& out, uint32_t begin
     geo->clear();
     if (file_index) file_index->clear();
     // The corners are scattered over the source arrays (clusters follow space, vertices the file):
-    // ask for the ones a few triangles ahead (past `end` too: the next cluster is the next range).
-    constexpr uint32_t kAhead = 6;
+    // ask for the ones a few triangles ahead (past `end` too: the next cluster is the next range),
+    // and for the index triples further ahead still, since finding a triangle's corners needs its
+    // indices first (without that, the index load was half of this loop's time, waiting on memory).
+    constexpr uint32_t kAhead = 6, kIndicesAhead = 24;
     const size_t triangles = out.source_triangles.size();
     for (uint32_t i = begin; i < end; ++i) {
+        if (i + kIndicesAhead < triangles) __builtin_prefetch(&mesh.indices[3ull * out.source_triangles[i + kIndicesAhead]]);
         if (i + kAhead < triangles) {
             const uint32_t* w = &mesh.indices[3ull * out.source_triangles[i + kAhead]];
             for (int k = 0; k < 3; ++k)
@@ -496,47 +511,62 @@ double chooseOrigin(ClusterTriangles* t, size_t gb, size_t ge, double* origin, s
                                {1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
     const double r = std::max(edge, radius);
     std::copy(centre, centre + 3, origin);
-    size_t hint = 0;
-    double best = worstKappa(lanes, gb, ge, centre, HUGE_VAL, &hint);
-    const auto consider = [&](const double* o) {
-        const double k = worstKappa(lanes, gb, ge, o, best, &hint);
-        if (k < best) {
-            best = k;
-            std::copy(o, o + 3, origin);
-        }
-    };
-    // The candidates, in the order they are tried (ties go to the earlier one).
+    // The origins tried, in order (ties go to the earlier one): the centre, then the candidates.
     double cand[3][16];
     int candidates = 0;
     const auto add = [&](double x, double y, double z) {
         cand[0][candidates] = x, cand[1][candidates] = y, cand[2][candidates] = z;
         ++candidates;
     };
+    add(centre[0], centre[1], centre[2]);
     if (has_normal)
         for (double step : {0.5 * r, r, 2 * r})
             for (int sgn = -1; sgn <= 1; sgn += 2)
                 add(centre[0] + sgn * step * dirs[0][0], centre[1] + sgn * step * dirs[0][1],
                     centre[2] + sgn * step * dirs[0][2]);
     for (int d = 1; d < 7; ++d) add(centre[0] + r * dirs[d][0], centre[1] + r * dirs[d][1], centre[2] + r * dirs[d][2]);
-    // A lower bound for every candidate at once: its worst kappa over the block of four that set the
-    // centre's maximum. A candidate whose bound already reaches the best so far cannot win (its full
-    // maximum is at least the bound), so it is dropped without a scan; the others are scanned as before.
-    double bound[16];
-    {
-        const size_t block_first = 4 * hint;
-        const size_t block_count = std::min<size_t>(4, count - block_first);
-        for (int half = 0; half < 2; ++half) {
+    // Each origin's worst kappa over triangles [from, from + n), 8 origins at a time (lanes =
+    // origins; padded with the last one).
+    const auto worstPerOrigin = [&](size_t from, size_t n, double* out) {
+        for (int half = 0; half < 2 && 8 * half < candidates; ++half) {
             double part[3][8];
             for (int j = 0; j < 3; ++j)
-                for (int l = 0; l < 8; ++l) part[j][l] = cand[j][std::min(8 * half + l, std::max(candidates - 1, 0))];
-            worstKappaPerOrigin(first + block_first, block_count, part, bound + 8 * half);
-            if (candidates <= 8) break;
+                for (int l = 0; l < 8; ++l) part[j][l] = cand[j][std::min(8 * half + l, candidates - 1)];
+            worstKappaPerOrigin(first + from, n, part, out + 8 * half);
         }
-    }
-    for (int i = 0; i < candidates; ++i) {
-        if (bound[i] >= best) continue;
-        const double o[3] = {cand[0][i], cand[1][i], cand[2][i]};
-        consider(o);
+    };
+    size_t hint = 0;
+    double best;
+    if (count <= kScoredAtOnce) {
+        // A small range: every origin's exact worst kappa at once (the same value a scan gives, pair
+        // by pair the same formula, and an exact maximum), and the first strictly best one kept, as
+        // the scans below would keep it. No early exits to predict, no scan per candidate.
+        double worst[16];
+        worstPerOrigin(0, count, worst);
+        best = worst[0];
+        for (int i = 1; i < candidates; ++i)
+            if (worst[i] < best) {
+                best = worst[i];
+                for (int j = 0; j < 3; ++j) origin[j] = cand[j][i];
+            }
+    } else {
+        best = worstKappa(lanes, gb, ge, centre, HUGE_VAL, &hint);
+        // A lower bound for every candidate at once: its worst kappa over the block of four that set
+        // the centre's maximum. A candidate whose bound already reaches the best so far cannot win
+        // (its full maximum is at least the bound), so it is dropped without a scan; the others are
+        // scanned.
+        double bound[16];
+        const size_t block_first = 4 * hint;
+        worstPerOrigin(block_first, std::min<size_t>(4, count - block_first), bound);
+        for (int i = 1; i < candidates; ++i) {
+            if (bound[i] >= best) continue;
+            const double o[3] = {cand[0][i], cand[1][i], cand[2][i]};
+            const double k = worstKappa(lanes, gb, ge, o, best, &hint);
+            if (k < best) {
+                best = k;
+                std::copy(o, o + 3, origin);
+            }
+        }
     }
     // Pattern search over the worst few triangles (they decide the maximum), then a full re-check.
     static_assert(kActiveTriangles == 8, "the active set is one 8-lane vector in refineOrigin");
@@ -556,20 +586,31 @@ double chooseOrigin(ClusterTriangles* t, size_t gb, size_t ge, double* origin, s
             for (int j = 0; j < 3; ++j) corners[3 * k + j][l] = g.p[k][j];
     }
     double o[3] = {origin[0], origin[1], origin[2]};
-    const double local_best = refineOrigin(corners, 0.25 * r, o);
+    int worst_lane = 0;
+    const double local_best = refineOrigin(corners, 0.25 * r, o, &worst_lane);
     // Re-scored on all triangles, unless the search never moved: `origin` itself scores `best`. When
     // the active set is all of them, local_best already is that score, bit for bit (same formula).
+    bool scanned = false;
     if (o[0] != origin[0] || o[1] != origin[1] || o[2] != origin[2]) {
         if (count > kActiveTriangles) {
-            consider(o);
+            const double k = worstKappa(lanes, gb, ge, o, best, &hint);
+            scanned = true;
+            if (k < best) {
+                best = k;
+                std::copy(o, o + 3, origin);
+            }
         } else if (local_best < best) {
             best = local_best;
             std::copy(o, o + 3, origin);
         }
     }
-    // The first triangle of the block of four that set the last scan's maximum: the worst one's
-    // neighbour, or the worst itself, in most clusters (only an ordering hint for placeRange).
-    *worst_near = std::min(4 * hint, count - 1);
+    // Only an ordering hint for placeRange: the first triangle of the block of four that set the
+    // last scan's maximum (the worst one's neighbour, or the worst itself, in most clusters), or,
+    // without a scan, the active triangle that set the search's last maximum.
+    if (scanned || count > kScoredAtOnce)
+        *worst_near = std::min(4 * hint, count - 1);
+    else
+        *worst_near = active[worst_lane < static_cast<int>(active_count) ? worst_lane : 0];
     return best;
 }
 
@@ -772,7 +813,8 @@ void groupPieces(ClusterTriangles* t, uint32_t begin, uint32_t end, std::vector<
 }  // namespace
 
 double refineOriginOnPath(const double (&corners)[9][8], double step, double* o, bool mask_test) {
-    return mask_test ? refineOrigin512(corners, step, o) : refineOriginPortable(corners, step, o);
+    int lane;
+    return mask_test ? refineOrigin512(corners, step, o, &lane) : refineOriginPortable(corners, step, o, &lane);
 }
 
 void storeLocalPositions(const SourceMesh& mesh, uint32_t c, PreparedMesh* out) {
