@@ -220,25 +220,35 @@ struct ScalarKernel {
         return makeTraceRay(D, ray, r);
     }
 
-    static uint32_t node(const ivm_bvh_node* n, const NodeRay& r, float tnear, float tfar, float* entry) {
-        const float* f = reinterpret_cast<const float*>(n);
+    // The slot loop of both node tests: slab(k, s, &tn, &tf) gives slot s's entry and exit distances
+    // on axis k, and exitOf(ex) what the test makes of the smallest exit before it is min'd with tfar.
+    template <class Slab, class Exit>
+    static uint32_t testSlots(const ivm_bvh_node* n, float tnear, float tfar, float* entry, Slab slab, Exit exitOf) {
         uint32_t mask = 0;
         for (uint32_t s = 0; s < IVM_BVH_WIDTH; ++s) {
             if (n->child[s] == IVM_BVH_EMPTY) break;  // used slots come first
             float tn[3], tf[3];
-            for (int k = 0; k < 3; ++k) {
-                tn[k] = (f[r.near_off[k] + s] - r.on[k]) * r.inv[k];
-                tf[k] = (f[r.far_off[k] + s] - r.of[k]) * r.inv[k];
-            }
+            for (int k = 0; k < 3; ++k) slab(k, s, &tn[k], &tf[k]);
             const float en = maxf(maxf(maxf(tn[0], tn[1]), tn[2]), tnear);
-            float ex = minf(minf(tf[0], tf[1]), tf[2]);
-            ex = maxf(ex, -FLT_MAX);                  // -inf would make the widening NaN
-            ex = ex + std::fabs(ex) * kRobustWidening;  // Ize: outward for either sign
-            ex = minf(ex, tfar);
+            const float ex = minf(exitOf(minf(minf(tf[0], tf[1]), tf[2])), tfar);
             entry[s] = en;
             if (en <= ex) mask |= 1u << s;
         }
         return mask;
+    }
+
+    static uint32_t node(const ivm_bvh_node* n, const NodeRay& r, float tnear, float tfar, float* entry) {
+        const float* f = reinterpret_cast<const float*>(n);
+        return testSlots(
+            n, tnear, tfar, entry,
+            [&](int k, uint32_t s, float* tn, float* tf) {
+                *tn = (f[r.near_off[k] + s] - r.on[k]) * r.inv[k];
+                *tf = (f[r.far_off[k] + s] - r.of[k]) * r.inv[k];
+            },
+            [](float ex) {
+                ex = maxf(ex, -FLT_MAX);                     // -inf would make the widening NaN
+                return ex + std::fabs(ex) * kRobustWidening;  // Ize: outward for either sign
+            });
     }
 
     // The ahead test (trace_data.h NodeRay: valid for tnear >= 0): one fma a plane, no widening; the
@@ -247,20 +257,13 @@ struct ScalarKernel {
     // paths' fmsub is (glibc computes it exactly where the CPU has no FMA).
     static uint32_t nodeAhead(const ivm_bvh_node* n, const NodeRay& r, float tnear, float tfar, float* entry) {
         const float* f = reinterpret_cast<const float*>(n);
-        uint32_t mask = 0;
-        for (uint32_t s = 0; s < IVM_BVH_WIDTH; ++s) {
-            if (n->child[s] == IVM_BVH_EMPTY) break;  // used slots come first
-            float tn[3], tf[3];
-            for (int k = 0; k < 3; ++k) {
-                tn[k] = std::fma(f[r.near_off[k] + s], r.inv_near[k], -r.c_near[k]);
-                tf[k] = std::fma(f[r.far_off[k] + s], r.inv_far[k], -r.c_far[k]);
-            }
-            const float en = maxf(maxf(maxf(tn[0], tn[1]), tn[2]), tnear);
-            const float ex = minf(minf(minf(tf[0], tf[1]), tf[2]), tfar);
-            entry[s] = en;
-            if (en <= ex) mask |= 1u << s;
-        }
-        return mask;
+        return testSlots(
+            n, tnear, tfar, entry,
+            [&](int k, uint32_t s, float* tn, float* tf) {
+                *tn = std::fma(f[r.near_off[k] + s], r.inv_near[k], -r.c_near[k]);
+                *tf = std::fma(f[r.far_off[k] + s], r.inv_far[k], -r.c_far[k]);
+            },
+            [](float ex) { return ex; });
     }
 
     // The hit slots of a node onto the stack: pushHits, the definition.
