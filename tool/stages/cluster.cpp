@@ -71,6 +71,36 @@ struct Range {
     uint32_t begin, end;
 };
 
+// Sorts first[0, size), keys whose codes agree above bit `shift`: a part of more than 32 keys is split
+// by the next 8 bits of the code (a count and a scatter through scratch) and each part sorted the same
+// way, down to the last bit; only the small parts are comparison-sorted. A comparison sort of a
+// larger part was most of sortKeys, one unpredictable branch per comparison (the dragon's buckets
+// split once held about a hundred keys a part). Keys are unique, so any correct sort of the parts
+// gives the one order.
+void refineBucket(Key* first, uint32_t size, int shift, std::vector<Key>* scratch) {
+    static constexpr int kDigitBits = 8;
+    static constexpr uint32_t kSmall = 32;
+    if (size <= kSmall || shift == 0) {
+        if (size > 1) std::sort(first, first + size);
+        return;
+    }
+    const int bits = std::min(kDigitBits, shift), low = shift - bits;
+    const uint64_t mask = (uint64_t{1} << bits) - 1;
+    const auto digit = [&](const Key& k) { return static_cast<size_t>(k.code >> low & mask); };
+    uint32_t part_first[(1 << kDigitBits) + 1] = {};
+    for (uint32_t i = 0; i < size; ++i) ++part_first[digit(first[i]) + 1];
+    for (size_t d = 0; d <= mask; ++d) part_first[d + 1] += part_first[d];
+    scratch->resize(std::max<size_t>(scratch->size(), size));
+    Key* const out = scratch->data();
+    uint32_t next[1 << kDigitBits];
+    std::copy(part_first, part_first + mask + 1, next);
+    for (uint32_t i = 0; i < size; ++i) out[next[digit(first[i])]++] = first[i];
+    std::copy(out, out + size, first);
+    for (size_t d = 0; d <= mask; ++d)
+        if (part_first[d + 1] - part_first[d] > 1)
+            refineBucket(first + part_first[d], part_first[d + 1] - part_first[d], low, scratch);
+}
+
 // Sorts keys[0, n) into `sorted` (n slots): a count of each chunk's keys by the top bits of
 // their code, a scatter into buckets (each chunk's keys after the earlier chunks' in every bucket),
 // then every bucket sorted on its own, all three by all threads. Keys are unique (the triangle breaks
@@ -113,34 +143,12 @@ void sortKeys(const Key* keys, size_t n, Key* sorted) {
                 new (&sorted[next[bucket(keys[i])]++]) Key(keys[i]);
         }
     });
-    // A large bucket is split once more by the next 8 bits of the code (a count and a scatter through
-    // scratch), and only the small parts are sorted: a comparison sort of the whole bucket was most
-    // of this function, one unpredictable branch per comparison. Keys are unique, so any correct
-    // sort of the parts gives the one order.
-    static constexpr int kSubBits = 8, kSubShift = kShift - kSubBits;
-    static constexpr size_t kSubBuckets = size_t{1} << kSubBits, kSmallBucket = 32;
+    // Every bucket is then sorted by refineBuckets (below): digit by digit while it is large, a
+    // comparison sort only for the small parts.
     tbb::parallel_for(tbb::blocked_range<size_t>(0, kBuckets, 256), [&](const tbb::blocked_range<size_t>& r) {
         std::vector<Key> scratch;
-        uint32_t sub_first[kSubBuckets + 1];
-        for (size_t b = r.begin(); b < r.end(); ++b) {
-            Key* const first = sorted + bucket_first[b];
-            const uint32_t size = bucket_first[b + 1] - bucket_first[b];
-            if (size <= kSmallBucket) {
-                if (size > 1) std::sort(first, first + size);
-                continue;
-            }
-            const auto sub = [](const Key& k) { return static_cast<size_t>(k.code >> kSubShift) & (kSubBuckets - 1); };
-            std::fill(sub_first, sub_first + kSubBuckets + 1, 0u);
-            for (uint32_t i = 0; i < size; ++i) ++sub_first[sub(first[i]) + 1];
-            for (size_t s = 0; s < kSubBuckets; ++s) sub_first[s + 1] += sub_first[s];
-            scratch.resize(size);
-            uint32_t next[kSubBuckets];
-            std::copy(sub_first, sub_first + kSubBuckets, next);
-            for (uint32_t i = 0; i < size; ++i) scratch[next[sub(first[i])]++] = first[i];
-            std::copy(scratch.begin(), scratch.end(), first);
-            for (size_t s = 0; s < kSubBuckets; ++s)
-                if (sub_first[s + 1] - sub_first[s] > 1) std::sort(first + sub_first[s], first + sub_first[s + 1]);
-        }
+        for (size_t b = r.begin(); b < r.end(); ++b)
+            refineBucket(sorted + bucket_first[b], bucket_first[b + 1] - bucket_first[b], kShift, &scratch);
     });
 }
 
@@ -227,10 +235,13 @@ constexpr uint32_t kCellTriangles = 8;
 // A float's bits as an unsigned integer of the same order (negative zero as zero): a positive
 // float's bits with the sign bit raised, a negative one's bits inverted. Centroids are finite.
 inline uint32_t orderedBits(float f) {
-    if (f == 0) f = 0;  // -0 == +0 as floats: one integer for both
+    f += 0.0f;  // -0 + 0 is +0 (and x + 0 is x otherwise): one integer for both zeros, without a branch
     uint32_t u;
     std::memcpy(&u, &f, sizeof u);
-    return u & 0x80000000u ? ~u : u | 0x80000000u;
+    // Flip all bits of a negative float, only the sign bit of a positive one: the sign as a mask, no
+    // branch (the signs of centroids around the mesh's centre are a coin toss for the predictor).
+    const uint32_t negative = static_cast<uint32_t>(static_cast<int32_t>(u) >> 31);
+    return u ^ (negative | 0x80000000u);
 }
 
 // The float of orderedBits(), zero as +0.
@@ -250,6 +261,13 @@ struct Placed {
     uint64_t key[3];
 
     uint32_t triangle() const { return static_cast<uint32_t>(key[0]); }
+};
+
+// A triangle's centroid as orderedBits() per axis and its source index: step 2 of orderTriangles keeps
+// them in Morton order for step 4.
+struct MortonCentroid {
+    uint32_t bits[3];
+    uint32_t triangle;
 };
 
 // Puts [first, last) in median-split order (header comment).
@@ -410,6 +428,12 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
     resizeLarge(&cell_boxes, cells.size());
     std::vector<uint32_t> cell_weights;
     resizeLarge(&cell_weights, cells.size());
+    // This loop reads the boxes in Morton order anyway, so it also keeps what step 4 needs of each
+    // triangle (its centroid's bits and index) in that order: step 4 visits the cells in the SAH
+    // tree's order, and gathering the boxes there by source index was a third of its time.
+    UninitBuffer centroid_storage;
+    centroid_storage.reserve(n * sizeof(MortonCentroid));
+    MortonCentroid* const centroids = reinterpret_cast<MortonCentroid*>(centroid_storage.data());
     tbb::parallel_for(tbb::blocked_range<size_t>(0, cells.size(), 1024), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t c = r.begin(); c < r.end(); ++c) {
             Box cell;
@@ -419,10 +443,13 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
             }
             for (uint32_t i = cells[c].begin; i < cells[c].end; ++i) {
                 const Box& b = boxes[keys[i].triangle];
+                MortonCentroid* const m = new (&centroids[i]) MortonCentroid;
                 for (int j = 0; j < 3; ++j) {
                     cell.lo[j] = std::min(cell.lo[j], b.lo[j]);
                     cell.hi[j] = std::max(cell.hi[j], b.hi[j]);
+                    m->bits[j] = orderedBits(0.5f * b.lo[j] + 0.5f * b.hi[j]);
                 }
+                m->triangle = keys[i].triangle;
             }
             cell_boxes[c] = cell;
             cell_weights[c] = cells[c].end - cells[c].begin;
@@ -458,10 +485,9 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
             for (uint32_t i = leaves[l].begin; i < leaves[l].end; ++i) {
                 const Range& cell = cells[tree.order[i]];
                 for (uint32_t k = cell.begin; k < cell.end; ++k) {
-                    const Box& b = boxes[keys[k].triangle];
+                    const MortonCentroid& m = centroids[k];
                     Placed p;
-                    for (int j = 0; j < 3; ++j)
-                        p.key[j] = uint64_t{orderedBits(0.5f * b.lo[j] + 0.5f * b.hi[j])} << 32 | keys[k].triangle;
+                    for (int j = 0; j < 3; ++j) p.key[j] = uint64_t{m.bits[j]} << 32 | m.triangle;
                     placed.push_back(p);
                 }
             }
@@ -482,6 +508,9 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
     });
     return true;
 }
+
+// How many triangles ahead buildClusterVertices' first pass prefetches a triangle's source indices.
+constexpr uint32_t kCornerPrefetch = 8;
 
 // An entry of buildClusterVertices' map that holds no cluster (cluster ids are below 2^32 / 3).
 constexpr uint32_t kNoCluster = std::numeric_limits<uint32_t>::max();
@@ -509,9 +538,14 @@ bool buildClusterVertices(const SourceMesh& mesh, PreparedMesh* out, std::string
     // never stale: every cluster has its own), then sorts the distinct ones, about a quarter of the
     // corners of a closed mesh, where sorting all corners and dropping repeats was most of the pass.
     // Never zero-filled: each cluster's part is read only as far as pass 1 wrote it.
+    // Pass 1 also keeps every corner's source vertex in TRIS' place (out->indices), where pass 2 turns
+    // it into the local index: the source indices are gathered once, in file triangle order (a cache
+    // miss per triangle, the larger part of pass 1), prefetched a few triangles ahead.
     UninitBuffer corner_storage;
     corner_storage.reserve(3 * n * sizeof(uint32_t));
     uint32_t* const corners = reinterpret_cast<uint32_t*>(corner_storage.data());
+    resizeLarge(&out->indices, 3 * n);
+    uint32_t* const tris = out->indices.data();
     std::vector<uint32_t> distinct(cluster_count);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, cluster_count, 16), [&](const tbb::blocked_range<size_t>& r) {
         uint32_t* const seen_in = direct_map ? threadMap().data() : nullptr;
@@ -520,17 +554,20 @@ bool buildClusterVertices(const SourceMesh& mesh, PreparedMesh* out, std::string
             const uint32_t end = begin + out->clusters[c].triangle_count;
             uint32_t* const b = corners + 3ull * begin;
             uint32_t* e = b;
-            for (uint32_t i = begin; i < end; ++i)
+            for (uint32_t i = begin; i < end; ++i) {
+                if (i + kCornerPrefetch < n) __builtin_prefetch(idx + 3ull * order[i + kCornerPrefetch]);
                 for (int k = 0; k < 3; ++k) {
                     uint32_t v = idx[3ull * order[i] + k];
                     // An out-of-range index (hand-built mesh; the triangle is flagged) maps to vertex 0.
                     if (v >= vertex_count) v = 0;
+                    tris[3ull * i + k] = v;
                     if (seen_in) {
                         if (seen_in[v] == c) continue;
                         seen_in[v] = static_cast<uint32_t>(c);
                     }
                     *e++ = v;
                 }
+            }
             std::sort(b, e);
             distinct[c] = static_cast<uint32_t>((seen_in ? e : std::unique(b, e)) - b);
         }
@@ -547,7 +584,6 @@ bool buildClusterVertices(const SourceMesh& mesh, PreparedMesh* out, std::string
         }
     }
     resizeLarge(&out->source_vertices, total);
-    resizeLarge(&out->indices, 3 * n);
     const bool normals = mesh.normals.size() == 3 * vertex_count && vertex_count;
     const bool texcoords = mesh.texcoords.size() == 2 * vertex_count && vertex_count;
     assignLarge(&out->normals, normals ? 3 * total : 0, 0.f);
@@ -569,15 +605,13 @@ bool buildClusterVertices(const SourceMesh& mesh, PreparedMesh* out, std::string
                 if (texcoords)
                     for (int j = 0; j < 2; ++j) out->texcoords[2ull * d + j] = mesh.texcoords[2ull * s + j];
             }
-            for (uint32_t i = cl.first_triangle; i < cl.first_triangle + cl.triangle_count; ++i)
-                for (int k = 0; k < 3; ++k) {
-                    uint32_t v = idx[3ull * order[i] + k];
-                    if (v >= vertex_count) v = 0;
-                    const uint32_t local =
-                        direct_map ? local_of[v]
-                                   : static_cast<uint32_t>(std::lower_bound(list, list + cl.vertex_count, v) - list);
-                    out->indices[3ull * i + k] = cl.first_vertex + local;
-                }
+            for (uint32_t i = 3 * cl.first_triangle; i < 3 * (cl.first_triangle + cl.triangle_count); ++i) {
+                const uint32_t v = tris[i];  // the source vertex, from pass 1
+                const uint32_t local =
+                    direct_map ? local_of[v]
+                               : static_cast<uint32_t>(std::lower_bound(list, list + cl.vertex_count, v) - list);
+                tris[i] = cl.first_vertex + local;
+            }
         }
     });
     // Non-finite normals cannot be stored (the loader refuses them); such a vertex gets none (zero).
