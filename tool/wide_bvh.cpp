@@ -8,10 +8,12 @@
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 #include <tbb/task_arena.h>
 
 #include "bvh.h"
 #include "large_buffer.h"
+#include "parallel_scan.h"
 
 namespace ivm {
 namespace {
@@ -139,15 +141,28 @@ WideTree collapse(const BvhBuild& bin) {
 // instead of 7.6 on 2CylinderEngine and 4.55 instead of 4.63 on the bunny, and the trees have fewer
 // nodes (docs/BENCHMARKS.md, "Tracer vs Embree"). Costs are float sums computed in one fixed order
 // and ties go to the smaller a and k, so the plan is the same for any thread count.
+// The plan's arrays are not zero-filled: planNode writes every entry that is read later (a leaf's
+// cost row; an inner node's cost row, first_slots for k >= 2 and width).
 struct CollapsePlan {
-    std::vector<float> cost;           // [8n + k - 1]: cost(n, k), +inf where n has fewer than k leaves
-    std::vector<uint8_t> first_slots;  // [8n + k - 1], k >= 2: the a of the best cut of n into k slots
-    std::vector<uint8_t> width;        // by inner binary node: the slots of its wide node (2 .. 8)
+    float* cost = nullptr;           // [8n + k - 1]: cost(n, k), +inf where n has fewer than k leaves
+    uint8_t* first_slots = nullptr;  // [8n + k - 1], k >= 2: the a of the best cut of n into k slots
+    uint8_t* width = nullptr;        // by inner binary node: the slots of its wide node (2 .. 8)
+
+    void allocate(size_t nodes) {
+        storage.reserve(nodes * (8 * sizeof(float) + 8 + 1));
+        cost = reinterpret_cast<float*>(storage.data());
+        first_slots = storage.data() + nodes * 8 * sizeof(float);
+        width = first_slots + nodes * 8;
+    }
+
+private:
+    UninitBuffer storage;
 };
 
-// Plans binary node n, whose children are planned already (they follow it in depth-first order).
-void planNode(const BvhBuild& bin, size_t n, CollapsePlan* plan) {
-    const BvhNode& node = bin.nodes[n];
+// Plans binary node n of `nodes`, whose children are planned already (they follow it in
+// depth-first order).
+void planNode(const BvhNode* nodes, size_t n, CollapsePlan* plan) {
+    const BvhNode& node = nodes[n];
     float* const c = &plan->cost[8 * n];
     if (node.isLeaf()) {
         c[0] = 0;
@@ -180,14 +195,31 @@ void planNode(const BvhBuild& bin, size_t n, CollapsePlan* plan) {
 }
 
 // The slots of binary node n cut into k, left to right, appended at kids[*used].
-void cutSlots(const BvhBuild& bin, const CollapsePlan& plan, uint32_t n, uint32_t k, uint32_t* kids, uint32_t* used) {
+void cutSlots(const BvhNode* nodes, const CollapsePlan& plan, uint32_t n, uint32_t k, uint32_t* kids, uint32_t* used) {
     if (k == 1) {
         kids[(*used)++] = n;
         return;
     }
     const uint32_t a = plan.first_slots[8 * size_t{n} + k - 1];
-    cutSlots(bin, plan, n + 1, a, kids, used);
-    cutSlots(bin, plan, bin.nodes[n].first_or_second, k - a, kids, used);
+    cutSlots(nodes, plan, n + 1, a, kids, used);
+    cutSlots(nodes, plan, nodes[n].first_or_second, k - a, kids, used);
+}
+
+// Calls visit(b) for every node b of the subtree [begin, end) of a depth-first binary tree (begin's
+// subtree), each node after its children: a small subtree on this thread from the back of its
+// range (reverse depth-first order has every node's descendants before it), a large one's two
+// halves in parallel and then its root.
+template <typename Visit>
+void childrenFirst(const BvhNode* nodes, uint32_t begin, uint32_t end, const Visit& visit) {
+    constexpr uint32_t kSerialNodes = 1024;
+    if (end - begin <= kSerialNodes || nodes[begin].isLeaf()) {
+        for (uint32_t b = end; b-- > begin;) visit(b);
+        return;
+    }
+    const uint32_t second = nodes[begin].first_or_second;
+    tbb::parallel_invoke([&] { childrenFirst(nodes, begin + 1, second, visit); },
+                         [&] { childrenFirst(nodes, second, end, visit); });
+    visit(begin);
 }
 
 // One wide node of format 2's collapse: its slots' binary nodes, and the breadth-first index of
@@ -205,12 +237,12 @@ struct WideChoice {
 // parents and slots, so the nodes of a level are chosen in parallel, the next level's numbered by a
 // prefix sum over the inner slots, and the result is the serial scan's, node for node. Returns the
 // choices in breadth-first order and the number of levels.
-std::vector<WideChoice> collapseByLevel(const BvhBuild& bin, const CollapsePlan& plan, uint32_t* depth,
-                                        tbb::task_arena& arena) {
+std::vector<WideChoice> collapseByLevel(const BvhNode* nodes, size_t node_count, const CollapsePlan& plan,
+                                        uint32_t* depth, tbb::task_arena& arena) {
     std::vector<WideChoice> wide;
     *depth = 0;
-    if (bin.nodes.empty()) return wide;
-    wide.reserve(std::max<size_t>(1, bin.nodes.size() / 2));  // at most one per inner binary node
+    if (!node_count) return wide;
+    wide.reserve(std::max<size_t>(1, node_count / 2));  // at most one per inner binary node
     std::vector<uint32_t> frontier{0}, next;  // binary nodes of this level's wide nodes
     constexpr size_t kGrain = 1024;
     while (!frontier.empty()) {
@@ -223,11 +255,11 @@ std::vector<WideChoice> collapseByLevel(const BvhBuild& bin, const CollapsePlan&
                     WideChoice& c = wide[begin + i];
                     const uint32_t b = frontier[i];
                     c.used = 0;
-                    if (bin.nodes[b].isLeaf())
+                    if (nodes[b].isLeaf())
                         c.kids[c.used++] = b;  // a root that is a leaf: a node of one leaf slot
                     else
-                        cutSlots(bin, plan, b, plan.width[b], c.kids, &c.used);
-                    for (uint32_t s = 0; s < c.used; ++s) c.inner += !bin.nodes[c.kids[s]].isLeaf();
+                        cutSlots(nodes, plan, b, plan.width[b], c.kids, &c.used);
+                    for (uint32_t s = 0; s < c.used; ++s) c.inner += !nodes[c.kids[s]].isLeaf();
                 }
             });
         });
@@ -243,7 +275,7 @@ std::vector<WideChoice> collapseByLevel(const BvhBuild& bin, const CollapsePlan&
                     const WideChoice& c = wide[begin + i];
                     uint32_t at = c.first_child - static_cast<uint32_t>(begin + m);
                     for (uint32_t s = 0; s < c.used; ++s)
-                        if (!bin.nodes[c.kids[s]].isLeaf()) next[at++] = c.kids[s];
+                        if (!nodes[c.kids[s]].isLeaf()) next[at++] = c.kids[s];
                 }
             });
         });
@@ -398,10 +430,8 @@ std::vector<WideNodeSlots> collapseByCost(const BvhBuild& bin) {
     std::vector<WideNodeSlots> out;
     if (bin.nodes.empty()) return out;
     CollapsePlan plan;
-    plan.cost.resize(8 * bin.nodes.size());
-    plan.first_slots.resize(8 * bin.nodes.size());
-    plan.width.resize(bin.nodes.size());
-    for (size_t n = bin.nodes.size(); n-- > 0;) planNode(bin, n, &plan);
+    plan.allocate(bin.nodes.size());
+    for (size_t n = bin.nodes.size(); n-- > 0;) planNode(bin.nodes.data(), n, &plan);
     std::vector<uint32_t> queue{0};
     for (size_t q = 0; q < queue.size(); ++q) {
         WideNodeSlots w;
@@ -410,7 +440,7 @@ std::vector<WideNodeSlots> collapseByCost(const BvhBuild& bin) {
         if (bin.nodes[w.node].isLeaf())
             kids[used++] = w.node;
         else
-            cutSlots(bin, plan, w.node, plan.width[w.node], kids, &used);
+            cutSlots(bin.nodes.data(), plan, w.node, plan.width[w.node], kids, &used);
         for (uint32_t s = 0; s < used; ++s) {
             w.slots.push_back(kids[s]);
             if (!bin.nodes[kids[s]].isLeaf()) queue.push_back(kids[s]);
@@ -484,13 +514,15 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
     };
     struct ClusterTree {
         const BvhNode* nodes = nullptr;  // node_count nodes, in a NodeBlocks block
-        size_t first_prim = 0;
+        uint32_t first_prim = 0;
         uint32_t node_count = 0, prim_count = 0;
+        uint32_t triangle_count = 0;  // the cluster's, degenerate ones included (prim_count without)
     };
     std::vector<ClusterTree> trees(nc);  // by input cluster
-    size_t prim_room = 0;
+    size_t prim_room = 0;  // at most in.triangle_count: fits 32 bits
     for (uint32_t c = 0; c < nc; ++c) {
-        trees[c].first_prim = prim_room;
+        trees[c].first_prim = static_cast<uint32_t>(prim_room);
+        trees[c].triangle_count = in.clusters[c].triangle_count;
         prim_room += in.clusters[c].triangle_count;
     }
     UninitBuffer prim_store;
@@ -525,121 +557,171 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
         });
     });
 
+    // The clusters with something to hit, in input order, and their trees' root boxes.
     std::vector<Box> top_boxes;
     std::vector<uint32_t> top_clusters;
-    for (uint32_t c = 0; c < nc; ++c) {
-        if (!trees[c].node_count) continue;
-        top_boxes.push_back(trees[c].nodes[0].box);
-        top_clusters.push_back(c);
-    }
+    arena.execute([&] {
+        exclusiveScan<uint32_t>(
+            nc, [&](size_t c) { return uint32_t{trees[c].node_count != 0}; },
+            [&](uint32_t total) {
+                top_boxes.resize(total);
+                top_clusters.resize(total);
+            },
+            [&](size_t c, uint32_t at) {
+                if (!trees[c].node_count) return;
+                top_boxes[at] = trees[c].nodes[0].box;
+                top_clusters[at] = static_cast<uint32_t>(c);
+            });
+    });
     BvhSettings top_settings;
     top_settings.max_leaf_size = 1;
     top_settings.bins = settings.bins;
-    const BvhBuild top = buildBvh(top_boxes, top_settings);
+    BvhBuild top;
+    arena.execute([&] { top = buildBvh(top_boxes, top_settings); });
 
     // The joined binary tree, depth-first as BvhBuild's: a top leaf becomes its cluster's tree. The
-    // top tree's nodes are stored in depth-first order already, so one pass over them in array order
-    // gives where each lands (its own index plus the cluster trees that the leaves before it expand
-    // to); the cluster trees are then copied in parallel, each into its own range. Same nodes as a
-    // depth-first walk appending node by node (the first version), allocated once at their size.
+    // top tree's nodes are stored in depth-first order already, so a prefix sum over them in array
+    // order gives where each lands (its own index plus the cluster trees that the leaves before it
+    // expand to) and which new cluster index each leaf is (the leaves before it); then every node is
+    // copied in parallel into its place. Same nodes as a depth-first walk appending node by node
+    // (the first version).
     const uint32_t top_count = static_cast<uint32_t>(top.nodes.size());
+    struct JoinSum {
+        uint64_t nodes = 0, leaves = 0;
+        JoinSum& operator+=(const JoinSum& o) {
+            nodes += o.nodes;
+            leaves += o.leaves;
+            return *this;
+        }
+    };
     std::vector<uint32_t> joined_at(top_count);  // joined index of each top node
     std::vector<uint32_t> leaf_cluster;           // by new cluster index: its input cluster
-    std::vector<uint32_t> cluster_pos;            // by new cluster index: its first position in the joined leaf order
     std::vector<uint32_t> cluster_node_at;        // by new cluster index: its root's joined index
-    leaf_cluster.reserve(top_clusters.size());
-    cluster_pos.reserve(top_clusters.size());
-    cluster_node_at.reserve(top_clusters.size());
-    uint64_t node_cursor = 0, prim_cursor = 0;
-    for (uint32_t b = 0; b < top_count; ++b) {
-        joined_at[b] = static_cast<uint32_t>(node_cursor);
-        const BvhNode& tn = top.nodes[b];
-        if (!tn.isLeaf()) {
-            ++node_cursor;
-            continue;
-        }
-        const uint32_t c = top_clusters[top.order[tn.first_or_second]];
-        leaf_cluster.push_back(c);
-        cluster_pos.push_back(static_cast<uint32_t>(prim_cursor));
-        cluster_node_at.push_back(static_cast<uint32_t>(node_cursor));
-        node_cursor += trees[c].node_count;
-        prim_cursor += trees[c].prim_count;
-    }
-    const uint32_t referenced = static_cast<uint32_t>(leaf_cluster.size());
-    BvhBuild joined;
-    resizeLarge(&joined.nodes, node_cursor);
-    CollapsePlan plan;  // of the joined tree: each cluster's part with its copy, the top's after it
-    resizeLarge(&plan.cost, 8 * node_cursor);
-    resizeLarge(&plan.first_slots, 8 * node_cursor);
-    resizeLarge(&plan.width, node_cursor);
-    std::vector<uint32_t> cluster_max_leaf(referenced);  // by new cluster index: its largest leaf
-    for (uint32_t b = 0; b < top_count; ++b) {
-        const BvhNode& tn = top.nodes[b];
-        if (tn.isLeaf()) continue;
-        BvhNode n = tn;
-        n.first_or_second = joined_at[tn.first_or_second];
-        joined.nodes[joined_at[b]] = n;
-    }
+    std::vector<uint32_t> top_leaf_index(top_count);  // by top leaf: its new cluster index
+    const auto leafCluster = [&](uint32_t b) { return top_clusters[top.order[top.nodes[b].first_or_second]]; };
+    JoinSum joined_size;
     arena.execute([&] {
-        tbb::parallel_for(tbb::blocked_range<uint32_t>(0, referenced, 256), [&](const tbb::blocked_range<uint32_t>& r) {
-            for (uint32_t j = r.begin(); j != r.end(); ++j) {
-                const ClusterTree& t = trees[leaf_cluster[j]];
-                const uint32_t node_base = cluster_node_at[j], prim_base = cluster_pos[j];
-                BvhNode* dst = joined.nodes.data() + node_base;
-                for (uint32_t b = 0; b < t.node_count; ++b) {
-                    BvhNode n = t.nodes[b];
-                    n.first_or_second += n.isLeaf() ? prim_base : node_base;
-                    *dst++ = n;
-                }
-                uint32_t most = 0;
-                for (size_t b = t.node_count; b-- > 0;) {
-                    planNode(joined, node_base + b, &plan);
-                    if (t.nodes[b].isLeaf()) most = std::max(most, t.nodes[b].count);
-                }
-                cluster_max_leaf[j] = most;
-            }
-        });
+        joined_size = exclusiveScan<JoinSum>(
+            top_count,
+            [&](size_t b) {
+                if (!top.nodes[b].isLeaf()) return JoinSum{1, 0};
+                return JoinSum{trees[leafCluster(static_cast<uint32_t>(b))].node_count, 1};
+            },
+            [&](const JoinSum& total) {
+                leaf_cluster.resize(total.leaves);
+                cluster_node_at.resize(total.leaves);
+            },
+            [&](size_t b, const JoinSum& before) {
+                joined_at[b] = static_cast<uint32_t>(before.nodes);
+                if (!top.nodes[b].isLeaf()) return;
+                top_leaf_index[b] = static_cast<uint32_t>(before.leaves);
+                leaf_cluster[before.leaves] = leafCluster(static_cast<uint32_t>(b));
+                cluster_node_at[before.leaves] = static_cast<uint32_t>(before.nodes);
+            });
     });
+    const uint32_t referenced = static_cast<uint32_t>(leaf_cluster.size());
+    const size_t joined_count = joined_size.nodes;
+
+    // Cluster order: the referenced ones as the joined leaves meet them, then the rest (nothing to
+    // hit: no tree) in input order. Triangle order: cluster by cluster in the new order, leaf order
+    // first, degenerate ones after; each cluster's slots start at the sum of the triangle counts
+    // before it.
     WideBvh out;
     out.cluster_order = leaf_cluster;
-    std::vector<uint32_t> new_index(nc, UINT32_MAX);
-    for (uint32_t j = 0; j < referenced; ++j) new_index[leaf_cluster[j]] = j;
     for (uint32_t c = 0; c < nc; ++c)
-        if (new_index[c] == UINT32_MAX) {
-            new_index[c] = static_cast<uint32_t>(out.cluster_order.size());
-            out.cluster_order.push_back(c);
-        }
-    // Triangle order: cluster by cluster in the new order, leaf order first, degenerate ones after.
-    // Each cluster's slots start at the sum of the triangle counts before it: filled in parallel.
+        if (!trees[c].node_count) out.cluster_order.push_back(c);
     std::vector<uint32_t> first_slot(nc);
-    uint64_t slot_cursor = 0;
-    for (uint32_t j = 0; j < nc; ++j) {
-        first_slot[j] = static_cast<uint32_t>(slot_cursor);
-        slot_cursor += in.clusters[out.cluster_order[j]].triangle_count;
-    }
-    resizeLarge(&out.triangle_order, slot_cursor);
     arena.execute([&] {
-        tbb::parallel_for(tbb::blocked_range<uint32_t>(0, nc, 256), [&](const tbb::blocked_range<uint32_t>& r) {
-            for (uint32_t j = r.begin(); j != r.end(); ++j) {
-                const uint32_t c = out.cluster_order[j];
-                const ivm_cluster& cl = in.clusters[c];
-                uint32_t slot = first_slot[j];
-                if (j < referenced) {
-                    const uint32_t* const order = tree_order + trees[c].first_prim;
-                    for (uint32_t i = 0; i < trees[c].prim_count; ++i) out.triangle_order[slot++] = order[i];
-                }
-                for (uint32_t t = cl.first_triangle; t < cl.first_triangle + cl.triangle_count; ++t)
-                    if (in.triangle_flags[t] & IVM_TRI_DEGENERATE) out.triangle_order[slot++] = t;
+        exclusiveScan<uint64_t>(
+            nc, [&](size_t j) { return uint64_t{trees[out.cluster_order[j]].triangle_count}; },
+            [&](uint64_t total) { resizeLarge(&out.triangle_order, total); },
+            [&](size_t j, uint64_t before) { first_slot[j] = static_cast<uint32_t>(before); });
+    });
+
+    // The joined nodes and the collapse's plan of them. A joined leaf's first_or_second is its first
+    // triangle's slot in the new triangle order (the referenced cluster's first slot plus the leaf's
+    // place in its tree's order) and `leaf_cluster_of` its new cluster index: what the leaf's file
+    // slot stores, looked up directly (a binary search over the clusters per leaf slot was two
+    // thirds of the node writes' time). Every entry that is read is written first, so none of it is
+    // zero-filled (22 MB on the dragon, on one thread).
+    UninitBuffer joined_storage, leaf_cluster_storage;
+    CollapsePlan plan;
+    std::vector<uint32_t> cluster_max_leaf(referenced);  // by new cluster index: its largest leaf
+    arena.execute([&] {
+        joined_storage.reserve(joined_count * sizeof(BvhNode));
+        leaf_cluster_storage.reserve(joined_count * sizeof(uint32_t));
+        plan.allocate(joined_count);
+    });
+    BvhNode* const joined = reinterpret_cast<BvhNode*>(joined_storage.data());
+    uint32_t* const leaf_cluster_of = reinterpret_cast<uint32_t*>(leaf_cluster_storage.data());
+    // Copied and planned children first, along the top tree (childrenFirst): a top leaf's cluster
+    // tree (and its triangles' order), then the top nodes above it, while their children's plans
+    // are still in the cache (a pass over the top nodes after all the clusters missed the cache at
+    // nearly every node).
+    // Cluster j's degenerate triangles, at its slots from `slot` on (after its tree's triangles).
+    const auto appendDegenerate = [&](uint32_t j, uint32_t slot) {
+        const uint32_t c = out.cluster_order[j];
+        if (trees[c].prim_count == trees[c].triangle_count) return;  // none (most clusters): no scan
+        const ivm_cluster& cl = in.clusters[c];
+        for (uint32_t t = cl.first_triangle; t < cl.first_triangle + cl.triangle_count; ++t)
+            if (in.triangle_flags[t] & IVM_TRI_DEGENERATE) out.triangle_order[slot++] = t;
+    };
+    // The leaves are met in descending j (childrenFirst walks from the back), each cluster's tree
+    // and leaf order at a place of their own (the input cluster order): their loads, a few cache
+    // misses per cluster, were most of this pass's time. So two clusters ahead the tree's record is
+    // asked for, one ahead what it points to.
+    const auto copyCluster = [&](uint32_t j) {
+        if (j >= 2) __builtin_prefetch(&trees[leaf_cluster[j - 2]]);
+        if (j >= 1) {
+            const ClusterTree& next = trees[leaf_cluster[j - 1]];
+            __builtin_prefetch(next.nodes);
+            __builtin_prefetch(tree_order + next.first_prim);
+        }
+        const ClusterTree& t = trees[leaf_cluster[j]];
+        const uint32_t node_base = cluster_node_at[j], slot_base = first_slot[j];
+        BvhNode* dst = joined + node_base;
+        for (uint32_t b = 0; b < t.node_count; ++b) {
+            BvhNode n = t.nodes[b];
+            if (n.isLeaf()) {
+                n.first_or_second += slot_base;
+                leaf_cluster_of[node_base + b] = j;
+            } else {
+                n.first_or_second += node_base;
             }
+            *dst++ = n;
+        }
+        uint32_t most = 0;
+        for (size_t b = t.node_count; b-- > 0;) {
+            planNode(joined, node_base + b, &plan);
+            if (t.nodes[b].isLeaf()) most = std::max(most, t.nodes[b].count);
+        }
+        cluster_max_leaf[j] = most;
+        const uint32_t* const order = tree_order + t.first_prim;
+        std::copy(order, order + t.prim_count, out.triangle_order.data() + slot_base);
+        appendDegenerate(j, slot_base + t.prim_count);
+    };
+    if (top_count)
+        arena.execute([&] {
+            childrenFirst(top.nodes.data(), 0, top_count, [&](uint32_t b) {
+                const BvhNode& tn = top.nodes[b];
+                if (tn.isLeaf()) {
+                    copyCluster(top_leaf_index[b]);
+                    return;
+                }
+                BvhNode n = tn;
+                n.first_or_second = joined_at[tn.first_or_second];
+                joined[joined_at[b]] = n;
+                planNode(joined, joined_at[b], &plan);
+            });
+        });
+    arena.execute([&] {  // the clusters without a tree: all their triangles are degenerate
+        tbb::parallel_for(tbb::blocked_range<uint32_t>(referenced, nc, 256), [&](const tbb::blocked_range<uint32_t>& r) {
+            for (uint32_t j = r.begin(); j != r.end(); ++j) appendDegenerate(j, first_slot[j]);
         });
     });
 
-    // The collapse's plan of the top tree's inner nodes (each cluster's part was planned with its
-    // copy), from the back: children after parents, as in `joined`.
-    for (uint32_t b = top_count; b-- > 0;)
-        if (!top.nodes[b].isLeaf()) planNode(joined, joined_at[b], &plan);
     uint32_t depth = 0;
-    const std::vector<WideChoice> wide = collapseByLevel(joined, plan, &depth, arena);
+    const std::vector<WideChoice> wide = collapseByLevel(joined, joined_count, plan, &depth, arena);
 
     // Wide nodes in breadth-first order into the elements, written in parallel, each by one task
     // (writeNode writes every byte of an element). Element 0 is the header, written below.
@@ -653,29 +735,22 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
                 wn.used = c.used;
                 uint32_t next_inner = c.first_child;
                 for (uint32_t s = 0; s < c.used; ++s) {
-                    const BvhNode& k = joined.nodes[c.kids[s]];
+                    const uint32_t kid = c.kids[s];
+                    const BvhNode& k = joined[kid];
                     Slot& sl = wn.slots[s];
                     sl.box = k.box;
                     if (k.isLeaf()) {
                         sl.kind = Slot::kLeaf;
                         sl.count = k.count;
-                        sl.link = k.first_or_second;
+                        sl.link = kid;  // the joined node: its slot and cluster are looked up below
                     } else {
                         sl.kind = Slot::kInner;
                         sl.link = next_inner++;
                     }
                 }
                 writeNode(wn, 1, [&](const Slot& sl, uint32_t* child, uint32_t* meta) {
-                    // sl.link is a position of the joined leaf order (the referenced clusters' tree
-                    // orders one after another, as the joined leaves count them; never stored): in
-                    // referenced cluster j (the last whose run starts at or before it; every run is
-                    // non-empty), whose leaf-order triangles take its first slots. Looked up for the
-                    // leaves alone: two arrays over every position were mostly fresh pages (7 MB on
-                    // the dragon).
-                    const uint32_t j = static_cast<uint32_t>(
-                        std::upper_bound(cluster_pos.begin(), cluster_pos.end(), sl.link) - cluster_pos.begin() - 1);
-                    *child = first_slot[j] + (sl.link - cluster_pos[j]);
-                    *meta = IVM_BVH_META_LEAF | j << IVM_BVH_LEAF_CLUSTER_SHIFT | (sl.count - 1);
+                    *child = joined[sl.link].first_or_second;
+                    *meta = IVM_BVH_META_LEAF | leaf_cluster_of[sl.link] << IVM_BVH_LEAF_CLUSTER_SHIFT | (sl.count - 1);
                 }, out.elements[1 + size_t{i}]);
             }
         });
@@ -691,8 +766,8 @@ WideBvh buildOneLevel(const BvhInput& in, const WideBvhSettings& settings, tbb::
     h.top_depth = depth;
     if (node_count)
         for (int k = 0; k < 3; ++k) {
-            h.bounds_lo[k] = joined.nodes[0].box.lo[k];
-            h.bounds_hi[k] = joined.nodes[0].box.hi[k];
+            h.bounds_lo[k] = joined[0].box.lo[k];
+            h.bounds_hi[k] = joined[0].box.hi[k];
         }
     std::memcpy(out.elements.data(), &h, sizeof h);
     return out;
