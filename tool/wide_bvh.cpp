@@ -356,21 +356,37 @@ float ceilFloat(double v) {
 }
 
 // A triangle's box in the mesh frame (format 2's leaf boxes): per axis origin + VPOS in float64
-// (SPEC 6.9.1), rounded outward to float32.
+// (SPEC 6.9.1), rounded outward to float32. The float64 sum rounds monotonically, so the least of
+// the three sums is the sum of the least float coordinate (and the same for the greatest): one
+// addition per bound instead of one per corner. Exact also at the edges: the float minimum skips a
+// NaN as the float64 one did (both start from an infinity and keep it on a NaN); a zero origin
+// (where -0 and +0 would give sums of different sign that compare equal) and a non-finite one
+// (a file's, unchecked here) take the corner by corner way.
 Box meshFrameTriangleBox(const BvhInput& in, const double origin[3], uint32_t t) {
-    double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
-    for (int j = 0; j < 3; ++j) {
-        const float* p = in.positions + 3ull * in.indices[3ull * t + j];
-        for (int k = 0; k < 3; ++k) {
-            const double v = origin[k] + double(p[k]);
-            lo[k] = std::min(lo[k], v);
-            hi[k] = std::max(hi[k], v);
-        }
-    }
+    const float* p[3];
+    for (int j = 0; j < 3; ++j) p[j] = in.positions + 3ull * in.indices[3ull * t + j];
     Box b;
     for (int k = 0; k < 3; ++k) {
-        b.lo[k] = floorFloat(lo[k]);
-        b.hi[k] = ceilFloat(hi[k]);
+        double lo, hi;
+        if (origin[k] != 0 && std::isfinite(origin[k])) {
+            float flo = kInf, fhi = -kInf;
+            for (int j = 0; j < 3; ++j) {
+                flo = std::min(flo, p[j][k]);
+                fhi = std::max(fhi, p[j][k]);
+            }
+            lo = origin[k] + double(flo);
+            hi = origin[k] + double(fhi);
+        } else {
+            lo = INFINITY;
+            hi = -INFINITY;
+            for (int j = 0; j < 3; ++j) {
+                const double v = origin[k] + double(p[j][k]);
+                lo = std::min(lo, v);
+                hi = std::max(hi, v);
+            }
+        }
+        b.lo[k] = floorFloat(lo);
+        b.hi[k] = ceilFloat(hi);
     }
     return b;
 }
