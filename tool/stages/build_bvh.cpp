@@ -19,6 +19,7 @@
 #include <tbb/parallel_for.h>
 
 #include "large_buffer.h"
+#include "parallel_scan.h"
 #include "stages/stages.h"
 #include "wide_bvh.h"
 
@@ -173,19 +174,34 @@ void buildStoredBvh(const ConvertSettings& settings, PreparedMesh* out) {
 
     // New cluster j is old cluster cluster_order[j]: its triangles and vertices move as one run each
     // (the triangles also reordered within the run by triangle_order).
+    // The new first triangle and vertex of each are the sums of the counts before it (a prefix sum
+    // in parallel: on one thread it was a serial millisecond of random reads).
+    struct Firsts {
+        uint32_t triangle = 0, vertex = 0;  // within 32 bits: the totals are the mesh's counts
+        Firsts& operator+=(const Firsts& o) {
+            triangle += o.triangle;
+            vertex += o.vertex;
+            return *this;
+        }
+    };
     std::vector<ClusterMove> moves(out->clusters.size());
     std::vector<ivm_cluster> clusters(out->clusters.size());
-    uint32_t next_triangle = 0, next_vertex = 0;
-    for (size_t j = 0; j < bvh.cluster_order.size(); ++j) {
-        ivm_cluster cl = out->clusters[bvh.cluster_order[j]];
-        moves[j] = ClusterMove{cl.first_triangle, next_triangle, cl.triangle_count,
-                               cl.first_vertex,   next_vertex,   cl.vertex_count};
-        cl.first_triangle = next_triangle;
-        cl.first_vertex = next_vertex;
-        next_triangle += cl.triangle_count;
-        next_vertex += cl.vertex_count;
-        clusters[j] = cl;
-    }
+    const std::vector<ivm_cluster>& old_clusters = out->clusters;
+    exclusiveScan<Firsts>(
+        bvh.cluster_order.size(),
+        [&](size_t j) {
+            const ivm_cluster& cl = old_clusters[bvh.cluster_order[j]];
+            return Firsts{cl.triangle_count, cl.vertex_count};
+        },
+        [](const Firsts&) {},
+        [&](size_t j, const Firsts& before) {
+            ivm_cluster cl = old_clusters[bvh.cluster_order[j]];
+            moves[j] = ClusterMove{cl.first_triangle, before.triangle, cl.triangle_count,
+                                   cl.first_vertex,   before.vertex,   cl.vertex_count};
+            cl.first_triangle = before.triangle;
+            cl.first_vertex = before.vertex;
+            clusters[j] = cl;
+        });
     out->clusters.swap(clusters);
 
     Reorder reorder(moves, bvh.triangle_order);
