@@ -371,3 +371,42 @@ TEST(Reorigin, PatternSearchPathsTakeTheSameMoves) {
     EXPECT_GT(moved, cases / 2);
     EXPECT_EQ(infinite_start, cases / 5);
 }
+
+// The pattern search's active set, the 8 worst triangles of a range: both paths must give the
+// order that sorting (-kappa, index) gives, on kappas with many ties (values from a small set),
+// infinite ones (a plane through the origin) and zeros, for counts from 8 to a few hundred.
+TEST(Reorigin, WorstEightPathsAgreeWithASort) {
+    uint64_t state = 0x2545f4914f6cdd1dull;
+    const auto next = [&state]() {
+        state = state * 6364136223846793005ull + 1442695040888963407ull;
+        return state >> 33;
+    };
+    const bool vector = __builtin_cpu_supports("avx512f");
+    int ties_in_set = 0;
+    for (int n = 0; n < 20000; ++n) {
+        const size_t count = 8 + next() % (n % 4 == 0 ? 300 : 40);
+        const int kind = n % 3;  // 0: distinct values, 1: a few values (ties), 2: ties, zeros and infinities
+        std::vector<double> kappa(count);
+        for (size_t i = 0; i < count; ++i) {
+            const uint64_t r = next();
+            if (kind == 0)
+                kappa[i] = 1.0 + static_cast<double>(r % 1000003) * 0.37;
+            else if (kind == 1)
+                kappa[i] = 1.0 + static_cast<double>(r % 5);
+            else
+                kappa[i] = r % 7 == 0 ? HUGE_VAL : r % 7 == 1 ? 0.0 : static_cast<double>(r % 3);
+        }
+        std::vector<size_t> sorted(count);
+        for (size_t i = 0; i < count; ++i) sorted[i] = i;
+        std::stable_sort(sorted.begin(), sorted.end(), [&](size_t a, size_t b) { return kappa[a] > kappa[b]; });
+        size_t scalar[8], vec[8];
+        ivm::worstEightOnPath(kappa.data(), count, scalar, false);
+        for (size_t l = 0; l < 8; ++l) ASSERT_EQ(scalar[l], sorted[l]) << n << " lane " << l;
+        if (vector) {
+            ivm::worstEightOnPath(kappa.data(), count, vec, true);
+            for (size_t l = 0; l < 8; ++l) ASSERT_EQ(vec[l], sorted[l]) << n << " lane " << l;
+        }
+        for (size_t l = 1; l < 8; ++l) ties_in_set += kappa[sorted[l]] == kappa[sorted[l - 1]];
+    }
+    EXPECT_GT(ties_in_set, 10000);  // the tie rule really is exercised
+}

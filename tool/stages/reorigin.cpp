@@ -203,10 +203,12 @@ inline __attribute__((always_inline)) Lanes kappaLanes(const CornerLanes& lanes,
 // The exact worst kappa over triangles geo[0 .. count) for each of 8 origins (lanes = origins): the
 // candidates' lower bounds, all scored together on one block of triangles. 8 lanes are one AVX-512
 // register (and 32 of them hold the whole formula without spilling); the other clones split them.
+// `each` (optional) receives every pair's kappa too: triangle i's 8 at each[8i .. 8i + 8).
 __attribute__((target_clones("avx512f", "avx2", "default"))) void worstKappaPerOrigin(const TriangleGeometry* geo,
                                                                                        size_t count,
                                                                                        const double (&origins)[3][8],
-                                                                                       double* out) {
+                                                                                       double* out,
+                                                                                       double* each = nullptr) {
     Lanes8 o[3];
     for (int j = 0; j < 3; ++j) std::memcpy(&o[j], origins[j], sizeof o[j]);
     Lanes8 worst = {};
@@ -214,7 +216,9 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) void worstKappaPerO
         Lanes8 v[3][3];
         for (int k = 0; k < 3; ++k)
             for (int j = 0; j < 3; ++j) v[k][j] = geo[i].p[k][j] - o[j];
-        worst = maxLanes(worst, kappaOfColumns<Lanes8, LaneBits8>(v));
+        const Lanes8 kap = kappaOfColumns<Lanes8, LaneBits8>(v);
+        if (each) std::memcpy(each + 8 * i, &kap, sizeof kap);
+        worst = maxLanes(worst, kap);
     }
     std::memcpy(out, &worst, sizeof worst);
 }
@@ -373,16 +377,22 @@ inline __attribute__((always_inline)) double maxOfLanes(Lanes v) {
 // result: the triangle that sank the last candidate usually sinks the next one too, so losers are
 // dropped after a block or two instead of a scan. The order changes nothing else: the maximum is
 // exact (kappa is never NaN), and a rejected candidate's value is only ever compared against `bound`.
+//
+// `each` (optional) receives every scanned block's kappas at each[4b .. 4b + 4), as allKappas writes
+// them: after a scan that returns below `bound` (it saw every block) that is all of them.
 __attribute__((target_clones("avx2", "default"))) double worstKappa(const CornerLanes& lanes, size_t begin,
                                                                     size_t end, const double* o,
                                                                     double bound = HUGE_VAL,
-                                                                    size_t* hint = nullptr) {
+                                                                    size_t* hint = nullptr,
+                                                                    double* each = nullptr) {
     const size_t blocks = (end - begin + 3) / 4;
     const size_t start = hint && *hint < blocks ? *hint : 0;
     double worst = 0;
     size_t arg = start;
     for (size_t n = 0, b = start; n < blocks; ++n, b = b + 1 == blocks ? 0 : b + 1) {
-        const double k = maxOfLanes(kappaLanes(lanes, begin + 4 * b, end, o));
+        const Lanes block = kappaLanes(lanes, begin + 4 * b, end, o);
+        if (each) std::memcpy(each + 4 * b, &block, sizeof block);
+        const double k = maxOfLanes(block);
         if (worst < k) {
             worst = k;
             arg = b;
@@ -454,7 +464,8 @@ struct ClusterTriangles {
     std::vector<TriangleGeometry> geo;   // in file order
     std::vector<uint32_t> file_index;    // file triangle index of geo[i]
     CornerLanes lanes;                   // geo's corners, four triangles at a time
-    std::vector<double> kappas;          // scratch for allKappas
+    std::vector<double> kappas;          // kappas of a range's triangles at its best origin so far
+    std::vector<double> trial_kappas;    // and at the candidate being scanned
     std::vector<double> piece_kappas;              // groupPieces: kappa under each piece's origin
     std::vector<uint64_t> takes;                   // groupPieces: which origins may take which triangles
     std::vector<uint32_t> group;                   // groupPieces: each triangle's group
@@ -466,7 +477,7 @@ struct ClusterTriangles {
 // earlier stay. The set's order is free (refineOrigin's lanes are only ever reduced by a maximum).
 // Most elements fail the first comparison; an nth_element over (key, index) pairs cost about three
 // times as much (its partition's branches mispredict).
-void worstEight(const double* kappa, size_t count, size_t (&active)[kActiveTriangles]) {
+void worstEightScalar(const double* kappa, size_t count, size_t (&active)[kActiveTriangles]) {
     double top[kActiveTriangles];
     size_t filled = 0;
     for (size_t i = 0; i < count; ++i) {
@@ -480,6 +491,45 @@ void worstEight(const double* kappa, size_t count, size_t (&active)[kActiveTrian
         top[at] = k;
         active[at] = i;
     }
+}
+
+// The same 8, in the same order, kept in one 8-lane vector (lane 0 the largest) and its index
+// vector: a triangle's kappa k goes in at the first lane holding less than k (lanes holding k or
+// more stay ahead: ties to the smaller index), the lanes from there on move down one, the last one
+// drops out. That is the scalar insertion's result, formed by two compares and blends instead of a
+// loop whose exit mispredicts on nearly every insertion. The vector starts full of -1, below every
+// kappa (kappa >= 0 and never NaN: the formula clamps it), so the first 8 go in like the scalar
+// fill; a later kappa that does not beat the last lane changes nothing and is skipped by a branch
+// that is mostly right.
+__attribute__((target("avx512f"))) void worstEightVector(const double* kappa, size_t count,
+                                                          size_t (&active)[kActiveTriangles]) {
+    static_assert(kActiveTriangles == 8, "one 8-lane vector");
+    const LaneBits8 down = {0, 0, 1, 2, 3, 4, 5, 6};       // lane l takes lane l - 1
+    const LaneBits8 down_zero = {8, 0, 1, 2, 3, 4, 5, 6};  // the same, lane 0 from the second operand
+    const LaneBits8 none = {};
+    Lanes8 top = Lanes8{} - 1.0;
+    LaneBits8 index = {};
+    double last = -1.0;  // top[7]
+    for (size_t i = 0; i < count; ++i) {
+        const double k = kappa[i];
+        if (!(k > last)) continue;
+        const Lanes8 kv = Lanes8{} + k;
+        const LaneBits8 from = kv > top;                              // lanes at and after the slot
+        const LaneBits8 after = __builtin_shuffle(from, none, down_zero);  // lanes after it
+        const LaneBits8 iv = none + static_cast<long long>(i);
+        top = after ? __builtin_shuffle(top, down) : (from ? kv : top);
+        index = after ? __builtin_shuffle(index, down) : (from ? iv : index);
+        last = top[7];
+    }
+    for (size_t l = 0; l < kActiveTriangles; ++l) active[l] = static_cast<size_t>(index[l]);
+}
+
+void worstEight(const double* kappa, size_t count, size_t (&active)[kActiveTriangles]) {
+    static const bool has_avx512 = __builtin_cpu_supports("avx512f");
+    if (has_avx512)
+        worstEightVector(kappa, count, active);
+    else
+        worstEightScalar(kappa, count, active);
 }
 
 // Best origin for the triangles [gb, ge) of `t` (non-empty); returns its worst kappa and, in
@@ -527,44 +577,63 @@ double chooseOrigin(ClusterTriangles* t, size_t gb, size_t ge, double* origin, s
     for (int d = 1; d < 7; ++d) add(centre[0] + r * dirs[d][0], centre[1] + r * dirs[d][1], centre[2] + r * dirs[d][2]);
     // Each origin's worst kappa over triangles [from, from + n), 8 origins at a time (lanes =
     // origins; padded with the last one).
-    const auto worstPerOrigin = [&](size_t from, size_t n, double* out) {
+    // `each` (optional): every pair's kappa too, triangle i under origin 8h + l at each[(h n + i) 8 + l].
+    const auto worstPerOrigin = [&](size_t from, size_t n, double* out, double* each) {
         for (int half = 0; half < 2 && 8 * half < candidates; ++half) {
             double part[3][8];
             for (int j = 0; j < 3; ++j)
                 for (int l = 0; l < 8; ++l) part[j][l] = cand[j][std::min(8 * half + l, candidates - 1)];
-            worstKappaPerOrigin(first + from, n, part, out + 8 * half);
+            worstKappaPerOrigin(first + from, n, part, out + 8 * half, each ? each + 8 * n * half : nullptr);
         }
     };
     size_t hint = 0;
     double best;
+    // The kappas of every triangle at the chosen origin, for the pattern search's active set (more
+    // than 8 triangles): kept from the scoring that chose it, the same values allKappas would give
+    // (the same formula, pair by pair).
+    const size_t padded = (count + 3) / 4 * 4;
+    t->kappas.resize(std::max(padded, 2 * 8 * kScoredAtOnce));
+    double* kap_best = t->kappas.data();
     if (count <= kScoredAtOnce) {
         // A small range: every origin's exact worst kappa at once (the same value a scan gives, pair
         // by pair the same formula, and an exact maximum), and the first strictly best one kept, as
         // the scans below would keep it. No early exits to predict, no scan per candidate.
         double worst[16];
-        worstPerOrigin(0, count, worst);
+        const bool keep = count > kActiveTriangles;
+        worstPerOrigin(0, count, worst, keep ? kap_best : nullptr);
         best = worst[0];
+        int chosen = 0;
         for (int i = 1; i < candidates; ++i)
             if (worst[i] < best) {
                 best = worst[i];
+                chosen = i;
                 for (int j = 0; j < 3; ++j) origin[j] = cand[j][i];
             }
+        if (keep) {  // the chosen origin's column, to the front
+            double column[kScoredAtOnce];
+            const double* pairs = kap_best + 8 * count * (chosen / 8) + chosen % 8;
+            for (size_t i = 0; i < count; ++i) column[i] = pairs[8 * i];
+            std::copy(column, column + count, kap_best);
+        }
     } else {
-        best = worstKappa(lanes, gb, ge, centre, HUGE_VAL, &hint);
+        t->trial_kappas.resize(padded);
+        double* kap_trial = t->trial_kappas.data();
+        best = worstKappa(lanes, gb, ge, centre, HUGE_VAL, &hint, kap_best);
         // A lower bound for every candidate at once: its worst kappa over the block of four that set
         // the centre's maximum. A candidate whose bound already reaches the best so far cannot win
         // (its full maximum is at least the bound), so it is dropped without a scan; the others are
         // scanned.
         double bound[16];
         const size_t block_first = 4 * hint;
-        worstPerOrigin(block_first, std::min<size_t>(4, count - block_first), bound);
+        worstPerOrigin(block_first, std::min<size_t>(4, count - block_first), bound, nullptr);
         for (int i = 1; i < candidates; ++i) {
             if (bound[i] >= best) continue;
             const double o[3] = {cand[0][i], cand[1][i], cand[2][i]};
-            const double k = worstKappa(lanes, gb, ge, o, best, &hint);
-            if (k < best) {
+            const double k = worstKappa(lanes, gb, ge, o, best, &hint, kap_trial);
+            if (k < best) {  // a complete scan: kap_trial holds all of this origin's kappas
                 best = k;
                 std::copy(o, o + 3, origin);
+                std::swap(kap_best, kap_trial);
             }
         }
     }
@@ -575,9 +644,7 @@ double chooseOrigin(ClusterTriangles* t, size_t gb, size_t ge, double* origin, s
     if (count <= kActiveTriangles) {
         for (size_t i = 0; i < count; ++i) active[i] = i;
     } else {
-        t->kappas.resize((count + 3) / 4 * 4);
-        allKappas(lanes, gb, ge, origin, t->kappas.data());
-        worstEight(t->kappas.data(), count, active);
+        worstEight(kap_best, count, active);
     }
     double corners[9][8];
     for (size_t l = 0; l < 8; ++l) {
@@ -713,18 +780,21 @@ void placeRange(const SourceMesh& mesh, const PreparedMesh& out, uint32_t begin,
     const double keep_below = std::min(0.9 * worst, cutoff);
     // The half that holds (likely) the worst triangle is the likeliest to fail: it goes first.
     const bool low_first = t->file_index[gb + worst_near] < mid;
-    std::vector<Piece> low, high;
+    // The halves append their pieces to `pieces` directly, the first-tried half's first; a kept cut
+    // puts the low half's in front, a rejected one is cut off again (no vectors of their own to
+    // allocate per cut).
+    const size_t start = pieces->size();
     double first = 0, second = HUGE_VAL;
-    placeRange(mesh, out, low_first ? begin : mid, low_first ? mid : end, depth + 1, keep_below, t,
-               low_first ? &low : &high, &first);
+    placeRange(mesh, out, low_first ? begin : mid, low_first ? mid : end, depth + 1, keep_below, t, pieces, &first);
+    const size_t split = pieces->size();
     if (first < keep_below)
-        placeRange(mesh, out, low_first ? mid : begin, low_first ? end : mid, depth + 1, keep_below, t,
-                   low_first ? &high : &low, &second);
+        placeRange(mesh, out, low_first ? mid : begin, low_first ? end : mid, depth + 1, keep_below, t, pieces,
+                   &second);
     if (first < keep_below && second < keep_below) {
-        pieces->insert(pieces->end(), low.begin(), low.end());
-        pieces->insert(pieces->end(), high.begin(), high.end());
+        if (!low_first) std::rotate(pieces->begin() + start, pieces->begin() + split, pieces->end());
         *worst_out = std::max(first, second);
     } else {
+        pieces->resize(start);
         pieces->push_back(piece);
         *worst_out = worst;
     }
@@ -811,6 +881,13 @@ void groupPieces(ClusterTriangles* t, uint32_t begin, uint32_t end, std::vector<
 }
 
 }  // namespace
+
+void worstEightOnPath(const double* kappa, size_t count, size_t (&active)[8], bool vector) {
+    if (vector)
+        worstEightVector(kappa, count, active);
+    else
+        worstEightScalar(kappa, count, active);
+}
 
 double refineOriginOnPath(const double (&corners)[9][8], double step, double* o, bool mask_test) {
     int lane;
@@ -923,6 +1000,7 @@ void chooseOrigins(const SourceMesh& mesh, const ConvertSettings& settings, Prep
             const uint32_t end = cl.first_triangle + cl.triangle_count;
             gatherRange(mesh, *out, cl.first_triangle, end, out->frame.translation, &t.geo, &t.file_index);
             t.lanes.assign(t.geo);
+            pieces[c].reserve(kMaxPieces);
             double worst;
             placeRange(mesh, *out, cl.first_triangle, end, 0, HUGE_VAL, &t, &pieces[c], &worst);
             groupPieces(&t, cl.first_triangle, end, &pieces[c], &orders[c]);

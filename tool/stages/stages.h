@@ -52,6 +52,12 @@ void chooseOrigins(const SourceMesh& mesh, const ConvertSettings& settings, Prep
 // Both must take the same moves, bit for bit.
 double refineOriginOnPath(const double (&corners)[9][8], double step, double* o, bool mask_test);
 
+// reorigin.cpp, for tests: the indices of the 8 largest of kappa[0 .. count) (count >= 8, every
+// kappa >= 0 and not NaN), ties to the smaller index, largest first (among equal ones, the smaller
+// index first): the pattern search's active set. `vector`: the AVX-512 path (only where the CPU has
+// AVX-512F); otherwise the portable insertion. Both must give the same indices in the same order.
+void worstEightOnPath(const double* kappa, size_t count, size_t (&active)[8], bool vector);
+
 // reorigin.cpp: out->positions for cluster c = float32(world - translation - origin), computed in
 // double and rounded once; bounds from the stored values. A vertex whose local value is not finite in
 // float32 is stored as 0 and the non-degenerate triangles using it become UNREPRESENTABLE.
