@@ -39,6 +39,8 @@
 #include <limits>
 #include <type_traits>
 
+#include <immintrin.h>
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
@@ -496,31 +498,40 @@ void worstEightScalar(const double* kappa, size_t count, size_t (&active)[kActiv
 // The same 8, in the same order, kept in one 8-lane vector (lane 0 the largest) and its index
 // vector: a triangle's kappa k goes in at the first lane holding less than k (lanes holding k or
 // more stay ahead: ties to the smaller index), the lanes from there on move down one, the last one
-// drops out. That is the scalar insertion's result, formed by two compares and blends instead of a
-// loop whose exit mispredicts on nearly every insertion. The vector starts full of -1, below every
-// kappa (kappa >= 0 and never NaN: the formula clamps it), so the first 8 go in like the scalar
-// fill; a later kappa that does not beat the last lane changes nothing and is skipped by a branch
-// that is mostly right.
-__attribute__((target("avx512f"))) void worstEightVector(const double* kappa, size_t count,
-                                                          size_t (&active)[kActiveTriangles]) {
-    static_assert(kActiveTriangles == 8, "one 8-lane vector");
+// drops out. That is the scalar insertion's result, formed by a compare and two blends instead of a
+// loop whose exit mispredicts on nearly every insertion; a kappa that beats no lane changes nothing.
+// The vector starts full of -1, below every kappa (kappa >= 0 and never NaN: the formula clamps
+// it), so the first 8 go in as the scalar fill puts them. The kappas are looked at 8 at a time
+// against the last lane: only those that beat it can go in (the last lane only grows), and most
+// blocks of 8 have none, one branch for the 8.
+__attribute__((target("avx512f"), always_inline)) inline void insertWorst(double k, size_t i, Lanes8* top,
+                                                                          LaneBits8* index) {
     const LaneBits8 down = {0, 0, 1, 2, 3, 4, 5, 6};       // lane l takes lane l - 1
     const LaneBits8 down_zero = {8, 0, 1, 2, 3, 4, 5, 6};  // the same, lane 0 from the second operand
     const LaneBits8 none = {};
+    const Lanes8 kv = Lanes8{} + k;
+    const LaneBits8 from = kv > *top;                                   // the slot and the lanes after it
+    const LaneBits8 after = __builtin_shuffle(from, none, down_zero);  // the lanes after it
+    const LaneBits8 iv = none + static_cast<long long>(i);
+    *top = after ? __builtin_shuffle(*top, down) : (from ? kv : *top);
+    *index = after ? __builtin_shuffle(*index, down) : (from ? iv : *index);
+}
+
+__attribute__((target("avx512f"))) void worstEightVector(const double* kappa, size_t count,
+                                                          size_t (&active)[kActiveTriangles]) {
+    static_assert(kActiveTriangles == 8, "one 8-lane vector");
     Lanes8 top = Lanes8{} - 1.0;
     LaneBits8 index = {};
-    double last = -1.0;  // top[7]
-    for (size_t i = 0; i < count; ++i) {
-        const double k = kappa[i];
-        if (!(k > last)) continue;
-        const Lanes8 kv = Lanes8{} + k;
-        const LaneBits8 from = kv > top;                              // lanes at and after the slot
-        const LaneBits8 after = __builtin_shuffle(from, none, down_zero);  // lanes after it
-        const LaneBits8 iv = none + static_cast<long long>(i);
-        top = after ? __builtin_shuffle(top, down) : (from ? kv : top);
-        index = after ? __builtin_shuffle(index, down) : (from ? iv : index);
-        last = top[7];
+    size_t i = 0;
+    for (; i + 8 <= count; i += 8) {
+        // Which of these 8 beat the last lane (vcmppd greater-than, ordered: no kappa is NaN).
+        uint32_t bits = _mm512_cmp_pd_mask(_mm512_loadu_pd(kappa + i), _mm512_set1_pd(top[7]), _CMP_GT_OQ);
+        for (; bits; bits &= bits - 1) {
+            const size_t at = i + static_cast<size_t>(__builtin_ctz(bits));
+            insertWorst(kappa[at], at, &top, &index);
+        }
     }
+    for (; i < count; ++i) insertWorst(kappa[i], i, &top, &index);
     for (size_t l = 0; l < kActiveTriangles; ++l) active[l] = static_cast<size_t>(index[l]);
 }
 
