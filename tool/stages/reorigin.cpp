@@ -175,16 +175,19 @@ template <typename V, typename Bits>
 inline __attribute__((always_inline)) V kappaOfColumns(const V (&v)[3][3]) {
     V c[3][3];
     cofactorRows(v, c);
-    const auto abs = [](V x) { return absOf<V, Bits>(x); };
-    const V det = abs(v[0][0] * c[0][0] + v[0][1] * c[0][1] + v[0][2] * c[0][2]);
+    // absOf itself, not a lambda around it: a lambda taking a 64-byte vector is a function of its
+    // own to GCC, which warns (-Wpsabi, outside the pragma's reach) wherever it is not inlined yet.
+#define IVM_ABS(x) absOf<V, Bits>(x)
+    const V det = IVM_ABS(v[0][0] * c[0][0] + v[0][1] * c[0][1] + v[0][2] * c[0][2]);
     const V zero = {};
     V nm = zero, ni = zero;
-    for (int j = 0; j < 3; ++j) nm = maxLanes(nm, abs(v[0][j]) + abs(v[1][j]) + abs(v[2][j]));
-    for (int k = 0; k < 3; ++k) ni = maxLanes(ni, abs(c[k][0]) + abs(c[k][1]) + abs(c[k][2]));
+    for (int j = 0; j < 3; ++j) nm = maxLanes(nm, IVM_ABS(v[0][j]) + IVM_ABS(v[1][j]) + IVM_ABS(v[2][j]));
+    for (int k = 0; k < 3; ++k) ni = maxLanes(ni, IVM_ABS(c[k][0]) + IVM_ABS(c[k][1]) + IVM_ABS(c[k][2]));
     const V kap = nm * ni / det;
     // isfinite(kap) ? kap : HUGE_VAL (kap is never negative; NaN fails the comparison).
     const V huge = zero + HUGE_VAL;
-    return abs(kap) <= DBL_MAX ? kap : huge;
+    return IVM_ABS(kap) <= DBL_MAX ? kap : huge;
+#undef IVM_ABS
 }
 
 // kappa with v_k = p_k - o for triangles first .. first+3 of `lanes`; 0 for lanes at index >= end.
@@ -246,6 +249,18 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) void worstKappaPerO
 // one compare into a mask register and a mask test (kMaskTest); the horizontal maximum was a chain
 // of 7 dependent maxima on the path to every move's branch. The portable clones keep the maximum
 // (a vector compare's lanes cannot be tested at once there without it).
+// The maximum of v's lanes in every lane of *out, by three exchanges of halves, quarters and
+// neighbours: what the AVX-512 search's mask test compares against, without taking the lanes apart
+// and broadcasting the result back (that chain sat between a taken move and the next move's test).
+// The value is worstOf's: a maximum of kappas, which are never NaN (the formula's clamp), does not
+// depend on the order.
+inline __attribute__((always_inline)) void maxInEveryLane(const Lanes8& v, Lanes8* out) {
+    typedef LaneBits8 S;
+    Lanes8 m = maxLanes(v, __builtin_shuffle(v, S{4, 5, 6, 7, 0, 1, 2, 3}));
+    m = maxLanes(m, __builtin_shuffle(m, S{2, 3, 0, 1, 6, 7, 4, 5}));
+    *out = maxLanes(m, __builtin_shuffle(m, S{1, 0, 3, 2, 5, 4, 7, 6}));
+}
+
 template <bool kMaskTest>
 inline __attribute__((always_inline)) double refineOriginWith(const double (&corners)[9][8], double step,
                                                               double* o, int* worst_lane) {
@@ -263,8 +278,8 @@ inline __attribute__((always_inline)) double refineOriginWith(const double (&cor
         return worst;
     };
     // The current point: its cofactor rows, signed determinant, row sums of |M| and cofactor sums,
-    // and its kappas.
-    V c[3][3], det, row[3], csum[3], kap_here;
+    // its kappas and (mask test) their maximum in every lane.
+    V c[3][3], det, row[3], csum[3], kap_here, best_lanes;
     const auto setBase = [&](const double* m) {
         V v[3][3];
         for (int k = 0; k < 3; ++k)
@@ -274,7 +289,12 @@ inline __attribute__((always_inline)) double refineOriginWith(const double (&cor
         for (int j = 0; j < 3; ++j) row[j] = abs(v[0][j]) + abs(v[1][j]) + abs(v[2][j]);
         for (int j = 0; j < 3; ++j) csum[j] = c[0][j] + c[1][j] + c[2][j];
         kap_here = kappaOfColumns<V, LaneBits8>(v);
-        return worstOf(kap_here);
+        if constexpr (kMaskTest) {
+            maxInEveryLane(kap_here, &best_lanes);
+            return best_lanes[0];
+        } else {
+            return worstOf(kap_here);
+        }
     };
     // Whether kappa_inf at the current point moved by d along axis A, landing on coordinate `ma` of
     // axis A, is below `best` in every lane (A a constant, so every index below is fixed at compile
@@ -297,8 +317,8 @@ inline __attribute__((always_inline)) double refineOriginWith(const double (&cor
         if constexpr (kMaskTest) {
             // vcmppd predicate 0x15 (not less than, unordered true): a lane that is not below best.
             // Inline assembly, not intrinsics: this lambda has no target attribute of its own (it is
-            // only ever inlined into refineOrigin512, which has AVX-512F).
-            const V best_lanes = zero + best;
+            // only ever inlined into refineOrigin512, which has AVX-512F). best_lanes holds `best`.
+            (void)best;
             bool all_below;
             asm("vcmppd $0x15, %[best], %[kap], %%k1\n\tkortestw %%k1, %%k1"
                 : "=@ccz"(all_below)
