@@ -713,20 +713,44 @@ double chooseOrigin(ClusterTriangles* t, size_t gb, size_t ge, double* origin, s
 }
 
 // Box of the finite source positions; false if there are none.
+//
+// On all threads: it was the stage's longest serial step. Each part keeps the first of equal values
+// (std::min / std::max keep their first argument on a tie) and parts are joined left to right, so
+// the result is the one pass's, bit for bit, whatever the split: that matters for -0 against +0,
+// which compare equal and round to different translations.
 bool finiteBox(const SourceMesh& mesh, double* lo, double* hi) {
-    for (int j = 0; j < 3; ++j) lo[j] = HUGE_VAL, hi[j] = -HUGE_VAL;
-    bool any = false;
-    const size_t n = mesh.vertexCount();
-    for (size_t v = 0; v < n; ++v) {
-        const double* p = &mesh.positions[3 * v];
-        if (!finite3(p)) continue;
-        any = true;
+    struct Box {
+        double lo[3], hi[3];
+        bool any;
+    };
+    Box empty{{HUGE_VAL, HUGE_VAL, HUGE_VAL}, {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL}, false};
+    const auto join = [](Box a, const Box& b) {
+        if (!b.any) return a;
+        if (!a.any) return b;
         for (int j = 0; j < 3; ++j) {
-            lo[j] = std::min(lo[j], p[j]);
-            hi[j] = std::max(hi[j], p[j]);
+            a.lo[j] = std::min(a.lo[j], b.lo[j]);
+            a.hi[j] = std::max(a.hi[j], b.hi[j]);
         }
-    }
-    return any;
+        return a;
+    };
+    const Box box = tbb::parallel_reduce(
+        tbb::blocked_range<size_t>(0, mesh.vertexCount(), 16384), empty,
+        [&](const tbb::blocked_range<size_t>& r, Box b) {
+            for (size_t v = r.begin(); v < r.end(); ++v) {
+                const double* p = &mesh.positions[3 * v];
+                if (!finite3(p)) continue;
+                b.any = true;
+                for (int j = 0; j < 3; ++j) {
+                    b.lo[j] = std::min(b.lo[j], p[j]);
+                    b.hi[j] = std::max(b.hi[j], p[j]);
+                }
+            }
+            return b;
+        },
+        join);
+    std::copy(box.lo, box.lo + 3, lo);
+    std::copy(box.hi, box.hi + 3, hi);
+    return box.any;
 }
 
 // Radical inverse in base b: the Halton sequence, a fixed spread of points in [0,1).
@@ -1054,6 +1078,7 @@ void chooseOrigins(const SourceMesh& mesh, const ConvertSettings& settings, Prep
             const uint32_t first = out->clusters[c].first_triangle;
             std::copy(source.begin(), source.end(), out->source_triangles.begin() + first);
             std::copy(flags.begin(), flags.end(), out->triangle_flags.begin() + first);
+            std::vector<uint32_t>().swap(orders[c]);  // freed here, on all threads, not one by one at the end
         }
     });
     // Where each cluster's pieces land (a prefix sum), then the pieces written there by all threads:
@@ -1073,6 +1098,9 @@ void chooseOrigins(const SourceMesh& mesh, const ConvertSettings& settings, Prep
                 cl.triangle_count = p.end - p.begin;
                 clusters[first_piece[c] + k] = cl;
             }
+        // Each cluster's pieces freed here, on all threads: 20,000 frees on one thread when `pieces`
+        // went out of scope were the stage's second-longest serial step.
+        for (size_t c = r.begin(); c < r.end(); ++c) std::vector<Piece>().swap(pieces[c]);
     });
     out->clusters.swap(clusters);
 }
