@@ -449,8 +449,12 @@ void gatherRange(const SourceMesh& mesh, const PreparedMesh& out, uint32_t begin
         if (i + kIndicesAhead < triangles) __builtin_prefetch(&mesh.indices[3ull * out.source_triangles[i + kIndicesAhead]]);
         if (i + kAhead < triangles) {
             const uint32_t* w = &mesh.indices[3ull * out.source_triangles[i + kAhead]];
+            // A corner's 24 bytes straddle two cache lines in a quarter of the vertices: both lines.
             for (int k = 0; k < 3; ++k)
-                if (w[k] < mesh.vertexCount()) __builtin_prefetch(&mesh.positions[3ull * w[k]]);
+                if (w[k] < mesh.vertexCount()) {
+                    __builtin_prefetch(&mesh.positions[3ull * w[k]]);
+                    __builtin_prefetch(&mesh.positions[3ull * w[k] + 2]);
+                }
         }
         if (out.triangle_flags[i] & IVM_TRI_DEGENERATE) continue;
         const uint32_t* v = &mesh.indices[3ull * out.source_triangles[i]];
