@@ -671,6 +671,9 @@ double chooseOrigin(ClusterTriangles* t, size_t gb, size_t ge, double* origin, s
                 std::swap(kap_best, kap_trial);
             }
         }
+        // The centre stayed the choice with an infinite kappa: its scan may have stopped at the first
+        // one (it reached its bound), so its kappas are computed whole.
+        if (best == HUGE_VAL) allKappas(lanes, gb, ge, origin, kap_best);
     }
     // Pattern search over the worst few triangles (they decide the maximum), then a full re-check.
     static_assert(kActiveTriangles == 8, "the active set is one 8-lane vector in refineOrigin");
