@@ -419,6 +419,29 @@ inline bool testLeaf(const TraceData& D, const TraceRay& R, ClusterRay* c, const
     return true;
 }
 
+// A stack item a node test has just pushed, fetched ahead: an inner node's four lines, or a format 2
+// leaf's first two record lines and its cluster's origin. It is popped after the whole subtree of the
+// nearer child the traversal goes on with, so the lines have that long to arrive; without this, the
+// pop starts the loads and the ray waits for them, a miss per popped node for incoherent rays, whose
+// nodes are seldom in cache. Closest-hit queries only: an any-hit query pushes its siblings unsorted
+// and ends at its first hit, so most of what it pushes is never popped (prefetching them cost it
+// time: docs/BENCHMARKS.md, "Pushed children fetched ahead").
+template <bool kPlain>
+inline void prefetchPushed(const TraceData& D, const StackItem& it) {
+    if (it.meta == IVM_BVH_META_INNER) {
+        const char* p = reinterpret_cast<const char*>(D.nodes + it.child);
+        __builtin_prefetch(p);
+        __builtin_prefetch(p + 64);
+        __builtin_prefetch(p + 128);
+        __builtin_prefetch(p + 192);
+    } else if (D.one_level) {
+        const char* p = reinterpret_cast<const char*>(D.records + uint64_t{kPlain ? 12u : D.record_floats} * it.child);
+        __builtin_prefetch(p);
+        __builtin_prefetch(p + 64);
+        __builtin_prefetch(D.origins + 3ull * ((it.meta & ~IVM_BVH_META_LEAF) >> IVM_BVH_LEAF_CLUSTER_SHIFT));
+    }
+}
+
 // One traversal for both BVHN formats (D.one_level says which; the same for every ray of a Tracer,
 // so the branch on it predicts). Format 1 (SPEC 6.9): the top level in the mesh frame; a cluster
 // reference moves the ray into the cluster's frame and traverses its bottom tree there, with the
@@ -431,8 +454,13 @@ inline bool testLeaf(const TraceData& D, const TraceRay& R, ClusterRay* c, const
 // kPlain: D has IVM12 records and is not watertight (what `ivm convert` writes, traced with the
 // default settings), so each leaf and cluster entry skips the record format's and watertight mode's
 // branches and loads (traceRay and traceRecords choose it once per ray or per run of rays).
-template <class K, bool kAnyHit, bool kPlain>
-bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounters* counters) {
+//
+// kAhead: the mesh-frame nodes take the ahead test (K::nodeAhead: one fma a plane, no widening),
+// valid when the ray interval starts at or after 0, as nearly every ray's does (trace_data.h NodeRay
+// says why it needs that); else K::node. traverseBvh chooses it once per ray, so that no node
+// branches on it and each loop is compiled with one test.
+template <class K, bool kAnyHit, bool kPlain, bool kAhead>
+bool traverseBvhWith(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounters* counters) {
     // 7 (depth - 1) + 1 entries per level suffice (SPEC.md 6.9); both levels share the array.
     StackItem stack[2 * (7 * IVM_BVH_MAX_DEPTH + 1) + kPushSlack];
     int sp = 0;
@@ -446,9 +474,6 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
     // instead of pushing it and popping it again at once.
     StackItem top = {1, IVM_BVH_META_INNER, R.tnear};
     bool descend = true;
-    // The mesh-frame nodes take the ahead test (one fma a plane, no widening) when the ray interval
-    // starts at or after 0, as nearly every ray's does; trace_data.h NodeRay says why it needs that.
-    const bool ahead = R.tnear >= 0;
     while (descend || sp > 0) {
         if (!descend) top = stack[--sp];
         descend = false;
@@ -456,9 +481,12 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
         if (top.meta == IVM_BVH_META_INNER) {
             const ivm_bvh_node* n = D.nodes + top.child;
             if (counters) ++counters->node_visits;
-            const uint32_t mask = ahead ? K::nodeAhead(n, R.top, R.tnear, best.tfar, entry)
-                                        : K::node(n, R.top, R.tnear, best.tfar, entry);
+            const uint32_t mask = kAhead ? K::nodeAhead(n, R.top, R.tnear, best.tfar, entry)
+                                         : K::node(n, R.top, R.tnear, best.tfar, entry);
+            const int pushed = sp;
             descend = takeHits<K, kAnyHit>(n, mask, entry, stack, &sp, &top);
+            if (!kAnyHit)
+                for (int i = pushed; i < sp; ++i) prefetchPushed<kPlain>(D, stack[i]);
             continue;
         }
         if (D.one_level) {
@@ -497,6 +525,12 @@ bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounte
         }
     }
     return best.found;
+}
+
+template <class K, bool kAnyHit, bool kPlain>
+bool traverseBvh(const TraceData& D, const TraceRay& R, RawHit* hit, TraceCounters* counters) {
+    return R.tnear >= 0 ? traverseBvhWith<K, kAnyHit, kPlain, true>(D, R, hit, counters)
+                        : traverseBvhWith<K, kAnyHit, kPlain, false>(D, R, hit, counters);
 }
 
 // traverseBvh's kPlain: IVM12 records, not watertight.
