@@ -442,6 +442,9 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
                 cell.hi[j] = -HUGE_VALF;
             }
             for (uint32_t i = cells[c].begin; i < cells[c].end; ++i) {
+                // The boxes are in source order and read here in Morton order: a miss per triangle
+                // without it (the keys 16 ahead are already in cache, read in order).
+                if (i + 16 < n) __builtin_prefetch(&boxes[keys[i + 16].triangle]);
                 const Box& b = boxes[keys[i].triangle];
                 MortonCentroid* const m = new (&centroids[i]) MortonCentroid;
                 for (int j = 0; j < 3; ++j) {
