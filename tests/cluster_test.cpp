@@ -134,5 +134,64 @@ TEST(Cluster, EveryTriangleOnceAndMedianOrderWithinClusters) {
     EXPECT_EQ(next, mesh.triangleCount());
 }
 
+TEST(Cluster, MedianSplitPathsGiveTheSameOrder) {
+    // The stage orders clusters of at most 64 triangles by ranks and larger ones by key selection
+    // and stable partition; both must give the same order, ties of coordinates (broken by index),
+    // -0 against +0 and repeated centroids included.
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> coordinate(-3, 3);
+    std::uniform_int_distribution<int> grid(-2, 2);
+    for (uint32_t count = 1; count <= 64; ++count)
+        for (int kind = 0; kind < 3; ++kind) {
+            std::vector<float> c(3 * count);
+            for (float& x : c) {
+                x = kind == 0 ? coordinate(rng) : static_cast<float>(grid(rng));
+                if (kind == 2 && x == 0 && (rng() & 1)) x = -0.f;
+            }
+            const std::vector<uint32_t> by_ranks = medianSplitOrderOf(c.data(), count, true);
+            const std::vector<uint32_t> general = medianSplitOrderOf(c.data(), count, false);
+            ASSERT_EQ(by_ranks, general) << count << " triangles, kind " << kind;
+            std::vector<uint32_t> seen = general;
+            std::sort(seen.begin(), seen.end());
+            for (uint32_t i = 0; i < count; ++i) ASSERT_EQ(seen[i], i);
+        }
+}
+
+TEST(Cluster, MedianSplitKeepsEachHalfInItsOrder) {
+    // Four centroids on the x axis, x = 3, 1, 2, 0 for triangles 0 to 3: the split puts the two
+    // smallest x first, each half in the order its triangles had (1 before 3, 0 before 2), not in
+    // an arrangement a library's selection left; a range of two stays as it is.
+    const float c[] = {3, 0, 0, 1, 0, 0, 2, 0, 0, 0, 0, 0};
+    const std::vector<uint32_t> expected = {1, 3, 0, 2};
+    EXPECT_EQ(medianSplitOrderOf(c, 4, false), expected);
+    EXPECT_EQ(medianSplitOrderOf(c, 4, true), expected);
+}
+
+TEST(Cluster, LargeClustersAreInMedianOrderToo) {
+    // Clusters of up to 256 triangles take the general path.
+    SourceMesh mesh;
+    std::mt19937 rng(12);
+    std::uniform_real_distribution<double> box(0, 100), small(-1, 1);
+    for (uint32_t t = 0; t < 3000; ++t) {
+        const double c[3] = {box(rng), box(rng), 2e3 + box(rng)};
+        for (int k = 0; k < 3; ++k) {
+            for (int j = 0; j < 3; ++j) mesh.positions.push_back(c[j] + small(rng));
+            mesh.indices.push_back(3 * t + k);
+        }
+    }
+    PreparedMesh out;
+    std::string error;
+    ASSERT_TRUE(orderTriangles(mesh, std::vector<uint8_t>(mesh.triangleCount(), 0), 256, &out, &error)) << error;
+    const double tolerance = 4 * std::ldexp(64.0, -24);
+    uint32_t large = 0;
+    for (const ivm_cluster& cl : out.clusters) {
+        large += cl.triangle_count > 64;
+        EXPECT_TRUE(medianOrdered(mesh, out.source_triangles, cl.first_triangle, cl.first_triangle + cl.triangle_count,
+                                  tolerance))
+            << "cluster at " << cl.first_triangle;
+    }
+    EXPECT_GT(large, 0u);
+}
+
 }  // namespace
 }  // namespace ivm

@@ -24,7 +24,10 @@
 //     centroid along the longest axis of its centroid box, and each half again. The re-origin stage
 //     cuts a cluster that no single origin serves into halves of its range, so its cuts are these
 //     median splits: compact halves, each a good subtree for the bottom-level BVH (without it the
-//     dragon ends with 8 % more clusters and 30 % more triangles over the 1e-5 error bound).
+//     dragon ends with 8 % more clusters and 30 % more triangles over the 1e-5 error bound). Each
+//     half keeps the order its triangles had (a stable partition), so the order is defined by the
+//     keys alone and not by how a standard library's std::nth_element arranges its halves: the same
+//     bytes from any C++ library.
 //
 // Deterministic: the sort and the median order break ties by source index, the SAH build uses no
 // addresses or thread counts (bvh.h), and every parallel loop writes its own slots.
@@ -252,17 +255,6 @@ inline float fromOrderedBits(uint32_t o) {
     return f;
 }
 
-// A triangle of a cluster being put in median-split order: per axis, its centroid coordinate
-// (orderedBits, high half) and source index (low half) as one integer, so that integer order is
-// the order (coordinate, then index) of the median splits: one compare where the float compare and
-// its tie test were two branches, and the same result of every comparison, so std::nth_element
-// leaves the same arrangement.
-struct Placed {
-    uint64_t key[3];
-
-    uint32_t triangle() const { return static_cast<uint32_t>(key[0]); }
-};
-
 // A triangle's centroid as orderedBits() per axis and its source index: step 2 of orderTriangles keeps
 // them in Morton order for step 4.
 struct MortonCentroid {
@@ -270,31 +262,161 @@ struct MortonCentroid {
     uint32_t triangle;
 };
 
-// Puts [first, last) in median-split order (header comment).
-void medianOrder(Placed* first, Placed* last) {
-    while (last - first > 2) {
+// A cluster's triangles being put in median-split order, one array per axis: triangle i's centroid
+// coordinate on axis j (orderedBits, high half) and its source index (low half) as one integer
+// key[j][i], so that integer order is the order (coordinate, then index) of the median splits.
+// tmp: where a split's halves are written.
+struct MedianLanes {
+    std::vector<uint64_t> key[3], tmp[3];
+
+    void resize(size_t m) {
+        for (int j = 0; j < 3; ++j) {
+            key[j].resize(m);
+            tmp[j].resize(m);
+        }
+    }
+};
+
+// The key of rank `rank` (0-based: that many are smaller) among a[0, m), keys distinct. A small set
+// counts each key's smaller ones (no data-dependent branch but the found test); a larger one selects
+// in a copy (only the value is kept, so how the selection arranges the copy does not matter).
+// The small sets' count vectorizes: the clones for the CPU it runs on (the same counts on all).
+__attribute__((target_clones("avx512f", "avx2", "default"))) uint64_t smallKeyOfRank(const uint64_t* a, size_t m,
+                                                                                     size_t rank) {
+    for (size_t i = 0; i < m; ++i) {
+        const uint64_t x = a[i];
+        uint64_t smaller = 0;
+        for (size_t j = 0; j < m; ++j) smaller += a[j] < x;
+        if (smaller == rank) return x;
+    }
+    return a[0];  // not reached: the keys are distinct, so one of them has each rank
+}
+
+uint64_t keyOfRank(const uint64_t* a, size_t m, size_t rank, uint64_t* copy) {
+    if (m <= 64) return smallKeyOfRank(a, m, rank);
+    std::copy(a, a + m, copy);
+    std::nth_element(copy, copy + rank, copy + m);
+    return copy[rank];
+}
+
+// Puts lanes [b, e) in median-split order (header comment): the range's smaller half along the
+// longest axis of its centroid box first, each half in the order it had (a stable partition), then
+// each half the same way; two triangles stay as they are. Every step is defined by the keys and the
+// order of the range, so the result does not depend on the standard library's selection algorithm.
+void medianOrder(MedianLanes* lanes, size_t b, size_t e) {
+    while (e - b > 2) {
         // The centroid box: min and max of the keys have the min and max coordinates' bits above
         // the index (negative zero among them reads as zero, which changes no extent's order).
-        uint64_t lo[3], hi[3];
-        for (int j = 0; j < 3; ++j) lo[j] = hi[j] = first->key[j];
-        for (const Placed* p = first + 1; p != last; ++p)
-            for (int j = 0; j < 3; ++j) {
-                lo[j] = std::min(lo[j], p->key[j]);
-                hi[j] = std::max(hi[j], p->key[j]);
-            }
         float extent[3];
-        for (int j = 0; j < 3; ++j)
-            extent[j] = fromOrderedBits(static_cast<uint32_t>(hi[j] >> 32)) -
-                        fromOrderedBits(static_cast<uint32_t>(lo[j] >> 32));
+        for (int j = 0; j < 3; ++j) {
+            const uint64_t* const k = lanes->key[j].data();
+            uint64_t lo = k[b], hi = k[b];
+            for (size_t i = b + 1; i < e; ++i) {
+                lo = std::min(lo, k[i]);
+                hi = std::max(hi, k[i]);
+            }
+            extent[j] = fromOrderedBits(static_cast<uint32_t>(hi >> 32)) -
+                        fromOrderedBits(static_cast<uint32_t>(lo >> 32));
+        }
         int axis = 0;
         for (int j = 1; j < 3; ++j)
             if (extent[j] > extent[axis]) axis = j;
-        Placed* mid = first + (last - first) / 2;
-        std::nth_element(first, mid, last,
-                         [axis](const Placed& a, const Placed& b) { return a.key[axis] < b.key[axis]; });
-        medianOrder(first, mid);
-        first = mid;
+        const size_t m = e - b, half = m / 2;
+        const uint64_t* const split = lanes->key[axis].data() + b;
+        const uint64_t pivot = keyOfRank(split, m, half, lanes->tmp[axis].data());
+        // Stable partition into tmp: keys below the pivot to [0, half), the others to [half, m),
+        // each written at the cursor of its side (a select, not a branch).
+        size_t left = 0, right = half;
+        for (size_t i = 0; i < m; ++i) {
+            const bool below = split[i] < pivot;
+            const size_t to = below ? left : right;
+            for (int j = 0; j < 3; ++j) lanes->tmp[j][to] = lanes->key[j][b + i];
+            left += below;
+            right += !below;
+        }
+        for (int j = 0; j < 3; ++j) std::copy(lanes->tmp[j].begin(), lanes->tmp[j].begin() + m, lanes->key[j].begin() + b);
+        medianOrder(lanes, b, b + half);
+        b += half;
     }
+}
+
+// The same order for a cluster of at most 64 triangles, on ranks: each triangle's rank along each
+// axis among the cluster's keys (the count of smaller keys, vectorized in the clones), after which
+// every step is on bytes. A range's box on an axis is its lowest and highest rank there (the keys of
+// those ranks are the extreme keys, whose coordinates give the same extent as above); the median
+// is the range's rank mask's half-th set bit, and "below it" the same test as the key compare. So
+// this gives medianOrder's arrangement exactly (the tests compare both).
+constexpr size_t kSmallMedian = 64;
+
+struct SmallMedian {
+    uint8_t rank[3][kSmallMedian], tmp_rank[3][kSmallMedian];
+    uint32_t triangle[kSmallMedian], tmp_triangle[kSmallMedian];
+    float coord_of_rank[3][kSmallMedian];
+};
+
+__attribute__((target_clones("avx512f", "avx2", "default"))) void rankKeys(const uint64_t* key, size_t m,
+                                                                          uint8_t* rank) {
+    for (size_t i = 0; i < m; ++i) {
+        const uint64_t x = key[i];
+        uint64_t smaller = 0;
+        for (size_t j = 0; j < m; ++j) smaller += key[j] < x;
+        rank[i] = static_cast<uint8_t>(smaller);
+    }
+}
+
+void smallMedianOrder(SmallMedian* s, size_t b, size_t e) {
+    while (e - b > 2) {
+        float extent[3];
+        for (int j = 0; j < 3; ++j) {
+            uint8_t lo = s->rank[j][b], hi = s->rank[j][b];
+            for (size_t i = b + 1; i < e; ++i) {
+                lo = std::min(lo, s->rank[j][i]);
+                hi = std::max(hi, s->rank[j][i]);
+            }
+            extent[j] = s->coord_of_rank[j][hi] - s->coord_of_rank[j][lo];
+        }
+        int axis = 0;
+        for (int j = 1; j < 3; ++j)
+            if (extent[j] > extent[axis]) axis = j;
+        const size_t m = e - b, half = m / 2;
+        const uint8_t* const split = s->rank[axis];
+        uint64_t mask = 0;
+        for (size_t i = b; i < e; ++i) mask |= uint64_t{1} << split[i];
+        for (size_t h = 0; h < half; ++h) mask &= mask - 1;  // drop the half lowest
+        const uint8_t pivot = static_cast<uint8_t>(__builtin_ctzll(mask));
+        size_t left = 0, right = half;
+        for (size_t i = b; i < e; ++i) {
+            const bool below = split[i] < pivot;
+            const size_t to = below ? left : right;
+            for (int j = 0; j < 3; ++j) s->tmp_rank[j][to] = s->rank[j][i];
+            s->tmp_triangle[to] = s->triangle[i];
+            left += below;
+            right += !below;
+        }
+        for (int j = 0; j < 3; ++j) std::copy(s->tmp_rank[j], s->tmp_rank[j] + m, s->rank[j] + b);
+        std::copy(s->tmp_triangle, s->tmp_triangle + m, s->triangle + b);
+        smallMedianOrder(s, b, b + half);
+        b += half;
+    }
+}
+
+// The median-split order of lanes' `size` keys, as triangle indices into `order`: by ranks (only for
+// at most kSmallMedian keys) or by key selection and stable partition; both give the same order.
+void medianSplitOrder(MedianLanes* lanes, SmallMedian* small, size_t size, bool by_ranks, uint32_t* order) {
+    if (by_ranks) {
+        for (int j = 0; j < 3; ++j) {
+            rankKeys(lanes->key[j].data(), size, small->rank[j]);
+            for (size_t i = 0; i < size; ++i)
+                small->coord_of_rank[j][small->rank[j][i]] =
+                    fromOrderedBits(static_cast<uint32_t>(lanes->key[j][i] >> 32));
+        }
+        for (size_t i = 0; i < size; ++i) small->triangle[i] = static_cast<uint32_t>(lanes->key[0][i]);
+        smallMedianOrder(small, 0, size);
+        std::copy(small->triangle, small->triangle + size, order);
+        return;
+    }
+    medianOrder(lanes, 0, size);
+    for (size_t i = 0; i < size; ++i) order[i] = static_cast<uint32_t>(lanes->key[0][i]);
 }
 
 }  // namespace
@@ -482,24 +604,23 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
     resizeLarge(&out->source_triangles, n);
     resizeLarge(&out->triangle_flags, n);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
-        std::vector<Placed> placed;
+        MedianLanes lanes;
+        SmallMedian small;
         for (size_t l = r.begin(); l < r.end(); ++l) {
-            placed.clear();
+            const size_t size = first_of_leaf[l + 1] - first_of_leaf[l];
+            lanes.resize(size);
+            size_t at = 0;
             for (uint32_t i = leaves[l].begin; i < leaves[l].end; ++i) {
                 const Range& cell = cells[tree.order[i]];
-                for (uint32_t k = cell.begin; k < cell.end; ++k) {
+                for (uint32_t k = cell.begin; k < cell.end; ++k, ++at) {
                     const MortonCentroid& m = centroids[k];
-                    Placed p;
-                    for (int j = 0; j < 3; ++j) p.key[j] = uint64_t{m.bits[j]} << 32 | m.triangle;
-                    placed.push_back(p);
+                    for (int j = 0; j < 3; ++j) lanes.key[j][at] = uint64_t{m.bits[j]} << 32 | m.triangle;
                 }
             }
-            medianOrder(placed.data(), placed.data() + placed.size());
             const uint32_t first = first_of_leaf[l];
-            for (size_t i = 0; i < placed.size(); ++i) {
-                out->source_triangles[first + i] = placed[i].triangle();
-                out->triangle_flags[first + i] = source_flags[placed[i].triangle()];
-            }
+            uint32_t* const order = &out->source_triangles[first];
+            medianSplitOrder(&lanes, &small, size, size <= kSmallMedian, order);
+            for (size_t i = 0; i < size; ++i) out->triangle_flags[first + i] = source_flags[order[i]];
         }
     });
     assignLarge(&out->clusters, leaves.size(), ivm_cluster{});
@@ -623,6 +744,17 @@ bool buildClusterVertices(const SourceMesh& mesh, PreparedMesh* out, std::string
     for (float& x : out->texcoords)
         if (!std::isfinite(x)) x = 0.f;
     return true;
+}
+
+std::vector<uint32_t> medianSplitOrderOf(const float* centroids, uint32_t count, bool by_ranks) {
+    MedianLanes lanes;
+    lanes.resize(count);
+    for (uint32_t i = 0; i < count; ++i)
+        for (int j = 0; j < 3; ++j) lanes.key[j][i] = uint64_t{orderedBits(centroids[3ull * i + j])} << 32 | i;
+    SmallMedian small;
+    std::vector<uint32_t> order(count);
+    medianSplitOrder(&lanes, &small, count, by_ranks && count <= kSmallMedian, order.data());
+    return order;
 }
 
 }  // namespace ivm

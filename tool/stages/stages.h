@@ -40,6 +40,12 @@ bool orderTriangles(const SourceMesh& mesh, const std::vector<uint8_t>& source_f
 // vertex_count, source_vertices), indices, and normals/texcoords when the source has them.
 bool buildClusterVertices(const SourceMesh& mesh, PreparedMesh* out, std::string* error);
 
+// cluster.cpp, for tests: the median-split order (orderTriangles step 3) of `count` triangles with
+// these centroids (3 floats each; triangle i has source index i), by the path for clusters of at
+// most 64 triangles (ranks; used only when count <= 64) or by the general one (key selection and a
+// stable partition). Both must give the same order.
+std::vector<uint32_t> medianSplitOrderOf(const float* centroids, uint32_t count, bool by_ranks);
+
 // reorigin.cpp: sets out->frame and every cluster origin (local mode: one per cluster near its
 // triangles, cutting a cluster in two where one origin cannot serve it well; global mode: one
 // translation, origins zero). Works on the triangle ranges; vertices are built afterwards.
