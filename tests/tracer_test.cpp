@@ -13,6 +13,7 @@
 #include <gtest/gtest.h>
 #include <tbb/parallel_for.h>
 
+#include "batch.h"
 #include "convert.h"
 #include "support/random_rays.h"
 #include "support/simple_bvh.h"
@@ -217,6 +218,89 @@ TEST(Tracer, FarRayOriginsAreAsAccurateAsNearOnes) {
         print(path == TracePath::kScalar ? "far ray origins, scalar" : "far ray origins, avx512", a);
         expectAgreement(a);
     }
+}
+
+// Rays that start a hair off the surface of large clusters (a sphere of radius 40, 256 triangles a
+// cluster: clusters about 20 across) and head into it: the float32 t of the cluster frame errs by
+// about 2^-24 times the cluster's size, which is far more than 1e-4 of a t of 1e-4 to 1e-2, and
+// Tracer::Settings::refine_t recomputes it in float64 from the triangle's vertices (refine_t.h).
+// The same triangle, u and v either way; t refined to float64 accuracy by every query path.
+TEST(Tracer, RefinedTIsFloat64AccurateForRaysThatStartNearASurface) {
+    const double c[3] = {30.5, -20.25, 10.125};
+    auto tris = test::icosphere(3, c, 40.0);
+    BuildOptions opt;
+    opt.cluster_triangles = 256;
+    LoadedFile lf;
+    ASSERT_TRUE(test::load(test::buildMesh(tris, opt), &lf));
+    const ivm_file& f = lf.file;
+    std::mt19937_64 rng(77);
+    std::uniform_real_distribution<double> unit(0.0, 1.0);
+    std::vector<RayRecord> records;
+    for (uint32_t cl = 0; cl < f.cluster_count; ++cl)
+        for (uint32_t s = f.clusters[cl].first_triangle; s < f.clusters[cl].first_triangle + f.clusters[cl].triangle_count; ++s) {
+            if (f.triangle_flags[s] & IVM_TRI_DEGENERATE) continue;
+            double p[3][3], n[3], e1[3], e2[3];
+            for (int j = 0; j < 3; ++j) test::worldVertex(f, cl, f.indices[3ull * s + j], p[j]);
+            for (int k = 0; k < 3; ++k) {
+                e1[k] = p[1][k] - p[0][k];
+                e2[k] = p[2][k] - p[0][k];
+            }
+            n[0] = e1[1] * e2[2] - e1[2] * e2[1];
+            n[1] = e1[2] * e2[0] - e1[0] * e2[2];
+            n[2] = e1[0] * e2[1] - e1[1] * e2[0];
+            const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+            const double a = 0.1 + 0.4 * unit(rng), b = 0.1 + 0.4 * unit(rng);
+            const double h = std::pow(10.0, -4 + 2 * unit(rng));  // 1e-4 .. 1e-2 off the plane
+            const double side = unit(rng) < 0.5 ? -1 : 1;          // either side
+            RayRecord r;
+            double d[3];
+            do {  // towards the plane, at least 0.3 of the way along its normal
+                for (double& x : d) x = 2 * unit(rng) - 1;
+            } while ((d[0] * n[0] + d[1] * n[1] + d[2] * n[2]) * side / len > -0.3 * std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]));
+            for (int k = 0; k < 3; ++k) {
+                r.origin[k] = static_cast<float>((1 - a - b) * p[0][k] + a * p[1][k] + b * p[2][k] + side * h * n[k] / len);
+                r.dir[k] = static_cast<float>(d[k]);
+            }
+            r.tmin = 0;
+            r.tmax = INFINITY;
+            records.push_back(r);
+        }
+    ASSERT_GT(records.size(), 1000u);
+
+    Tracer::Settings refine;
+    refine.refine_t = true;
+    const Tracer plain(f), refined(f, refine);
+    std::vector<HitRecord> batch(records.size());
+    intersectBatch(refined, records.data(), records.size(), batch.data());
+    size_t same = 0, plain_over_1e5 = 0;
+    double plain_max = 0, refined_max = 0;
+    for (size_t i = 0; i < records.size(); ++i) {
+        const Ray ray = toRay(records[i]);
+        const Hit hp = plain.intersect(ray), hr = refined.intersect(ray);
+        const RefHit ref = test::referenceIntersect(f, ray.origin, ray.dir, ray.tnear, ray.tfar);
+        ASSERT_EQ(hp.valid(), hr.valid()) << "ray " << i;
+        if (!hp.valid()) continue;
+        // Only t changes: the same triangle, the same weights, and the batch's record says the same.
+        ASSERT_EQ(hp.triangle, hr.triangle) << "ray " << i;
+        ASSERT_EQ(hp.u, hr.u);
+        ASSERT_EQ(hp.v, hr.v);
+        EXPECT_EQ(batch[i].t, static_cast<float>(hr.t)) << "ray " << i;
+        EXPECT_EQ(batch[i].prim, hr.source_triangle) << "ray " << i;
+        if (!ref.hit || ref.triangle != hr.triangle) continue;
+        ++same;
+        const double ep = std::fabs(hp.t - ref.t) / ref.t, er = std::fabs(hr.t - ref.t) / ref.t;
+        plain_max = std::max(plain_max, ep);
+        refined_max = std::max(refined_max, er);
+        plain_over_1e5 += ep > 1e-5;
+    }
+    std::printf("[ near-surface rays ] %zu rays, %zu on the reference's triangle: max relative t error plain %.3g "
+                "(%zu over 1e-5), refined %.3g\n",
+                records.size(), same, plain_max, plain_over_1e5, refined_max);
+    EXPECT_GT(same, records.size() * 9 / 10);
+    EXPECT_GT(plain_max, 1e-4);  // what the test is about: the float32 t is not enough here
+    // float64's own: o - origin rounds at |o| ~ 70, 2^-53 * 70 = 8e-15, which is 8e-11 of a t of 1e-4
+    // (the reference rounds likewise in world coordinates).
+    EXPECT_LE(refined_max, 1e-9);
 }
 
 TEST(Tracer, DegenerateTrianglesAreNeverHit) {

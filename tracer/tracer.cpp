@@ -7,6 +7,7 @@
 #include <string>
 
 #include "batch.h"
+#include "refine_t.h"
 #include "trace_data.h"
 #include "watertight_ivm.h"
 #include "wide_bvh.h"
@@ -146,7 +147,7 @@ struct TracerState {
     std::vector<uint32_t> cluster_of;  // built at load: BVH cluster -> file cluster (empty: identity)
 };
 
-Tracer::Tracer(const ivm_file& file, const Settings& settings) : file_(file) {
+Tracer::Tracer(const ivm_file& file, const Settings& settings) : file_(file), refine_t_(settings.refine_t) {
     auto state = std::make_shared<TracerState>();
     TracerState& st = *state;
     TraceData& d = st.data;
@@ -280,9 +281,11 @@ void toFileHit(const TracerState& st, const RawHit& raw, Hit* hit) {
 }
 
 // Records [0, n) through a path's records function (traverse.h traceRecords) in runs of 64, whose
-// RawHits stay in cache; per_hit(i, raw) takes ray i's and says whether it hit. Returns the hits.
-template <class PerHit>
-uint64_t traceRuns(TraceRecordsFn path, const TraceData& d, const RayRecord* rays, size_t n, PerHit&& per_hit) {
+// RawHits stay in cache; prepare(raw, m) sees each run first (to fetch ahead what per_hit reads),
+// per_hit(i, raw) takes ray i's and says whether it hit. Returns the hits.
+template <class Prepare, class PerHit>
+uint64_t traceRuns(TraceRecordsFn path, const TraceData& d, const RayRecord* rays, size_t n, Prepare&& prepare,
+                   PerHit&& per_hit) {
     static_assert(sizeof(RayRecord) == 8 * sizeof(float), "a RayRecord is 8 floats");
     constexpr size_t kRun = 64;
     RawHit raw[kRun];
@@ -290,6 +293,7 @@ uint64_t traceRuns(TraceRecordsFn path, const TraceData& d, const RayRecord* ray
     for (size_t first = 0; first < n; first += kRun) {
         const size_t m = std::min(kRun, n - first);
         path(d, reinterpret_cast<const float*>(rays + first), m, raw);
+        prepare(raw, m);
         for (size_t i = 0; i < m; ++i) found += per_hit(first + i, raw[i]) ? 1 : 0;
     }
     return found;
@@ -303,7 +307,13 @@ bool Tracer::trace(const Ray& ray, Hit* hit, TraceCounters* counters) const {
     const TracerState& st = *state_;
     RawHit raw;  // the ray's set-up and the traversal are the path's (traverse.h traceRay)
     if (!(kAnyHit ? any_ : closest_)(st.data, ray, &raw, counters)) return false;
-    if (hit) toFileHit(st, raw, hit);
+    if (hit) {
+        toFileHit(st, raw, hit);
+        MeshFrameRay mr;
+        if (!kAnyHit && refine_t_ && nearHit(raw.t, st.pads[2ull * raw.cluster + 1]) &&
+            toMeshFrame(ray, file_.frame->translation, &mr))
+            hit->t = refineHitT(file_, hit->triangle, hit->cluster, mr, hit->t);
+    }
     return true;
 }
 
@@ -326,13 +336,27 @@ uint64_t Tracer::intersectRecords(const RayRecord* rays, size_t n, HitRecord* hi
         return 0;
     }
     const TracerState& st = *state_;
-    return traceRuns(closest_records_, st.data, rays, n, [&](size_t i, const RawHit& raw) {
+    auto fileSlot = [&](const RawHit& raw) { return st.slot_of.empty() ? raw.slot : st.slot_of[raw.slot]; };
+    // refine_t: a run's near hits' triangles are fetched ahead, their index triples and then their
+    // vertices, so that the run's misses overlap instead of each hit waiting for two in turn.
+    auto near = [&](const RawHit& raw) { return raw.slot != UINT32_MAX && nearHit(raw.t, st.pads[2ull * raw.cluster + 1]); };
+    auto prepare = [&](const RawHit* raw, size_t m) {
+        if (!refine_t_) return;
+        for (size_t i = 0; i < m; ++i)
+            if (near(raw[i])) prefetchHitTriangle(file_, fileSlot(raw[i]));
+        for (size_t i = 0; i < m; ++i)
+            if (near(raw[i])) prefetchHitVertices(file_, fileSlot(raw[i]));
+    };
+    return traceRuns(closest_records_, st.data, rays, n, prepare, [&](size_t i, const RawHit& raw) {
         if (raw.slot == UINT32_MAX) {
             hits[i] = toHitRecord(Hit());
             return false;
         }
         Hit hit;  // as intersectWithoutNormal fills it
         toFileHit(st, raw, &hit);
+        MeshFrameRay mr;
+        if (refine_t_ && near(raw) && toMeshFrame(toRay(rays[i]), file_.frame->translation, &mr))
+            hit.t = refineHitT(file_, hit.triangle, hit.cluster, mr, hit.t);
         hit.source_triangle = file_.source_triangles[hit.triangle];
         hits[i] = toHitRecord(hit);
         return true;
@@ -344,7 +368,7 @@ uint64_t Tracer::occludedRecords(const RayRecord* rays, size_t n, HitRecord* hit
         for (size_t i = 0; i < n; ++i) hits[i] = toOcclusionRecord(false);
         return 0;
     }
-    return traceRuns(any_records_, state_->data, rays, n, [&](size_t i, const RawHit& raw) {
+    return traceRuns(any_records_, state_->data, rays, n, [](const RawHit*, size_t) {}, [&](size_t i, const RawHit& raw) {
         const bool occluded = raw.slot != UINT32_MAX;
         hits[i] = toOcclusionRecord(occluded);
         return occluded;

@@ -98,6 +98,12 @@ public:
         // bound, and the boxes grow by the rounding of the corners and of the ray. Triangles are
         // fattened by that bound (a ray through an edge may hit both; closest hit picks one).
         bool watertight = false;
+        // Closest hits get their t recomputed in float64 from the triangle's stored vertices
+        // (tracer/refine_t.h): t then has the float64 accuracy of the plane through those vertices
+        // instead of float32's at the cluster's scale, which matters for rays that start near a
+        // surface. Costs a read of the triangle's indices and vertices per hit; any-hit queries
+        // report no t and are not touched.
+        bool refine_t = false;
     };
 
     explicit Tracer(const ivm_file& file) : Tracer(file, Settings()) {}
@@ -131,6 +137,7 @@ public:
     bool usesFileBvh() const { return uses_file_bvh_; }
     TracePath path() const { return path_; }
     bool watertight() const { return watertight_; }
+    bool refinesT() const { return refine_t_; }
     // Bytes of everything a query reads: records, BVH nodes, cluster origins (and the slot map of a
     // structure built at load).
     uint64_t tracedBytes() const;
@@ -142,6 +149,7 @@ private:
     ivm_file file_;
     bool uses_file_bvh_ = false;
     bool watertight_ = false;
+    bool refine_t_ = false;
     uint32_t traceable_ = 0;
     TracePath path_ = TracePath::kScalar;
     uint32_t top_node_count_ = 0, node_count_ = 0;
