@@ -121,6 +121,46 @@ TEST_F(TraceCommand, HitsAreTheBatchApisAndTheReferences) {
     EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1);  // one line
 }
 
+// --refine-t: the refined tracer's records (Tracer::Settings::refine_t), on rays that start just in
+// front of the sphere (t about 1e-3, where the refinement applies), and refused with another backend.
+TEST_F(TraceCommand, RefineTGivesTheRefinedTracersRecordsOnTheCpuOnly) {
+    const Tracer plain(file_->file);
+    std::vector<HitRecord> first(rays_->size());
+    intersectBatch(plain, rays_->data(), rays_->size(), first.data());
+    std::vector<RayRecord> near;
+    for (size_t i = 0; i < rays_->size(); ++i) {
+        if (first[i].prim == kNoHit) continue;
+        RayRecord r = (*rays_)[i];
+        for (int k = 0; k < 3; ++k) r.origin[k] = static_cast<float>(r.origin[k] + (double(first[i].t) - 1e-3) * r.dir[k]);
+        near.push_back(r);
+    }
+    ASSERT_GT(near.size(), 1000u);
+    const std::string rays_path = dir_ + "/near_rays.bin", hits_path = dir_ + "/near_hits.bin";
+    writeFile(rays_path, near.data(), near.size() * sizeof(RayRecord));
+    const auto r = runCommand({ivmBinary(), "trace", ivm_, "--rays", rays_path, "--hits", hits_path, "--refine-t", "--json"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const std::vector<HitRecord> hits = asHits(readFile(hits_path));
+    ASSERT_EQ(hits.size(), near.size());
+    Tracer::Settings s;
+    s.refine_t = true;
+    const Tracer refined(file_->file, s);
+    std::vector<HitRecord> expected(near.size()), unrefined(near.size());
+    intersectBatch(refined, near.data(), near.size(), expected.data());
+    intersectBatch(plain, near.data(), near.size(), unrefined.data());
+    EXPECT_EQ(0, std::memcmp(expected.data(), hits.data(), hits.size() * sizeof(HitRecord)));
+    size_t changed = 0;
+    for (size_t i = 0; i < near.size(); ++i) changed += hits[i].t != unrefined[i].t;
+    EXPECT_GT(changed, near.size() / 10);  // the flag reached the tracer
+    EXPECT_EQ(nlohmann::json::parse(r.out)["refine_t"], true);
+
+    fs::remove(hits_path);
+    const auto v = runCommand({ivmBinary(), "trace", ivm_, "--rays", rays_path, "--hits", hits_path, "--refine-t",
+                               "--backend", "vulkan"});
+    EXPECT_EQ(v.exit_code, 2);
+    EXPECT_NE(v.err.find("--refine-t"), std::string::npos) << v.err;
+    EXPECT_FALSE(fs::exists(hits_path));
+}
+
 TEST_F(TraceCommand, OcclusionAndThreadsGiveTheSameBytes) {
     const std::string one = dir_ + "/occ1.bin", two = dir_ + "/occ2.bin";
     ASSERT_EQ(runCommand({ivmBinary(), "trace", ivm_, "--rays", rays_path_, "--hits", one, "--occlusion", "--threads", "1"})

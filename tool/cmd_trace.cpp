@@ -32,7 +32,7 @@ struct TraceOptions {
     std::string input, rays, hits;
     uint32_t threads = 0;
     std::string backend = "cpu";
-    bool occlusion = false, json = false, force = false, watertight = false;
+    bool occlusion = false, json = false, force = false, watertight = false, refine_t = false;
 };
 
 double secondsSince(std::chrono::steady_clock::time_point t) {
@@ -45,6 +45,12 @@ int run(const TraceOptions& o) {
     if (!o.force && std::filesystem::exists(o.hits, ec)) {
         reportError(o.hits, "exists", "", "use --force to overwrite it");
         return kExitCannotWrite;
+    }
+
+    if (o.refine_t && o.backend != "cpu") {
+        reportError("", "--refine-t applies to the cpu backend only", "the " + o.backend + " kernels do not refine t",
+                    "use --backend cpu");
+        return kExitUsage;
     }
 
     MappedFile rays_map;
@@ -70,6 +76,7 @@ int run(const TraceOptions& o) {
     BackendOptions backend_options;
     backend_options.threads = o.threads;
     backend_options.watertight = o.watertight;
+    backend_options.refine_t = o.refine_t;
     std::unique_ptr<RayQueryBackend> backend;
     int backend_exit = kExitOk;
     if (!makeRayQueryBackend(o.backend, opened.file, backend_options, o.input, &backend, &backend_exit))
@@ -105,6 +112,7 @@ int run(const TraceOptions& o) {
                                     {"backend", backend->name()},
                                     {"query", o.occlusion ? "occlusion" : "closest"},
                                     {"watertight", o.watertight},
+                                    {"refine_t", o.refine_t},
                                     {"threads", o.threads},
                                     {"rays", stats.rays},
                                     {"hits", stats.hits},
@@ -144,6 +152,9 @@ CLI::App* addTraceCommand(CLI::App& app, int* exit_code) {
         "--watertight: no ray passes between two triangles that share an edge or a vertex (a weight is\n"
         "  accepted above minus its derived error bound; a ray through an edge may then hit both, and the\n"
         "  closest is reported). Slower; see docs/tracer.md.\n"
+        "--refine-t: a hit nearer the ray origin than 1/16 of its cluster's reach gets t again in float64\n"
+        "  from the triangle's vertices (rays that start near a surface: secondary rays, probes); the\n"
+        "  float32 t of the cluster frame errs by about 2^-24 of the cluster's size there. CPU only.\n"
         "The output is the same bytes for any --threads. The file is fully validated first.\n"
         "--json prints one line: rays, hits, invalid_rays, load_s (open, validate, build), trace_s (the\n"
         "  queries alone), write_s, mrays_s (rays / trace_s), backend, query, threads.");
@@ -156,6 +167,8 @@ CLI::App* addTraceCommand(CLI::App& app, int* exit_code) {
     cmd->add_flag("--occlusion", o->occlusion, "Any-hit (shadow) queries instead of closest hits (default: off)");
     cmd->add_flag("--watertight", o->watertight,
                   "Watertight test: no ray slips between triangles sharing an edge or vertex (default: off)");
+    cmd->add_flag("--refine-t", o->refine_t,
+                  "Near hits' t recomputed in float64 from the triangle's vertices (cpu backend; default: off)");
     cmd->add_flag("--json", o->json, "Print one JSON line with counts and timings on stdout (default: off)");
     cmd->add_flag("--force", o->force, "Overwrite an existing HITS file (default: off)");
     cmd->callback([o, exit_code]() { *exit_code = run(*o); });

@@ -59,6 +59,7 @@ private:
         Tracer::Settings s;
         s.threads = options.threads;
         s.watertight = options.watertight;
+        s.refine_t = options.refine_t;
         return s;
     }
     Tracer tracer_;

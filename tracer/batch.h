@@ -82,6 +82,7 @@ public:
 struct BackendOptions {
     uint32_t threads = 0;     // CPU threads; 0: all cores
     bool watertight = false;  // Tracer::Settings::watertight: no ray passes between triangles sharing an edge
+    bool refine_t = false;    // Tracer::Settings::refine_t: near hits' t again in float64 (CPU only)
 };
 
 // The reference CPU tracer as a backend. `file` must outlive it (and have passed ivm_validate with
