@@ -1,14 +1,22 @@
 // The reference tracer against Embree 3 in the same process, on the same float32 rays and the same
-// float32 triangles: each mesh is converted in memory with the project's converter, written to a
+// float32 triangles: each mesh's world positions are rounded to float32 (the triangles a float32
+// tracer such as Embree can hold), converted in memory with the project's converter, written to a
 // temporary .ivm file and loaded from it (as a user would), and Embree gets the file's vertices in
-// world coordinates rounded to float32 (translation + cluster origin + local, in float64, then float).
+// world coordinates rounded to float32 (translation + cluster origin + local, in float64, then float),
+// which gives back the float32 source positions (the count that does is printed).
+// --float64-source converts the positions as read instead (PLY text and glTF node transforms are
+// float64): Embree's float32 copy is then another triangle than the file's, off by up to half a
+// float32 step of the world coordinates.
 //
 // Per mesh: conversion, load (map + full validation), our build and Embree's rtcCommitScene
 // (RTC_BUILD_QUALITY_HIGH), bytes per triangle of everything each tracer touches while tracing, and
-// for each ray set Mrays/s of ours (batch API), Embree's rtcIntersect1 and its rtcIntersect16 packets,
-// one thread and two (TBB arenas), medians of N runs after a warm-up, interleaved run by run.
-// Agreement: same hit/miss and t within 1e-4 relative; every disagreement is re-checked in long
-// double against both candidate triangles (the file's vertices, not Embree's rounded ones).
+// for each ray set Mrays/s of ours (batch API), of ours with t refined (Tracer::Settings::refine_t,
+// closest-hit sets), Embree's rtcIntersect1 and its rtcIntersect16 packets, one thread and two (TBB
+// arenas), medians of N runs after a warm-up, interleaved run by run.
+// Agreement, of ours and of ours with t refined: same hit/miss and t within 1e-4 relative; every
+// disagreement is re-checked in long double against both candidate triangles (the file's vertices).
+// Accuracy: each tracer's t against the long-double t of the triangle it reported, over all hits
+// (relative error quantiles), so that each variant's error stands beside its speed.
 //
 // Markdown on stdout, progress on stderr, JSON with --json FILE. Exits 1 (and says so loudly) when any
 // agreement is below --min-agreement (default 99.99 %), 2 on bad arguments.
@@ -116,6 +124,12 @@ struct Options {
     // one-slot task_arena runs its work in the calling thread), so that time another process takes
     // from this one's core is not counted: for A/B runs on a shared, loaded machine.
     bool cpu_time = false;
+    // --float64-source: convert the positions as read, not rounded to float32 first (see the top).
+    bool float64_source = false;
+    // --embree-quality medium: Embree's scene and geometry at RTC_BUILD_QUALITY_MEDIUM (no spatial
+    // splits), to see what its spatial splits are worth; the default is high.
+    bool embree_medium = false;
+    size_t examples = 8;  // --examples N: disagreements kept in full in the JSON, per ray set
 };
 
 // ---- Meshes ----
@@ -159,7 +173,7 @@ void embreeError(void*, RTCError code, const char* str) { std::fprintf(stderr, "
 class EmbreeScene {
 public:
     // The file's non-degenerate triangles over its vertices in world float32; primID -> TSRC.
-    EmbreeScene(RTCDevice device, const ivm_file& f, double* commit_s) : device_(device) {
+    EmbreeScene(RTCDevice device, const ivm_file& f, RTCBuildQuality quality, double* commit_s) : device_(device) {
         const int64_t before = g_embree_live;
         std::vector<uint32_t> vertex_cluster(f.vertex_count);
         for (uint32_t c = 0; c < f.cluster_count; ++c)
@@ -167,9 +181,9 @@ public:
         for (uint32_t s = 0; s < f.triangle_count; ++s)
             if (!(f.triangle_flags[s] & IVM_TRI_DEGENERATE)) prim_source_.push_back(f.source_triangles[s]);
         scene_ = rtcNewScene(device);
-        rtcSetSceneBuildQuality(scene_, RTC_BUILD_QUALITY_HIGH);
+        rtcSetSceneBuildQuality(scene_, quality);
         RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
-        rtcSetGeometryBuildQuality(g, RTC_BUILD_QUALITY_HIGH);
+        rtcSetGeometryBuildQuality(g, quality);
         // One float of padding at the end: Embree reads vertices with 16-byte loads.
         auto* v = static_cast<float*>(
             rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), f.vertex_count + 1));
@@ -520,7 +534,8 @@ struct Agreement {
 
 // Which answers the long-double re-check of the candidate triangles confirms. A candidate is a
 // triangle either tracer reported; the truth among them is the nearest that the exact test hits.
-void recheck(const Exact& exact, const RayRecord& r, const HitRecord& ours, const HitRecord& theirs, Agreement* a) {
+void recheck(const Exact& exact, const RayRecord& r, const HitRecord& ours, const HitRecord& theirs, size_t max_examples,
+             Agreement* a) {
     long double best = INFINITY;
     uint32_t best_prim = kNoHit;
     for (uint32_t prim : {ours.prim, theirs.prim}) {
@@ -545,7 +560,7 @@ void recheck(const Exact& exact, const RayRecord& r, const HitRecord& ours, cons
         a->ours_nearer += eo < ee;
         a->embree_nearer += ee < eo;
     }
-    if (a->examples.size() < 8) {
+    if (a->examples.size() < max_examples) {
         auto record = [&](const HitRecord& h) {
             long double t = 0, edge = 0;
             const bool exact_hit = h.prim != kNoHit && exact.hit(h.prim, r, &t, &edge);
@@ -592,13 +607,46 @@ std::string compilerName() {
 
 struct Timing {
     double ours = 0, embree1 = 0, embree16 = 0;  // Mrays/s, medians
+    double refined = 0;                          // ours with Tracer::Settings::refine_t (closest-hit sets)
+};
+
+// How far each tracer's t is from the long-double re-check of the triangle it reported, relative
+// (|t - t_exact| / t_exact), over every hit the exact test confirms on that triangle: the accuracy
+// side of each variant's speed. Hits the exact test does not confirm (a hair outside the triangle)
+// are counted apart; they are what the agreement's re-check is for.
+struct TError {
+    std::vector<double> rel;
+    uint64_t unconfirmed = 0;
+    void add(const Exact& exact, const RayRecord& r, const HitRecord& h) {
+        long double t;
+        if (h.prim == kNoHit) return;
+        if (!exact.hit(h.prim, r, &t) || !(t > 0)) {
+            ++unconfirmed;
+            return;
+        }
+        rel.push_back(double(std::fabs((long double)h.t - t) / t));
+    }
+    // The q-quantile (0 <= q <= 1) of the relative errors; sorts once.
+    double quantile(double q) {
+        if (rel.empty()) return 0;
+        if (!std::is_sorted(rel.begin(), rel.end())) std::sort(rel.begin(), rel.end());
+        return rel[std::min(rel.size() - 1, static_cast<size_t>(q * double(rel.size())))];
+    }
+    uint64_t over(double x) const { return std::count_if(rel.begin(), rel.end(), [x](double e) { return e > x; }); }
+    nlohmann::json json() {
+        return {{"hits", rel.size()}, {"unconfirmed", unconfirmed}, {"p50", quantile(0.5)}, {"p99", quantile(0.99)},
+                {"p9999", quantile(0.9999)}, {"max", quantile(1)}, {"over_1e-4", over(1e-4)}};
+    }
 };
 
 struct SetResult {
     std::string name;
     size_t rays = 0;
+    bool occlusion = false;
     Timing t1, t2;
     Agreement agreement;
+    Agreement agreement_refined;  // closest-hit sets: ours with refine_t against the same Embree hits
+    TError err_ours, err_refined, err_embree;
     TraceCounters work;  // our traversal's work over the whole set (one untimed pass)
 };
 
@@ -608,10 +656,15 @@ struct MeshResult {
     double convert_s = 0, load_s = 0, build_s = 0, embree_commit_s = 0;
     uint64_t file_bytes = 0, ours_file_bytes = 0, ours_heap_bytes = 0, embree_bytes = 0;
     uint64_t ours_traced_bytes = 0;  // the tracer's own count (Tracer::tracedBytes)
+    // Of the file's vertices (VSRC names their source vertex), how many Embree's float32 world copy
+    // gives back exactly as float32(source): all of them means both tracers trace the same triangles.
+    uint64_t vertices = 0, vertices_equal_source = 0;
     std::string path;                // our traversal's instruction-set path
     bool file_bvh = false;           // traced the file's BVHN (no build at load)
     std::vector<SetResult> sets;
+    uint64_t refine_bytes = 0;       // what refine_t reads besides: TRIS and VPOS
     double oursBytesPerTriangle() const { return double(ours_file_bytes + ours_heap_bytes) / triangles; }
+    double refinedBytesPerTriangle() const { return double(ours_file_bytes + ours_heap_bytes + refine_bytes) / triangles; }
     double embreeBytesPerTriangle() const { return double(embree_bytes) / triangles; }
 };
 
@@ -638,6 +691,14 @@ bool runMesh(const MeshSource& src, const Options& opt, RTCDevice device, MeshRe
         std::fprintf(stderr, "bench_embree: %s: %s\n", src.path.c_str(), error.c_str());
         return false;
     }
+    // The triangles both tracers can hold (see the top): what a float32 source would have given.
+    // Through a volatile float: GCC 12's vectorizer was seen dropping exactly this double -> float ->
+    // double rounding (tests/tracer_test.cpp FarRayOriginsAreAsAccurateAsNearOnes).
+    if (!opt.float64_source)
+        for (double& x : mesh.positions) {
+            volatile float rounded = static_cast<float>(x);
+            x = rounded;
+        }
     PreparedMesh prepared;
     ConvertStats stats;
     ConvertSettings settings;
@@ -693,6 +754,21 @@ bool runMesh(const MeshSource& src, const Options& opt, RTCDevice device, MeshRe
     m.path = tracePathName(tracer->path());
     m.file_bvh = tracer->usesFileBvh();
     // The sections our queries read: records, TSRC, clusters, frame, and a stored BVH if any.
+    if (f.source_vertices) {
+        std::vector<uint32_t> vertex_cluster(f.vertex_count);
+        for (uint32_t c = 0; c < f.cluster_count; ++c)
+            for (uint32_t v = 0; v < f.clusters[c].vertex_count; ++v) vertex_cluster[f.clusters[c].first_vertex + v] = c;
+        m.vertices = f.vertex_count;
+        for (uint32_t i = 0; i < f.vertex_count; ++i) {
+            const ivm_cluster& c = f.clusters[vertex_cluster[i]];
+            bool equal = true;
+            for (int k = 0; k < 3; ++k)
+                equal &= static_cast<float>((f.frame->translation[k] + c.origin[k]) + double(f.positions[3ull * i + k])) ==
+                         static_cast<float>(mesh.positions[3ull * f.source_vertices[i] + k]);
+            m.vertices_equal_source += equal;
+        }
+    }
+    m.refine_bytes = uint64_t(f.triangle_count) * 12 + uint64_t(f.vertex_count) * 12;
     m.ours_file_bytes = uint64_t(f.triangle_count) * f.record_floats * 4 + uint64_t(f.triangle_count) * 4 +
                         uint64_t(f.cluster_count) * sizeof(ivm_cluster) + sizeof(ivm_frame) + f.bvh_nodes_size;
 
@@ -701,7 +777,7 @@ bool runMesh(const MeshSource& src, const Options& opt, RTCDevice device, MeshRe
     for (int rep = 0; rep < opt.repetitions; ++rep) {
         embree.reset();
         double s = 0;
-        embree = std::make_unique<EmbreeScene>(device, f, &s);
+        embree = std::make_unique<EmbreeScene>(device, f, opt.embree_medium ? RTC_BUILD_QUALITY_MEDIUM : RTC_BUILD_QUALITY_HIGH, &s);
         commit_s.push_back(s);
     }
     m.embree_commit_s = median(commit_s);
@@ -709,14 +785,21 @@ bool runMesh(const MeshSource& src, const Options& opt, RTCDevice device, MeshRe
     std::fprintf(stderr, "bench_embree: %s: %llu triangles, convert %.2f s, load %.4f s, build %.4f s, Embree commit %.4f s\n",
                  m.name.c_str(), (unsigned long long)m.triangles, m.convert_s, m.load_s, m.build_s, m.embree_commit_s);
 
+    // The same file traced with t refined (Tracer::Settings::refine_t), timed and checked beside it.
+    Tracer::Settings rs;
+    rs.build_one_level = opt.one_level;
+    rs.refine_t = true;
+    const Tracer refined(f, rs);
+
     const Exact exact(f);
     for (RaySet& set : makeRays(*tracer, opt.rays)) {
         SetResult sr;
         sr.name = set.name;
+        sr.occlusion = set.occlusion;
         sr.rays = set.rays.size();
         const size_t n = set.rays.size();
         const RayRecord* rays = set.rays.data();
-        std::vector<HitRecord> ours(n), e1(n), e16(n);
+        std::vector<HitRecord> ours(n), e1(n), e16(n), ref(set.occlusion ? 0 : n);
         for (uint32_t threads : {1u, 2u}) {
             BatchSettings bs;
             bs.threads = threads;
@@ -724,6 +807,7 @@ bool runMesh(const MeshSource& src, const Options& opt, RTCDevice device, MeshRe
                 if (set.occlusion) occludedBatch(*tracer, rays, n, ours.data(), bs);
                 else intersectBatch(*tracer, rays, n, ours.data(), bs);
             };
+            auto runRefined = [&] { intersectBatch(refined, rays, n, ref.data(), bs); };
             auto runE1 = [&] {
                 if (set.occlusion) embreeOccluded1(*embree, rays, n, e1.data(), threads);
                 else embreeIntersect1(*embree, rays, n, e1.data(), threads);
@@ -733,55 +817,71 @@ bool runMesh(const MeshSource& src, const Options& opt, RTCDevice device, MeshRe
                 else embreeIntersect16(*embree, rays, n, e16.data(), threads, set.coherent);
             };
             runOurs(), runE1(), runE16();  // warm-up
-            std::vector<double> a, b, c;
+            if (!set.occlusion) runRefined();
+            std::vector<double> a, b, c, d;
             const bool cpu = opt.cpu_time && threads == 1;
             for (int rep = 0; rep < opt.repetitions; ++rep) {
                 a.push_back(mrays(n, cpu, runOurs));
+                if (!set.occlusion) d.push_back(mrays(n, cpu, runRefined));
                 b.push_back(mrays(n, cpu, runE1));
                 c.push_back(mrays(n, cpu, runE16));
             }
             Timing& tm = threads == 1 ? sr.t1 : sr.t2;
-            tm = {median(a), median(b), median(c)};
+            tm = {median(a), median(b), median(c), set.occlusion ? 0.0 : median(d)};
         }
         // What our traversal did, per ray (an untimed pass; the counts are the same on every path).
         for (size_t i = 0; i < n; ++i) {
             if (set.occlusion) tracer->occluded(toRay(rays[i]), &sr.work);
             else tracer->intersect(toRay(rays[i]), &sr.work);
         }
-        // Agreement (results are the same for any thread count; these are the last run's).
-        Agreement& ag = sr.agreement;
+        // Agreement (results are the same for any thread count; these are the last run's), of ours
+        // and of ours with t refined, against the same Embree hits.
         for (size_t i = 0; i < n; ++i) {
-            HitRecord theirs = e1[i], packet = e16[i];
-            if (theirs.prim != kNoHit) theirs.prim = embree->source(theirs.prim);
-            if (packet.prim != kNoHit) packet.prim = embree->source(packet.prim);
-            ag.packets_equal_single += std::memcmp(&theirs, &packet, sizeof(HitRecord)) == 0;
-            ++ag.rays;
-            const bool oh = set.occlusion ? ours[i].t == -INFINITY : ours[i].prim != kNoHit;
-            const bool eh = set.occlusion ? theirs.t == -INFINITY : theirs.prim != kNoHit;
-            bool agree = oh == eh;
-            if (agree && oh && !set.occlusion) {
-                ++ag.both_hit;
-                ag.same_triangle += ours[i].prim == theirs.prim;
-                agree = sameT(ours[i].t, theirs.t);
-                ag.agree_within_rounding += !agree && sameTWithinRounding(ours[i].t, theirs.t, rays[i]);
+            if (e1[i].prim != kNoHit) e1[i].prim = embree->source(e1[i].prim);
+            if (e16[i].prim != kNoHit) e16[i].prim = embree->source(e16[i].prim);
+            sr.agreement.packets_equal_single += std::memcmp(&e1[i], &e16[i], sizeof(HitRecord)) == 0;
+        }
+        auto agreementOf = [&](const std::vector<HitRecord>& ours, const Tracer& tr, Agreement& ag) {
+            for (size_t i = 0; i < n; ++i) {
+                const HitRecord theirs = e1[i];
+                ++ag.rays;
+                const bool oh = set.occlusion ? ours[i].t == -INFINITY : ours[i].prim != kNoHit;
+                const bool eh = set.occlusion ? theirs.t == -INFINITY : theirs.prim != kNoHit;
+                bool agree = oh == eh;
+                if (agree && oh && !set.occlusion) {
+                    ++ag.both_hit;
+                    ag.same_triangle += ours[i].prim == theirs.prim;
+                    agree = sameT(ours[i].t, theirs.t);
+                    ag.agree_within_rounding += !agree && sameTWithinRounding(ours[i].t, theirs.t, rays[i]);
+                }
+                if (agree) {
+                    ++ag.agree;
+                    ++ag.agree_within_rounding;
+                    continue;
+                }
+                ++ag.disagree;
+                if (!set.occlusion) {
+                    recheck(exact, rays[i], ours[i], theirs, opt.examples, &ag);
+                } else {
+                    // The candidates of an any-hit disagreement: each tracer's closest hit on the interval.
+                    HitRecord oc = toHitRecord(tr.intersect(toRay(rays[i]))), ec;
+                    embreeIntersect1(*embree, rays + i, 1, &ec, 1);
+                    if (ec.prim != kNoHit) ec.prim = embree->source(ec.prim);
+                    // An occluded answer stands for its closest hit, an unoccluded one for a miss.
+                    if (!oh) oc = {INFINITY, 0, 0, kNoHit};
+                    if (!eh) ec = {INFINITY, 0, 0, kNoHit};
+                    recheck(exact, rays[i], oc, ec, opt.examples, &ag);
+                }
             }
-            if (agree) {
-                ++ag.agree;
-                ++ag.agree_within_rounding;
-                continue;
-            }
-            ++ag.disagree;
-            if (!set.occlusion) {
-                recheck(exact, rays[i], ours[i], theirs, &ag);
-            } else {
-                // The candidates of an any-hit disagreement: each tracer's closest hit on the interval.
-                HitRecord oc = toHitRecord(tracer->intersect(toRay(rays[i]))), ec;
-                embreeIntersect1(*embree, rays + i, 1, &ec, 1);
-                if (ec.prim != kNoHit) ec.prim = embree->source(ec.prim);
-                // An occluded answer stands for its closest hit, an unoccluded one for a miss.
-                if (!oh) oc = {INFINITY, 0, 0, kNoHit};
-                if (!eh) ec = {INFINITY, 0, 0, kNoHit};
-                recheck(exact, rays[i], oc, ec, &ag);
+        };
+        agreementOf(ours, *tracer, sr.agreement);
+        const Agreement& ag = sr.agreement;
+        if (!set.occlusion) {
+            agreementOf(ref, refined, sr.agreement_refined);
+            for (size_t i = 0; i < n; ++i) {
+                sr.err_ours.add(exact, rays[i], ours[i]);
+                sr.err_refined.add(exact, rays[i], ref[i]);
+                sr.err_embree.add(exact, rays[i], e1[i]);
             }
         }
         std::fprintf(stderr,
@@ -800,11 +900,14 @@ int usage(const char* why) {
                  "bench_embree: %s\n"
                  "usage: bench_embree [--repetitions N (5)] [--rays N (262144)] [--json FILE|-] [--meshes DIR]\n"
                  "                    [--only NAME,...] [--terrain-cells N (512)] [--min-agreement F (0.9999)] [--smoke]\n"
-                 "                    [--bvh two-level|one-level (one-level)] [--cpu-time]\n"
+                 "                    [--bvh two-level|one-level (one-level)] [--cpu-time] [--float64-source]\n"
+                 "                    [--embree-quality high|medium (high)] [--examples N (8)]\n"
                  "  meshes: bunny dragon 2CylinderEngine (from DIR, skipped when absent) terrain (generated)\n"
                  "  --smoke: a 48x48-cell terrain, 3000 rays, 1 repetition, agreement >= 99.9 %% (the CTest smoke test)\n"
                  "  --cpu-time: time the one-thread runs in the thread's CPU seconds, not wall seconds (A/B runs on\n"
-                 "              a loaded machine: time taken by other processes is not counted)\n",
+                 "              a loaded machine: time taken by other processes is not counted)\n"
+                 "  --float64-source: convert the mesh's positions as read (float64), not rounded to float32 first;\n"
+                 "              Embree's float32 copy of the triangles is then not the file's\n",
                  why);
     return 2;
 }
@@ -831,6 +934,12 @@ int run(int argc, char** argv) {
             opt.min_agreement = std::atof(v);
         } else if (a == "--bvh" && (v = value()) && (std::string(v) == "two-level" || std::string(v) == "one-level")) {
             opt.one_level = std::string(v) == "one-level";
+        } else if (a == "--float64-source") {
+            opt.float64_source = true;
+        } else if (a == "--embree-quality" && (v = value()) && (std::string(v) == "high" || std::string(v) == "medium")) {
+            opt.embree_medium = std::string(v) == "medium";
+        } else if (a == "--examples" && (v = value())) {
+            opt.examples = std::strtoull(v, nullptr, 10);
         } else if (a == "--cpu-time") {
             opt.cpu_time = true;
         } else if (a == "--only" && (v = value())) {
@@ -906,18 +1015,27 @@ int run(int argc, char** argv) {
     for (const MeshResult& m : results)
         paths += (paths.empty() ? "" : ", ") + m.name + ": " + m.path + (m.file_bvh ? " on the file's BVHN" : " on a BVH built at load");
     std::fprintf(md, "- our tracer: %s (IVM_TRACER_PATH=scalar|avx2|avx512 forces one); Embree %s, rtcIntersect1 / rtcOccluded1, "
-                 "RTC_BUILD_QUALITY_HIGH, default scene flags\n",
-                 paths.c_str(), RTC_VERSION_STRING);
+                 "%s, default scene flags\n",
+                 paths.c_str(), RTC_VERSION_STRING, opt.embree_medium ? "RTC_BUILD_QUALITY_MEDIUM (--embree-quality medium)" : "RTC_BUILD_QUALITY_HIGH");
+    std::string same;
+    for (const MeshResult& m : results)
+        same += (same.empty() ? "" : ", ") + m.name + " " + std::to_string(m.vertices_equal_source) + " of " + std::to_string(m.vertices);
+    std::fprintf(md, "- triangles: %s; the file's vertices whose float32 world copy (Embree's) is float32(source): %s\n",
+                 opt.float64_source ? "the source's float64 positions converted as read (--float64-source)"
+                                    : "the source's world positions rounded to float32, then converted (both tracers trace the same float32 triangles)",
+                 same.c_str());
     std::fprintf(md, "- %d timed runs after one warm-up, medians; runs of ours, Embree x1 and x16 interleaved; %zu rays a set%s\n\n",
                 opt.repetitions, opt.rays, opt.cpu_time ? "; 1-thread runs timed in thread CPU seconds (--cpu-time)" : "");
 
-    std::fprintf(md, "| mesh | triangles | ours: load + build ms | Embree commit ms | ratio | ours B/tri | Embree B/tri | ratio |\n");
-    std::fprintf(md, "|---|---:|---:|---:|---:|---:|---:|---:|\n");
+    std::fprintf(md, "| mesh | triangles | ours: load + build ms | Embree commit ms | ratio | ours B/tri | Embree B/tri | ratio | "
+                "ours, t refined: B/tri | ratio |\n");
+    std::fprintf(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
     for (const MeshResult& m : results)
-        std::fprintf(md, "| %s | %llu | %.1f + %.1f | %.1f | %.3f | %.1f | %.1f | %.2f |\n", m.name.c_str(),
+        std::fprintf(md, "| %s | %llu | %.1f + %.1f | %.1f | %.3f | %.1f | %.1f | %.2f | %.1f | %.2f |\n", m.name.c_str(),
                     (unsigned long long)m.triangles, 1e3 * m.load_s, 1e3 * m.build_s, 1e3 * m.embree_commit_s,
                     (m.load_s + m.build_s) / m.embree_commit_s, m.oursBytesPerTriangle(), m.embreeBytesPerTriangle(),
-                    m.oursBytesPerTriangle() / m.embreeBytesPerTriangle());
+                    m.oursBytesPerTriangle() / m.embreeBytesPerTriangle(), m.refinedBytesPerTriangle(),
+                    m.refinedBytesPerTriangle() / m.embreeBytesPerTriangle());
     std::fprintf(md, "\nMrays/s (ratio = ours / Embree rtcIntersect1 or rtcOccluded1, same run):\n\n");
     std::fprintf(md, "| mesh | rays | 1T ours | 1T Embree | 1T ratio | 2T ours | 2T Embree | 2T ratio | Embree x16 1T / 2T | "
                 "agreement | agreement, t also within 4 u of the coordinates | disagreements: ours / Embree confirmed; same triangle, t nearer: ours / Embree |\n");
@@ -936,22 +1054,67 @@ int run(int argc, char** argv) {
             if (a.fraction() < opt.min_agreement) low.push_back(m.name + " / " + s.name);
             if (a.embree_confirmed > a.ours_confirmed) favours_embree.push_back(m.name + " / " + s.name);
         }
+    std::fprintf(md, "\nOurs with t refined (`Tracer::Settings::refine_t`: a hit nearer the ray origin than its cluster's "
+                "reach / 16 gets t again in float64 from the triangle's vertices), closest-hit sets, the same runs:\n\n");
+    std::fprintf(md, "| mesh | rays | 1T refined | 1T ratio | 2T refined | 2T ratio | refined / ours 1T, 2T | agreement | "
+                "disagreements: refined / Embree confirmed; same triangle, t nearer: refined / Embree |\n");
+    std::fprintf(md, "|---|---|---:|---:|---:|---:|---:|---:|---:|\n");
+    for (const MeshResult& m : results)
+        for (const SetResult& s : m.sets) {
+            if (s.occlusion) continue;
+            const Agreement& a = s.agreement_refined;
+            std::fprintf(md, "| %s | %s | %.2f | %.2f | %.2f | %.2f | %.3f, %.3f | %.4f %% | %llu: %llu / %llu; %llu / %llu |\n",
+                        m.name.c_str(), s.name.c_str(), s.t1.refined, s.t1.refined / s.t1.embree1, s.t2.refined,
+                        s.t2.refined / s.t2.embree1, s.t1.refined / s.t1.ours, s.t2.refined / s.t2.ours, 100 * a.fraction(),
+                        (unsigned long long)a.disagree, (unsigned long long)a.ours_confirmed,
+                        (unsigned long long)a.embree_confirmed, (unsigned long long)a.ours_nearer,
+                        (unsigned long long)a.embree_nearer);
+            if (a.embree_confirmed > a.ours_confirmed) favours_embree.push_back(m.name + " / " + s.name + " (t refined)");
+        }
+    std::fprintf(md, "\nt against the long-double re-check of the triangle each tracer reported, relative error "
+                "|t - t_exact| / t_exact over the hits the exact test confirms: p50 / p99 / p99.99 / max (hits over 1e-4):\n\n");
+    std::fprintf(md, "| mesh | rays | ours | ours, t refined | Embree rtcIntersect1 |\n|---|---|---|---|---|\n");
+    for (MeshResult& m : results)
+        for (SetResult& s : m.sets) {
+            if (s.occlusion) continue;
+            auto cell = [](TError& e) {
+                char b[160];
+                std::snprintf(b, sizeof b, "%.1e / %.1e / %.1e / %.1e (%llu)", e.quantile(0.5), e.quantile(0.99),
+                              e.quantile(0.9999), e.quantile(1), (unsigned long long)e.over(1e-4));
+                return std::string(b);
+            };
+            std::fprintf(md, "| %s | %s | %s | %s | %s |\n", m.name.c_str(), s.name.c_str(), cell(s.err_ours).c_str(),
+                        cell(s.err_refined).c_str(), cell(s.err_embree).c_str());
+        }
     nlohmann::json geo = nlohmann::json::object();
     if (!results.empty()) {
-        std::fprintf(md, "\nGeometric means over the meshes of ours / Embree:\n\n| rays | 1 thread | 2 threads |\n|---|---:|---:|\n");
+        std::fprintf(md, "\nGeometric means over the meshes of ours / Embree:\n\n| rays | 1 thread | 2 threads | t refined, 1 thread | "
+                    "t refined, 2 threads |\n|---|---:|---:|---:|---:|\n");
         for (size_t k = 0; k < results[0].sets.size(); ++k) {
-            std::vector<double> r1, r2;
+            std::vector<double> r1, r2, f1, f2;
             for (const MeshResult& m : results) {
                 r1.push_back(m.sets[k].t1.ours / m.sets[k].t1.embree1);
                 r2.push_back(m.sets[k].t2.ours / m.sets[k].t2.embree1);
+                f1.push_back(m.sets[k].t1.refined / m.sets[k].t1.embree1);
+                f2.push_back(m.sets[k].t2.refined / m.sets[k].t2.embree1);
             }
-            std::fprintf(md, "| %s | %.3f | %.3f |\n", results[0].sets[k].name.c_str(), geomean(r1), geomean(r2));
-            geo[results[0].sets[k].name] = {{"threads_1", geomean(r1)}, {"threads_2", geomean(r2)}};
+            if (results[0].sets[k].occlusion) {
+                std::fprintf(md, "| %s | %.3f | %.3f | | |\n", results[0].sets[k].name.c_str(), geomean(r1), geomean(r2));
+                geo[results[0].sets[k].name] = {{"threads_1", geomean(r1)}, {"threads_2", geomean(r2)}};
+            } else {
+                std::fprintf(md, "| %s | %.3f | %.3f | %.3f | %.3f |\n", results[0].sets[k].name.c_str(), geomean(r1), geomean(r2),
+                             geomean(f1), geomean(f2));
+                geo[results[0].sets[k].name] = {{"threads_1", geomean(r1)}, {"threads_2", geomean(r2)},
+                                                {"t_refined_threads_1", geomean(f1)}, {"t_refined_threads_2", geomean(f2)}};
+            }
         }
         std::vector<double> bpt;
         for (const MeshResult& m : results) bpt.push_back(m.oursBytesPerTriangle() / m.embreeBytesPerTriangle());
-        std::fprintf(md, "| bytes per triangle | %.3f | |\n", geomean(bpt));
+        std::vector<double> rbpt;
+        for (const MeshResult& m : results) rbpt.push_back(m.refinedBytesPerTriangle() / m.embreeBytesPerTriangle());
+        std::fprintf(md, "| bytes per triangle | %.3f | | %.3f | |\n", geomean(bpt), geomean(rbpt));
         geo["bytes_per_triangle"] = geomean(bpt);
+        geo["t_refined_bytes_per_triangle"] = geomean(rbpt);
     }
     for (const std::string& s : skipped) std::fprintf(md, "\nskipped %s: mesh not found under %s\n", s.c_str(), opt.meshes_dir.c_str());
 
@@ -970,16 +1133,33 @@ int run(int argc, char** argv) {
                               {"repetitions", opt.repetitions},
                               {"one_thread_timing", opt.cpu_time ? "thread_cpu_seconds" : "wall_seconds"},
                               {"rays_per_set", opt.rays},
+                              {"source_positions", opt.float64_source ? "float64" : "float32"},
+                              {"embree_build_quality", opt.embree_medium ? "medium" : "high"},
                               {"bvh", opt.one_level ? "one-level" : "two-level"},
                               {"skipped", skipped},
                               {"geometric_means", geo}};
         nlohmann::json meshes = nlohmann::json::array();
-        for (const MeshResult& m : results) {
+        for (MeshResult& m : results) {
             nlohmann::json sets = nlohmann::json::array();
-            for (const SetResult& s : m.sets) {
-                const Agreement& a = s.agreement;
-                auto timing = [](const Timing& t) {
-                    return nlohmann::json{{"ours", t.ours}, {"embree_intersect1", t.embree1}, {"embree_intersect16", t.embree16}};
+            for (SetResult& s : m.sets) {
+                auto timing = [&](const Timing& t) {
+                    nlohmann::json j{{"ours", t.ours}, {"embree_intersect1", t.embree1}, {"embree_intersect16", t.embree16}};
+                    if (!s.occlusion) j["ours_t_refined"] = t.refined;
+                    return j;
+                };
+                auto agreementJson = [](const Agreement& a) {
+                    return nlohmann::json{{"fraction", a.fraction()},
+                                          {"fraction_t_within_4u_of_coordinates", a.fractionWithinRounding()},
+                                          {"agree", a.agree},
+                                          {"both_hit", a.both_hit},
+                                          {"same_triangle", a.same_triangle},
+                                          {"disagree", a.disagree},
+                                          {"ours_confirmed", a.ours_confirmed},
+                                          {"embree_confirmed", a.embree_confirmed},
+                                          {"ours_nearer_exact_t", a.ours_nearer},
+                                          {"embree_nearer_exact_t", a.embree_nearer},
+                                          {"embree_packets_equal_single", a.packets_equal_single},
+                                          {"examples", a.examples}};
                 };
                 sets.push_back({{"rays", s.name},
                                 {"count", s.rays},
@@ -989,25 +1169,23 @@ int run(int argc, char** argv) {
                                  {{"node_visits", double(s.work.node_visits) / s.rays},
                                   {"cluster_visits", double(s.work.cluster_visits) / s.rays},
                                   {"triangle_tests", double(s.work.triangle_tests) / s.rays}}},
-                                {"agreement",
-                                 {{"fraction", a.fraction()},
-                                  {"fraction_t_within_4u_of_coordinates", a.fractionWithinRounding()},
-                                  {"agree", a.agree},
-                                  {"both_hit", a.both_hit},
-                                  {"same_triangle", a.same_triangle},
-                                  {"disagree", a.disagree},
-                                  {"ours_confirmed", a.ours_confirmed},
-                                  {"embree_confirmed", a.embree_confirmed},
-                                  {"ours_nearer_exact_t", a.ours_nearer},
-                                  {"embree_nearer_exact_t", a.embree_nearer},
-                                  {"embree_packets_equal_single", a.packets_equal_single},
-                                  {"examples", a.examples}}}});
+                                {"agreement", agreementJson(s.agreement)}});
+                if (!s.occlusion) {
+                    nlohmann::json& j = sets.back();
+                    s.agreement_refined.packets_equal_single = s.agreement.packets_equal_single;
+                    j["agreement_t_refined"] = agreementJson(s.agreement_refined);
+                    j["t_relative_error"] = {{"ours", s.err_ours.json()},
+                                             {"ours_t_refined", s.err_refined.json()},
+                                             {"embree_intersect1", s.err_embree.json()}};
+                }
             }
             meshes.push_back({{"name", m.name},
                               {"path", m.source},
                               {"tracer_path", m.path},
                               {"tracer_uses_file_bvh", m.file_bvh},
                               {"ours_traced_bytes_by_tracer", m.ours_traced_bytes},
+                              {"vertices", m.vertices},
+                              {"vertices_equal_float32_source", m.vertices_equal_source},
                               {"triangles", m.triangles},
                               {"traceable_triangles", m.traceable},
                               {"convert_s", m.convert_s},
@@ -1019,6 +1197,7 @@ int run(int argc, char** argv) {
                               {"ours_heap_bytes", m.ours_heap_bytes},
                               {"embree_bytes", m.embree_bytes},
                               {"ours_bytes_per_triangle", m.oursBytesPerTriangle()},
+                              {"ours_t_refined_bytes_per_triangle", m.refinedBytesPerTriangle()},
                               {"embree_bytes_per_triangle", m.embreeBytesPerTriangle()},
                               {"sets", sets}});
         }
