@@ -850,7 +850,7 @@ TEST(TracerPaths, TheClusterEntryIsTheSameOnEveryPath) {
         return std::ldexp(std::uniform_real_distribution<double>(-1, 1)(rng), lo + int(rng() % uint64_t(hi - lo)));
     };
     constexpr uint32_t kClusters = 64;
-    std::vector<double> origins(3 * kClusters), vertex_err(kClusters);
+    std::vector<double> origins(kOriginStride * kClusters), vertex_err(kClusters);
     std::vector<float> pads(2 * kClusters);
     size_t entered = 0;
     for (int i = 0; i < 100000; ++i) {

@@ -16,7 +16,7 @@
 // The traversal's choice of triangle, u and v are kept; only t is replaced, and only when the new
 // t is finite and still inside the ray's (tnear, tfar), so a hit never leaves its interval.
 //
-// Only near hits are refined (nearHit): the float32 t's error is at most about 32 u (reach + |o|) /
+// Only near hits are refined (refineBelow): the float32 t's error is at most about 32 u (reach + |o|) /
 // |cos| (trace_data.h's pad derivation: reach the cluster's largest |vertex|_1, u = 2^-24), so a hit
 // at t >= reach / 16 is within about 3e-5 / |cos| relative already, and 1-2 % of the hits of
 // scanned meshes' incoherent rays (16 % on 2CylinderEngine, whose clusters are tens of units
@@ -33,8 +33,9 @@
 namespace ivm {
 
 inline constexpr double kRefineNearReach = 1.0 / 16;
-// Whether a hit at t on a cluster of that reach (TraceData::pads[1]) is refined.
-inline bool nearHit(double t, float reach) { return t < kRefineNearReach * double(reach); }
+// The world t below which a hit on a cluster of that reach (clusterBoxPad's pad[1]) is refined: the
+// Tracer keeps it beside each cluster's origin (TraceData::origins).
+inline double refineBelow(float reach) { return kRefineNearReach * double(reach); }
 
 // The refined t of a hit on file slot `slot` of file cluster `cluster`, for the mesh-frame ray
 // `mr` (tracer.h toMeshFrame); `t` (the traversal's) when the refinement is not inside the interval.

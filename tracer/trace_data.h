@@ -177,6 +177,9 @@ inline float roundDown(double x) {
 // coordinate|), what the CPU tracer keeps per cluster (TraceData::vertex_err) and trace_bvh.comp is given.
 double clusterVertexError(const ivm_file& file, uint32_t cluster);
 
+// Doubles per cluster in TraceData::origins: x, y, z and the refine threshold (32 bytes, aligned).
+inline constexpr uint32_t kOriginStride = 4;
+
 struct TraceData {
     const ivm_bvh_node* nodes = nullptr;  // element index = node index (element 0, the header, unused)
     uint32_t top_node_count = 0;
@@ -184,7 +187,11 @@ struct TraceData {
     const float* records = nullptr;       // in leaf order (slot numbering of the BVH)
     uint32_t record_floats = 12;
     bool ivm12 = true;
-    const double* origins = nullptr;      // 3 per cluster, in the BVH's cluster numbering
+    // kOriginStride per cluster, in the BVH's cluster numbering: the origin (mesh frame), then the
+    // world t below which a closest hit on the cluster gets its t refined (Tracer::Settings::refine_t,
+    // refine_t.h; 0 when off): beside the origin, which the cluster entry loads, so that the test
+    // after the traversal reads a line already fetched, not a per-cluster array of its own.
+    const double* origins = nullptr;
     const float* pads = nullptr;          // 2 per cluster (scale, reach; see above), BVH numbering
     // Watertight mode (watertight_ivm.h) when set: per cluster (BVH numbering) the bound on how far its
     // stored corners are from the exact ones (watertightVertexError). Records whose plain weights are

@@ -140,7 +140,7 @@ struct TracerState {
     TraceData data;
     std::vector<ivm_bvh_node> own_nodes;
     std::vector<float> own_records;
-    std::vector<double> origins;     // 3 per cluster in the BVH's numbering
+    std::vector<double> origins;     // kOriginStride per cluster in the BVH's numbering (TraceData::origins)
     std::vector<float> pads;         // 2 per cluster in the BVH's numbering (trace_data.h)
     std::vector<double> vertex_err;  // watertight: 1 per cluster in the BVH's numbering; else empty
     std::vector<uint32_t> slot_of;     // built at load: BVH slot -> file slot (empty: identity)
@@ -187,9 +187,9 @@ Tracer::Tracer(const ivm_file& file, const Settings& settings) : file_(file), re
         node_count_ = file.bvh_element_count - 1;
         d.records = file.records;
         static_assert(sizeof(ivm_cluster) == 64 && offsetof(ivm_cluster, origin) == 0, "origins are strided");
-        st.origins.resize(3ull * file.cluster_count);
+        st.origins.assign(uint64_t{kOriginStride} * file.cluster_count, 0.0);
         for (uint32_t c = 0; c < file.cluster_count; ++c)
-            for (int k = 0; k < 3; ++k) st.origins[3ull * c + k] = file.clusters[c].origin[k];
+            for (int k = 0; k < 3; ++k) st.origins[uint64_t{kOriginStride} * c + k] = file.clusters[c].origin[k];
     } else {
         WideBvhSettings ws;
         ws.layout = settings.build_one_level ? BvhLayout::kOneLevel : BvhLayout::kTwoLevel;
@@ -209,17 +209,20 @@ Tracer::Tracer(const ivm_file& file, const Settings& settings) : file_(file), re
             std::memcpy(&st.own_records[i * floats], file.records + size_t{st.slot_of[i]} * floats, floats * sizeof(float));
         d.records = st.own_records.data();
         st.cluster_of.swap(built.cluster_order);
-        st.origins.resize(3ull * st.cluster_of.size());
+        st.origins.assign(uint64_t{kOriginStride} * st.cluster_of.size(), 0.0);
         for (size_t j = 0; j < st.cluster_of.size(); ++j)
-            for (int k = 0; k < 3; ++k) st.origins[3 * j + k] = file.clusters[st.cluster_of[j]].origin[k];
+            for (int k = 0; k < 3; ++k) st.origins[kOriginStride * j + k] = file.clusters[st.cluster_of[j]].origin[k];
     }
     d.origins = st.origins.data();
     d.hit_lookup = st.slot_of.empty() ? file.source_triangles : st.slot_of.data();
     // The box padding of each cluster (trace_data.h): its records' largest kappa and vertex reach.
     const std::vector<uint32_t>& cluster_of = st.cluster_of;
-    const uint32_t bvh_clusters = static_cast<uint32_t>(st.origins.size() / 3);
+    const uint32_t bvh_clusters = static_cast<uint32_t>(st.origins.size() / kOriginStride);
     st.pads.assign(2ull * bvh_clusters, 0.0f);
-    for (uint32_t j = 0; j < bvh_clusters; ++j) clusterBoxPad(file, cluster_of.empty() ? j : cluster_of[j], &st.pads[2ull * j]);
+    for (uint32_t j = 0; j < bvh_clusters; ++j) {
+        clusterBoxPad(file, cluster_of.empty() ? j : cluster_of[j], &st.pads[2ull * j]);
+        if (settings.refine_t) st.origins[uint64_t{kOriginStride} * j + 3] = refineBelow(st.pads[2ull * j + 1]);
+    }
     d.pads = st.pads.data();
     if (cluster_of.empty()) {
         topBoxPad(file, st.pads.data(), d.top_pad);  // the file's BVH: pads is in file order already
@@ -280,6 +283,8 @@ void toFileHit(const TracerState& st, const RawHit& raw, Hit* hit) {
     hit->cluster = st.cluster_of.empty() ? raw.cluster : st.cluster_of[raw.cluster];
 }
 
+constexpr size_t kTraceRun = 64;  // rays a run of traceRuns
+
 // Records [0, n) through a path's records function (traverse.h traceRecords) in runs of 64, whose
 // RawHits stay in cache; prepare(raw, m) sees each run first (to fetch ahead what per_hit reads),
 // per_hit(i, raw) takes ray i's and says whether it hit. Returns the hits.
@@ -287,7 +292,7 @@ template <class Prepare, class PerHit>
 uint64_t traceRuns(TraceRecordsFn path, const TraceData& d, const RayRecord* rays, size_t n, Prepare&& prepare,
                    PerHit&& per_hit) {
     static_assert(sizeof(RayRecord) == 8 * sizeof(float), "a RayRecord is 8 floats");
-    constexpr size_t kRun = 64;
+    constexpr size_t kRun = kTraceRun;
     RawHit raw[kRun];
     uint64_t found = 0;
     for (size_t first = 0; first < n; first += kRun) {
@@ -310,7 +315,7 @@ bool Tracer::trace(const Ray& ray, Hit* hit, TraceCounters* counters) const {
     if (hit) {
         toFileHit(st, raw, hit);
         MeshFrameRay mr;
-        if (!kAnyHit && refine_t_ && nearHit(raw.t, st.pads[2ull * raw.cluster + 1]) &&
+        if (!kAnyHit && raw.t < st.origins[uint64_t{kOriginStride} * raw.cluster + 3] &&
             toMeshFrame(ray, file_.frame->translation, &mr))
             hit->t = refineHitT(file_, hit->triangle, hit->cluster, mr, hit->t);
     }
@@ -339,13 +344,16 @@ uint64_t Tracer::intersectRecords(const RayRecord* rays, size_t n, HitRecord* hi
     auto fileSlot = [&](const RawHit& raw) { return st.slot_of.empty() ? raw.slot : st.slot_of[raw.slot]; };
     // refine_t: a run's near hits' triangles are fetched ahead, their index triples and then their
     // vertices, so that the run's misses overlap instead of each hit waiting for two in turn.
-    auto near = [&](const RawHit& raw) { return raw.slot != UINT32_MAX && nearHit(raw.t, st.pads[2ull * raw.cluster + 1]); };
+    // The threshold is 0 without refine_t, so no hit is near then.
+    bool near[kTraceRun];
     auto prepare = [&](const RawHit* raw, size_t m) {
         if (!refine_t_) return;
+        for (size_t i = 0; i < m; ++i) {
+            near[i] = raw[i].slot != UINT32_MAX && raw[i].t < st.origins[uint64_t{kOriginStride} * raw[i].cluster + 3];
+            if (near[i]) prefetchHitTriangle(file_, fileSlot(raw[i]));
+        }
         for (size_t i = 0; i < m; ++i)
-            if (near(raw[i])) prefetchHitTriangle(file_, fileSlot(raw[i]));
-        for (size_t i = 0; i < m; ++i)
-            if (near(raw[i])) prefetchHitVertices(file_, fileSlot(raw[i]));
+            if (near[i]) prefetchHitVertices(file_, fileSlot(raw[i]));
     };
     return traceRuns(closest_records_, st.data, rays, n, prepare, [&](size_t i, const RawHit& raw) {
         if (raw.slot == UINT32_MAX) {
@@ -355,7 +363,7 @@ uint64_t Tracer::intersectRecords(const RayRecord* rays, size_t n, HitRecord* hi
         Hit hit;  // as intersectWithoutNormal fills it
         toFileHit(st, raw, &hit);
         MeshFrameRay mr;
-        if (refine_t_ && near(raw) && toMeshFrame(toRay(rays[i]), file_.frame->translation, &mr))
+        if (refine_t_ && near[i % kTraceRun] && toMeshFrame(toRay(rays[i]), file_.frame->translation, &mr))
             hit.t = refineHitT(file_, hit.triangle, hit.cluster, mr, hit.t);
         hit.source_triangle = file_.source_triangles[hit.triangle];
         hits[i] = toHitRecord(hit);

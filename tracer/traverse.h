@@ -341,7 +341,7 @@ inline bool takeHits(const ivm_bvh_node* n, uint32_t mask, const float* entry, S
 template <class K, bool kPlain = false>
 inline void enterClusterRay(const TraceData& D, const TraceRay& R, uint32_t cluster, double tfar_w, ClusterRay* c,
                             WatertightRay* wr, bool box_ray = true) {
-    const double* origin = D.origins + 3ull * cluster;
+    const double* origin = D.origins + uint64_t{kOriginStride} * cluster;
     K::enter(R, origin, &c->t0, &c->lr);
     // The ray interval in the cluster's parameter t_local = t - t0, rounded outward: the box and
     // record tests filter with these, and a record's hit is then checked exactly in float64.
@@ -438,7 +438,7 @@ inline void prefetchPushed(const TraceData& D, const StackItem& it) {
         const char* p = reinterpret_cast<const char*>(D.records + uint64_t{kPlain ? 12u : D.record_floats} * it.child);
         __builtin_prefetch(p);
         __builtin_prefetch(p + 64);
-        __builtin_prefetch(D.origins + 3ull * ((it.meta & ~IVM_BVH_META_LEAF) >> IVM_BVH_LEAF_CLUSTER_SHIFT));
+        __builtin_prefetch(D.origins + uint64_t{kOriginStride} * ((it.meta & ~IVM_BVH_META_LEAF) >> IVM_BVH_LEAF_CLUSTER_SHIFT));
     }
 }
 
