@@ -424,10 +424,15 @@ inline bool testLeaf(const TraceData& D, const TraceRay& R, ClusterRay* c, const
 // nearer child the traversal goes on with, so the lines have that long to arrive; without this, the
 // pop starts the loads and the ray waits for them, a miss per popped node for incoherent rays, whose
 // nodes are seldom in cache. Closest-hit queries only: an any-hit query pushes its siblings unsorted
-// and ends at its first hit, so most of what it pushes is never popped (prefetching them cost it
-// time: docs/BENCHMARKS.md, "Pushed children fetched ahead").
+// and ends at its first hit, so most of what it pushes is never popped.
+// always_inline: a function of prefetches alone is "looping pure" to GCC 12 (its
+// local-pure-const pass), and a call to a pure function whose result is unused is dead code, so
+// GCC deleted every call before inlining it: main's binaries at 4ac65a2 and fb2c137 have none of
+// its prefetches (objdump: only testLeaf's hit_lookup prefetch is in the traversal), so the tenth
+// session's timings of it, any-hit variant included, were most likely of binaries without it
+// (docs/BENCHMARKS.md, "The pushed children's prefetch, compiled at last").
 template <bool kPlain>
-inline void prefetchPushed(const TraceData& D, const StackItem& it) {
+__attribute__((always_inline)) inline void prefetchPushed(const TraceData& D, const StackItem& it) {
     if (it.meta == IVM_BVH_META_INNER) {
         const char* p = reinterpret_cast<const char*>(D.nodes + it.child);
         __builtin_prefetch(p);
