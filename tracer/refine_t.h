@@ -58,8 +58,12 @@ inline double refineHitT(const ivm_file& f, uint32_t slot, uint32_t cluster, con
 }
 
 // Ahead of refineHitT: the triangle's index triple (its vertices come once the triple is in).
-inline void prefetchHitTriangle(const ivm_file& f, uint32_t slot) { __builtin_prefetch(f.indices + 3ull * slot); }
-inline void prefetchHitVertices(const ivm_file& f, uint32_t slot) {
+// always_inline: a function of prefetches alone is "looping pure" to GCC 12, which then deletes calls
+// to it whose result is unused (traverse.h prefetchPushed had none of its prefetches compiled).
+__attribute__((always_inline)) inline void prefetchHitTriangle(const ivm_file& f, uint32_t slot) {
+    __builtin_prefetch(f.indices + 3ull * slot);
+}
+__attribute__((always_inline)) inline void prefetchHitVertices(const ivm_file& f, uint32_t slot) {
     const uint32_t* tri = f.indices + 3ull * slot;
     for (int j = 0; j < 3; ++j) __builtin_prefetch(f.positions + 3ull * tri[j]);
 }
