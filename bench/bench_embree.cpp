@@ -170,14 +170,26 @@ bool embreeMemoryMonitor(void*, ssize_t bytes, bool) {
 }
 void embreeError(void*, RTCError code, const char* str) { std::fprintf(stderr, "bench_embree: Embree error %d: %s\n", code, str); }
 
+// The file's vertices in world coordinates as float32, 3 per vertex: translation + cluster origin +
+// local, in float64, then rounded (all Embree can hold).
+std::vector<float> worldVerticesFloat32(const ivm_file& f) {
+    std::vector<float> world(3ull * f.vertex_count);
+    for (uint32_t c = 0; c < f.cluster_count; ++c) {
+        const ivm_cluster& cl = f.clusters[c];
+        for (uint64_t i = cl.first_vertex; i < uint64_t{cl.first_vertex} + cl.vertex_count; ++i)
+            for (int k = 0; k < 3; ++k)
+                world[3 * i + k] = static_cast<float>((f.frame->translation[k] + cl.origin[k]) + double(f.positions[3 * i + k]));
+    }
+    return world;
+}
+
 class EmbreeScene {
 public:
-    // The file's non-degenerate triangles over its vertices in world float32; primID -> TSRC.
-    EmbreeScene(RTCDevice device, const ivm_file& f, RTCBuildQuality quality, double* commit_s) : device_(device) {
+    // The file's non-degenerate triangles over `world` (worldVerticesFloat32); primID -> TSRC.
+    EmbreeScene(RTCDevice device, const ivm_file& f, const std::vector<float>& world, RTCBuildQuality quality,
+                double* commit_s)
+        : device_(device) {
         const int64_t before = g_embree_live;
-        std::vector<uint32_t> vertex_cluster(f.vertex_count);
-        for (uint32_t c = 0; c < f.cluster_count; ++c)
-            for (uint32_t v = 0; v < f.clusters[c].vertex_count; ++v) vertex_cluster[f.clusters[c].first_vertex + v] = c;
         for (uint32_t s = 0; s < f.triangle_count; ++s)
             if (!(f.triangle_flags[s] & IVM_TRI_DEGENERATE)) prim_source_.push_back(f.source_triangles[s]);
         scene_ = rtcNewScene(device);
@@ -187,11 +199,7 @@ public:
         // One float of padding at the end: Embree reads vertices with 16-byte loads.
         auto* v = static_cast<float*>(
             rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), f.vertex_count + 1));
-        for (uint32_t i = 0; i < f.vertex_count; ++i) {
-            const ivm_cluster& c = f.clusters[vertex_cluster[i]];
-            for (int k = 0; k < 3; ++k)
-                v[3 * i + k] = static_cast<float>((f.frame->translation[k] + c.origin[k]) + double(f.positions[3ull * i + k]));
-        }
+        std::copy(world.begin(), world.end(), v);
         v[3ull * f.vertex_count] = v[3ull * f.vertex_count + 1] = v[3ull * f.vertex_count + 2] = 0;
         auto* idx = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
                                                                   3 * sizeof(uint32_t), prim_source_.size()));
@@ -753,21 +761,17 @@ bool runMesh(const MeshSource& src, const Options& opt, RTCDevice device, MeshRe
     m.ours_traced_bytes = tracer->tracedBytes();
     m.path = tracePathName(tracer->path());
     m.file_bvh = tracer->usesFileBvh();
-    // The sections our queries read: records, TSRC, clusters, frame, and a stored BVH if any.
+    const std::vector<float> world = worldVerticesFloat32(f);
     if (f.source_vertices) {
-        std::vector<uint32_t> vertex_cluster(f.vertex_count);
-        for (uint32_t c = 0; c < f.cluster_count; ++c)
-            for (uint32_t v = 0; v < f.clusters[c].vertex_count; ++v) vertex_cluster[f.clusters[c].first_vertex + v] = c;
         m.vertices = f.vertex_count;
-        for (uint32_t i = 0; i < f.vertex_count; ++i) {
-            const ivm_cluster& c = f.clusters[vertex_cluster[i]];
+        for (uint64_t i = 0; i < f.vertex_count; ++i) {
             bool equal = true;
-            for (int k = 0; k < 3; ++k)
-                equal &= static_cast<float>((f.frame->translation[k] + c.origin[k]) + double(f.positions[3ull * i + k])) ==
-                         static_cast<float>(mesh.positions[3ull * f.source_vertices[i] + k]);
+            for (int k = 0; k < 3; ++k) equal &= world[3 * i + k] == static_cast<float>(mesh.positions[3ull * f.source_vertices[i] + k]);
             m.vertices_equal_source += equal;
         }
     }
+    // The sections our queries read: records, TSRC, clusters, frame, and a stored BVH if any; with
+    // refine_t also TRIS and VPOS.
     m.refine_bytes = uint64_t(f.triangle_count) * 12 + uint64_t(f.vertex_count) * 12;
     m.ours_file_bytes = uint64_t(f.triangle_count) * f.record_floats * 4 + uint64_t(f.triangle_count) * 4 +
                         uint64_t(f.cluster_count) * sizeof(ivm_cluster) + sizeof(ivm_frame) + f.bvh_nodes_size;
@@ -777,7 +781,7 @@ bool runMesh(const MeshSource& src, const Options& opt, RTCDevice device, MeshRe
     for (int rep = 0; rep < opt.repetitions; ++rep) {
         embree.reset();
         double s = 0;
-        embree = std::make_unique<EmbreeScene>(device, f, opt.embree_medium ? RTC_BUILD_QUALITY_MEDIUM : RTC_BUILD_QUALITY_HIGH, &s);
+        embree = std::make_unique<EmbreeScene>(device, f, world, opt.embree_medium ? RTC_BUILD_QUALITY_MEDIUM : RTC_BUILD_QUALITY_HIGH, &s);
         commit_s.push_back(s);
     }
     m.embree_commit_s = median(commit_s);

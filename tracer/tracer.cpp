@@ -285,6 +285,17 @@ void toFileHit(const TracerState& st, const RawHit& raw, Hit* hit) {
 
 constexpr size_t kTraceRun = 64;  // rays a run of traceRuns
 
+// refine_t: whether a closest hit is nearer than its cluster's threshold (TraceData::origins; 0
+// without refine_t, so never then).
+bool isNearHit(const TracerState& st, const RawHit& raw) {
+    return raw.slot != UINT32_MAX && raw.t < st.origins[uint64_t{kOriginStride} * raw.cluster + 3];
+}
+// A near hit's t again in float64 from its triangle's vertices (refine_t.h); `hit` as toFileHit filled it.
+void refineNearHit(const ivm_file& file, const Ray& ray, Hit* hit) {
+    MeshFrameRay mr;
+    if (toMeshFrame(ray, file.frame->translation, &mr)) hit->t = refineHitT(file, hit->triangle, hit->cluster, mr, hit->t);
+}
+
 // Records [0, n) through a path's records function (traverse.h traceRecords) in runs of 64, whose
 // RawHits stay in cache; prepare(raw, m) sees each run first (to fetch ahead what per_hit reads),
 // per_hit(i, raw) takes ray i's and says whether it hit. Returns the hits.
@@ -314,10 +325,7 @@ bool Tracer::trace(const Ray& ray, Hit* hit, TraceCounters* counters) const {
     if (!(kAnyHit ? any_ : closest_)(st.data, ray, &raw, counters)) return false;
     if (hit) {
         toFileHit(st, raw, hit);
-        MeshFrameRay mr;
-        if (!kAnyHit && raw.t < st.origins[uint64_t{kOriginStride} * raw.cluster + 3] &&
-            toMeshFrame(ray, file_.frame->translation, &mr))
-            hit->t = refineHitT(file_, hit->triangle, hit->cluster, mr, hit->t);
+        if (!kAnyHit && isNearHit(st, raw)) refineNearHit(file_, ray, hit);
     }
     return true;
 }
@@ -344,12 +352,11 @@ uint64_t Tracer::intersectRecords(const RayRecord* rays, size_t n, HitRecord* hi
     auto fileSlot = [&](const RawHit& raw) { return st.slot_of.empty() ? raw.slot : st.slot_of[raw.slot]; };
     // refine_t: a run's near hits' triangles are fetched ahead, their index triples and then their
     // vertices, so that the run's misses overlap instead of each hit waiting for two in turn.
-    // The threshold is 0 without refine_t, so no hit is near then.
     bool near[kTraceRun];
     auto prepare = [&](const RawHit* raw, size_t m) {
         if (!refine_t_) return;
         for (size_t i = 0; i < m; ++i) {
-            near[i] = raw[i].slot != UINT32_MAX && raw[i].t < st.origins[uint64_t{kOriginStride} * raw[i].cluster + 3];
+            near[i] = isNearHit(st, raw[i]);
             if (near[i]) prefetchHitTriangle(file_, fileSlot(raw[i]));
         }
         for (size_t i = 0; i < m; ++i)
@@ -362,9 +369,7 @@ uint64_t Tracer::intersectRecords(const RayRecord* rays, size_t n, HitRecord* hi
         }
         Hit hit;  // as intersectWithoutNormal fills it
         toFileHit(st, raw, &hit);
-        MeshFrameRay mr;
-        if (refine_t_ && near[i % kTraceRun] && toMeshFrame(toRay(rays[i]), file_.frame->translation, &mr))
-            hit.t = refineHitT(file_, hit.triangle, hit.cluster, mr, hit.t);
+        if (refine_t_ && near[i % kTraceRun]) refineNearHit(file_, toRay(rays[i]), &hit);
         hit.source_triangle = file_.source_triangles[hit.triangle];
         hits[i] = toHitRecord(hit);
         return true;
